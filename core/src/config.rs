@@ -1,0 +1,320 @@
+//! Parameters: one `Copy` struct, the paper's values as the default preset, `validate()` once
+//! before the loop starts (method.md: defaults of §§2–6).
+//!
+//! Every parameter has an entry in [`PARAMS`] (name, unit, range) so that the edges (TOML
+//! loader, README table) share one description.
+
+use core::f64::consts::PI;
+
+/// Which estimator places the contact centre on the image (method.md §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Localizer {
+    /// The paper's fixed-width constrained parabola over the columns above the valid fraction
+    /// (L1–L4).
+    #[default]
+    Parabola,
+}
+
+/// Which control point the law regulates (method.md §5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Mode {
+    /// Contact-aware: moving contact point from the image/surface, adaptive tare.
+    #[default]
+    Proposed,
+    /// The paper's baseline: `theta_C` frozen at 0 (fixed tip point), no adaptive tare.
+    Baseline,
+}
+
+/// Image-side parameters: contact state (P2), fit (L1–L4), angle mapping (L5).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ImageParams {
+    /// Contact enter threshold on the column-sum peak `A_c` (pixel-sum units). Paper: 2000.
+    pub mu_c: f64,
+    /// Contact leave threshold (`A_c <= mu_leave` leaves). Equal to `mu_c` = no hysteresis.
+    pub mu_leave: f64,
+    /// Frames the raw decision must disagree with the state before it switches (0 = off).
+    pub debounce: u32,
+    /// Fraction of the peak a column must exceed to enter the fit (L2). Paper: 0.2.
+    pub valid_fraction: f64,
+    /// `W = N / width_divisor` (L3). Paper: 1.25.
+    pub width_divisor: f64,
+    /// +1 if column N-1 lies at positive `theta_C`, -1 if column 0 does (mounting, L5).
+    pub direction: f64,
+    /// Estimator of the contact centre.
+    pub localizer: Localizer,
+}
+
+/// Probe geometry (G1–G3), in the end-effector frame E.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ProbeParams {
+    /// Arc radius `r_p`, m. Paper: 0.050.
+    pub radius: f64,
+    /// Arc span `Psi_p`, rad. Paper: 48 deg.
+    pub span: f64,
+    /// Centre of curvature `c_p` in E, m.
+    pub e_c_p: [f64; 3],
+}
+
+/// Impedance law (C1–C8) and null-space posture term.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LawParams {
+    /// Diagonal stiffness K, expressed in O: N/m (x, y, z), N m/rad (rx, ry, rz).
+    pub stiffness: [f64; 6],
+    /// Diagonal desired inertia M_d: kg, kg m^2. Damping `D = 2 zeta sqrt(K M_d)`.
+    pub inertia: [f64; 6],
+    /// Damping ratio zeta.
+    pub damping_ratio: f64,
+    /// Null-space joint stiffness, N m/rad (0 disables the posture term).
+    pub nullspace_stiffness: f64,
+    /// Null-space posture, rad.
+    pub q_nullspace: [f64; 7],
+    /// Feed the tared external wrench forward (C6–C7). The paper does.
+    pub wrench_feedforward: bool,
+    /// Bound on the fed-forward force magnitude, N.
+    pub feedforward_force_max: f64,
+    /// Bound on the fed-forward moment magnitude, N m.
+    pub feedforward_moment_max: f64,
+    /// First-order low-pass cutoff on the tared wrench before feed-forward, Hz.
+    pub wrench_cutoff_hz: f64,
+    /// Contact-aware or baseline.
+    pub mode: Mode,
+}
+
+/// Contact-conditioned tare (method.md §6).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TareParams {
+    /// Samples kept (at most [`crate::tare::TARE_CAPACITY`]). Paper: 1000.
+    pub window: usize,
+    /// Newest samples dropped at contact onset. Paper: 400.
+    pub discard: usize,
+    /// Wait after contact loss before collecting again, s. Default 0.5.
+    pub settle: f64,
+    /// Offset before the first tare, `[f; m]` in O, N and N m.
+    pub initial: [f64; 6],
+}
+
+/// Estimator between frames and the loop (method.md §7; `estimator` module docs).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EstimatorParams {
+    /// Natural frequency of the critically damped theta tracker, rad/s.
+    pub omega: f64,
+    /// Bound on |thetadot_C|, rad/s.
+    pub max_rate: f64,
+    /// Bound on |thetaddot_C|, rad/s^2.
+    pub max_accel: f64,
+    /// A stream with no measurement for this long is stale, s.
+    pub stale_after: f64,
+    /// Duration of the cross-fade between image and geometric estimates, s.
+    pub blend: f64,
+}
+
+/// Safety layer (`safety` module docs).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SafetyParams {
+    /// Per-joint torque bound, N m.
+    pub tau_max: [f64; 7],
+    /// Per-joint torque change bound per cycle, N m.
+    pub dtau_max: f64,
+    /// Force watchdog on the tared force magnitude, N.
+    pub force_max: f64,
+    /// Nominal loop period, s (used when the robot time does not advance sanely).
+    pub period: f64,
+}
+
+/// All parameters of the core.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Params {
+    /// Image side.
+    pub image: ImageParams,
+    /// Probe geometry.
+    pub probe: ProbeParams,
+    /// Impedance law.
+    pub law: LawParams,
+    /// Tare.
+    pub tare: TareParams,
+    /// Estimator.
+    pub estimator: EstimatorParams,
+    /// Safety layer.
+    pub safety: SafetyParams,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// FR3 recommended torque bounds, N m.
+pub const FR3_TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
+
+/// A comfortable FR3 posture (the libfranka examples' start pose), rad.
+pub const FR3_Q_READY: [f64; 7] = [0.0, -PI / 4.0, 0.0, -3.0 * PI / 4.0, 0.0, PI / 2.0, PI / 4.0];
+
+impl Params {
+    /// The paper's values: mu_c = 2000, 20 %, W = N/1.25, r_p = 50 mm, Psi_p = 48 deg,
+    /// K = diag(1500, 1500, 1500, 100, 100, 100), D = 2 sqrt(K), tare 1000/400, plus the
+    /// documented defaults where the paper is silent.
+    #[must_use]
+    pub const fn paper() -> Self {
+        Self {
+            image: ImageParams {
+                mu_c: 2000.0,
+                mu_leave: 2000.0,
+                debounce: 0,
+                valid_fraction: 0.2,
+                width_divisor: 1.25,
+                direction: 1.0,
+                localizer: Localizer::Parabola,
+            },
+            probe: ProbeParams { radius: 0.050, span: 48.0 * PI / 180.0, e_c_p: [0.0, 0.0, 0.0] },
+            law: LawParams {
+                stiffness: [1500.0, 1500.0, 1500.0, 100.0, 100.0, 100.0],
+                inertia: [1.0; 6],
+                damping_ratio: 1.0,
+                nullspace_stiffness: 10.0,
+                q_nullspace: FR3_Q_READY,
+                wrench_feedforward: true,
+                feedforward_force_max: 40.0,
+                feedforward_moment_max: 5.0,
+                wrench_cutoff_hz: 30.0,
+                mode: Mode::Proposed,
+            },
+            tare: TareParams { window: 1000, discard: 400, settle: 0.5, initial: [0.0; 6] },
+            estimator: EstimatorParams {
+                omega: 25.0,
+                max_rate: 1.0,
+                max_accel: 20.0,
+                stale_after: 0.5,
+                blend: 0.2,
+            },
+            safety: SafetyParams { tau_max: FR3_TAU_MAX, dtau_max: 1.0, force_max: 60.0, period: 0.001 },
+        }
+    }
+
+    /// Checks every parameter against its range in [`PARAMS`].
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidParameter`] naming the first parameter out of range.
+    pub fn validate(&self) -> Result<(), crate::Error> {
+        for spec in PARAMS {
+            let ok = (spec.get)(self).iter().all(|&v| v.is_finite() && v >= spec.min && v <= spec.max);
+            if !ok {
+                return Err(crate::Error::InvalidParameter(spec.id));
+            }
+        }
+        let i = &self.image;
+        if i.mu_leave > i.mu_c {
+            return Err(crate::Error::InvalidParameter(ParamId::ImageMuLeave));
+        }
+        if i.direction != 1.0 && i.direction != -1.0 {
+            return Err(crate::Error::InvalidParameter(ParamId::ImageDirection));
+        }
+        if self.tare.discard >= self.tare.window {
+            return Err(crate::Error::InvalidParameter(ParamId::TareDiscard));
+        }
+        Ok(())
+    }
+}
+
+macro_rules! param_table {
+    ($( $id:ident, $name:literal, $unit:literal, $min:expr, $max:expr, $doc:literal, |$p:ident| $get:expr; )*) => {
+        /// Identifies one parameter (or one array of parameters) of [`Params`].
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+        #[non_exhaustive]
+        pub enum ParamId {
+            $( #[doc = $doc] $id, )*
+        }
+
+        impl ParamId {
+            /// Dotted name, as in the TOML configuration (`image.mu_c`).
+            #[must_use]
+            pub const fn name(self) -> &'static str {
+                match self { $( ParamId::$id => $name, )* }
+            }
+        }
+
+        /// The parameter table: name, unit, inclusive range, and how to read the value(s).
+        pub const PARAMS: &[ParamSpec] = &[
+            $( ParamSpec { id: ParamId::$id, name: $name, unit: $unit, min: $min, max: $max, doc: $doc,
+                get: { fn get($p: &Params) -> Values { $get } get } }, )*
+        ];
+    };
+}
+
+/// Up to seven values of one parameter entry, for range checks.
+#[derive(Clone, Copy, Debug)]
+pub struct Values {
+    buf: [f64; 7],
+    len: usize,
+}
+
+impl Values {
+    fn one(v: f64) -> Self {
+        Self { buf: [v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], len: 1 }
+    }
+    fn many(v: &[f64]) -> Self {
+        let mut buf = [0.0; 7];
+        let len = v.len().min(7);
+        for (b, x) in buf.iter_mut().zip(v) {
+            *b = *x;
+        }
+        Self { buf, len }
+    }
+    /// The values.
+    #[must_use]
+    pub fn iter(&self) -> impl Iterator<Item = &f64> {
+        self.buf.iter().take(self.len)
+    }
+}
+
+/// One row of the parameter table.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamSpec {
+    /// Identifier.
+    pub id: ParamId,
+    /// Dotted name.
+    pub name: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+    /// Smallest allowed value.
+    pub min: f64,
+    /// Largest allowed value.
+    pub max: f64,
+    /// One line of documentation.
+    pub doc: &'static str,
+    /// Reads the value(s) from a parameter set.
+    pub get: fn(&Params) -> Values,
+}
+
+param_table! {
+    ImageMuC, "image.mu_c", "pixel sum", 0.0, 1e15, "contact enter threshold on the column-sum peak", |p| Values::one(p.image.mu_c);
+    ImageMuLeave, "image.mu_leave", "pixel sum", 0.0, 1e15, "contact leave threshold (<= mu_c)", |p| Values::one(p.image.mu_leave);
+    ImageDebounce, "image.debounce", "frames", 0.0, 1000.0, "frames of disagreement before the contact state switches", |p| Values::one(f64::from(p.image.debounce));
+    ImageValidFraction, "image.valid_fraction", "1", 0.0, 0.99, "fraction of the peak a column must exceed to enter the fit", |p| Values::one(p.image.valid_fraction);
+    ImageWidthDivisor, "image.width_divisor", "1", 0.1, 100.0, "parabola width W = N / width_divisor", |p| Values::one(p.image.width_divisor);
+    ImageDirection, "image.direction", "1", -1.0, 1.0, "+1: column N-1 at positive theta; -1: column 0", |p| Values::one(p.image.direction);
+    ProbeRadius, "probe.radius", "m", 1e-3, 1.0, "arc radius r_p", |p| Values::one(p.probe.radius);
+    ProbeSpan, "probe.span", "rad", 1e-3, 3.0, "arc span Psi_p", |p| Values::one(p.probe.span);
+    ProbeCentre, "probe.e_c_p", "m", -1.0, 1.0, "centre of curvature c_p in E", |p| Values::many(&p.probe.e_c_p);
+    LawStiffness, "law.stiffness", "N/m, N m/rad", 0.0, 1e5, "diagonal Cartesian stiffness K in O", |p| Values::many(&p.law.stiffness);
+    LawInertia, "law.inertia", "kg, kg m^2", 1e-6, 1e3, "diagonal desired inertia M_d", |p| Values::many(&p.law.inertia);
+    LawDampingRatio, "law.damping_ratio", "1", 0.0, 10.0, "damping ratio zeta", |p| Values::one(p.law.damping_ratio);
+    LawNullspaceStiffness, "law.nullspace_stiffness", "N m/rad", 0.0, 1e3, "null-space posture stiffness", |p| Values::one(p.law.nullspace_stiffness);
+    LawQNullspace, "law.q_nullspace", "rad", -3.2, 3.2, "null-space posture", |p| Values::many(&p.law.q_nullspace);
+    LawFeedforwardForceMax, "law.feedforward_force_max", "N", 0.0, 1e3, "bound on the fed-forward force", |p| Values::one(p.law.feedforward_force_max);
+    LawFeedforwardMomentMax, "law.feedforward_moment_max", "N m", 0.0, 1e3, "bound on the fed-forward moment", |p| Values::one(p.law.feedforward_moment_max);
+    LawWrenchCutoff, "law.wrench_cutoff_hz", "Hz", 0.1, 1e4, "low-pass cutoff on the tared wrench", |p| Values::one(p.law.wrench_cutoff_hz);
+    TareWindow, "tare.window", "samples", 2.0, 1000.0, "tare ring-buffer length", |p| Values::one(p.tare.window as f64);
+    TareDiscard, "tare.discard", "samples", 0.0, 999.0, "newest samples dropped at contact onset", |p| Values::one(p.tare.discard as f64);
+    TareSettle, "tare.settle", "s", 0.0, 60.0, "wait after contact loss before collecting", |p| Values::one(p.tare.settle);
+    TareInitial, "tare.initial", "N, N m", -1e3, 1e3, "offset before the first tare", |p| Values::many(&p.tare.initial);
+    EstimatorOmega, "estimator.omega", "rad/s", 0.1, 1e3, "theta tracker natural frequency", |p| Values::one(p.estimator.omega);
+    EstimatorMaxRate, "estimator.max_rate", "rad/s", 1e-3, 100.0, "bound on |thetadot_C|", |p| Values::one(p.estimator.max_rate);
+    EstimatorMaxAccel, "estimator.max_accel", "rad/s^2", 1e-3, 1e4, "bound on |thetaddot_C|", |p| Values::one(p.estimator.max_accel);
+    EstimatorStaleAfter, "estimator.stale_after", "s", 1e-3, 60.0, "stale-stream timeout", |p| Values::one(p.estimator.stale_after);
+    EstimatorBlend, "estimator.blend", "s", 0.0, 10.0, "cross-fade between image and geometric estimates", |p| Values::one(p.estimator.blend);
+    SafetyTauMax, "safety.tau_max", "N m", 0.0, 87.0, "per-joint torque bound", |p| Values::many(&p.safety.tau_max);
+    SafetyDtauMax, "safety.dtau_max", "N m per cycle", 0.0, 1.0, "per-joint torque change bound per cycle", |p| Values::one(p.safety.dtau_max);
+    SafetyForceMax, "safety.force_max", "N", 1.0, 1e3, "force watchdog on the tared force", |p| Values::one(p.safety.force_max);
+    SafetyPeriod, "safety.period", "s", 1e-4, 0.1, "nominal loop period", |p| Values::one(p.safety.period);
+}

@@ -1,0 +1,226 @@
+//! Frame view and column profile: `I_c(j) = sum_m I[m, j]` (method.md §2, P1).
+//!
+//! A [`FrameView`] borrows a B-mode frame without copying. Rows are axial samples (depth,
+//! `M` of them), columns are lateral scan lines (`N`, at most [`MAX_COLUMNS`]). Two storage
+//! orders occur in practice and both are accepted:
+//! - [`Layout::RowMajor`]: `M` rows of `N` pixels, `I[m, j] = data[m * N + j]`;
+//! - [`Layout::ScanLineMajor`]: `N` scan lines of `M` samples, `I[m, j] = data[j * M + m]`.
+//!
+//! Integer pixels are summed exactly in integer accumulators (u32 blocks flushed into u64, so
+//! any `M` is exact); f32 pixels are summed in f64 and a NaN or infinite pixel is an error.
+
+use crate::error::Error;
+
+/// Largest number of columns (scan lines) a frame may have.
+pub const MAX_COLUMNS: usize = 256;
+
+/// Storage order of a frame buffer; see the module documentation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Layout {
+    /// `M` rows of `N` pixels (image rows are depth samples).
+    #[default]
+    RowMajor,
+    /// `N` scan lines of `M` samples each.
+    ScanLineMajor,
+}
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for u8 {}
+    impl Sealed for u16 {}
+    impl Sealed for f32 {}
+}
+
+/// A pixel type the core can sum: `u8`, `u16` or `f32`.
+pub trait Pixel: Copy + sealed::Sealed {
+    /// Adds every column of the frame into `out[..cols]` (which the caller zeroes).
+    #[doc(hidden)]
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error>;
+}
+
+/// A borrowed B-mode frame of `rows x cols` pixels in a given [`Layout`].
+#[derive(Clone, Copy, Debug)]
+pub struct FrameView<'a, P> {
+    data: &'a [P],
+    rows: usize,
+    cols: usize,
+    layout: Layout,
+}
+
+impl<'a, P: Pixel> FrameView<'a, P> {
+    /// Wraps `data` as a frame of `rows` axial samples by `cols` scan lines.
+    ///
+    /// # Errors
+    /// [`Error::EmptyFrame`] if either size is zero, [`Error::TooManyColumns`] if
+    /// `cols > MAX_COLUMNS`, [`Error::SizeMismatch`] if `data.len() != rows * cols`.
+    pub fn new(data: &'a [P], rows: usize, cols: usize, layout: Layout) -> Result<Self, Error> {
+        if rows == 0 || cols == 0 {
+            return Err(Error::EmptyFrame);
+        }
+        if cols > MAX_COLUMNS {
+            return Err(Error::TooManyColumns);
+        }
+        if rows.checked_mul(cols) != Some(data.len()) {
+            return Err(Error::SizeMismatch);
+        }
+        Ok(Self { data, rows, cols, layout })
+    }
+
+    /// Number of axial samples `M`.
+    #[must_use]
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of scan lines `N`.
+    #[must_use]
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Storage order.
+    #[must_use]
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// The borrowed pixels.
+    #[must_use]
+    pub fn data(&self) -> &'a [P] {
+        self.data
+    }
+
+    /// Computes the column profile (P1).
+    ///
+    /// # Errors
+    /// [`Error::NonFinitePixel`] for an f32 frame with a NaN or infinite pixel.
+    pub fn profile(&self) -> Result<ColumnProfile, Error> {
+        let mut profile = ColumnProfile { sums: [0.0; MAX_COLUMNS], len: self.cols };
+        let out = profile.sums.get_mut(..self.cols).ok_or(Error::TooManyColumns)?;
+        P::column_sums(self, out)?;
+        Ok(profile)
+    }
+}
+
+/// Column sums `I_c(j)` of one frame, `len` = N entries (P1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColumnProfile {
+    sums: [f64; MAX_COLUMNS],
+    len: usize,
+}
+
+impl ColumnProfile {
+    /// Builds a profile from given column sums (at most [`MAX_COLUMNS`]).
+    ///
+    /// # Errors
+    /// [`Error::EmptyFrame`], [`Error::TooManyColumns`], or [`Error::NonFinite`] for a NaN or
+    /// infinite sum.
+    pub fn from_sums(sums: &[f64]) -> Result<Self, Error> {
+        if sums.is_empty() {
+            return Err(Error::EmptyFrame);
+        }
+        let mut profile = ColumnProfile { sums: [0.0; MAX_COLUMNS], len: sums.len() };
+        let out = profile.sums.get_mut(..sums.len()).ok_or(Error::TooManyColumns)?;
+        out.copy_from_slice(sums);
+        if !sums.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite);
+        }
+        Ok(profile)
+    }
+
+    /// The column sums, one per scan line.
+    #[must_use]
+    pub fn sums(&self) -> &[f64] {
+        self.sums.get(..self.len).unwrap_or(&[])
+    }
+
+    /// Number of columns N.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True for a profile of zero columns (never produced by a valid frame).
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The peak `A_c = max_j I_c(j)` (P2).
+    #[must_use]
+    pub fn peak(&self) -> f64 {
+        self.sums().iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v))
+    }
+}
+
+/// Integer accumulation shared by u8 and u16: exact u32 sums over blocks of `block` rows,
+/// flushed into u64 totals (`block * max_pixel < 2^32`).
+fn integer_column_sums<P: Copy + Into<u32>>(frame: &FrameView<'_, P>, block: usize, out: &mut [f64]) {
+    let cols = frame.cols;
+    match frame.layout {
+        Layout::RowMajor => {
+            let mut total = [0u64; MAX_COLUMNS];
+            let mut acc = [0u32; MAX_COLUMNS];
+            for rows in frame.data.chunks(block * cols) {
+                for row in rows.chunks_exact(cols) {
+                    for (a, &p) in acc.iter_mut().zip(row) {
+                        *a += p.into();
+                    }
+                }
+                for (t, a) in total.iter_mut().zip(acc.iter_mut()) {
+                    *t += u64::from(*a);
+                    *a = 0;
+                }
+            }
+            for (o, &t) in out.iter_mut().zip(total.iter()) {
+                *o = t as f64;
+            }
+        }
+        Layout::ScanLineMajor => {
+            for (o, line) in out.iter_mut().zip(frame.data.chunks_exact(frame.rows)) {
+                let mut total = 0u64;
+                for part in line.chunks(block) {
+                    total += u64::from(part.iter().fold(0u32, |s, &p| s + p.into()));
+                }
+                *o = total as f64;
+            }
+        }
+    }
+}
+
+impl Pixel for u8 {
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
+        integer_column_sums(frame, (u32::MAX / 255) as usize, out);
+        Ok(())
+    }
+}
+
+impl Pixel for u16 {
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
+        integer_column_sums(frame, (u32::MAX / 65535) as usize, out);
+        Ok(())
+    }
+}
+
+impl Pixel for f32 {
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
+        let cols = frame.cols;
+        match frame.layout {
+            Layout::RowMajor => {
+                for row in frame.data.chunks_exact(cols) {
+                    for (o, &p) in out.iter_mut().zip(row) {
+                        *o += f64::from(p);
+                    }
+                }
+            }
+            Layout::ScanLineMajor => {
+                for (o, line) in out.iter_mut().zip(frame.data.chunks_exact(frame.rows)) {
+                    *o = line.iter().fold(0.0, |s, &p| s + f64::from(p));
+                }
+            }
+        }
+        // A NaN or infinity in any pixel propagates into its column's sum (inf - inf = NaN),
+        // so checking the N sums finds every non-finite pixel without a second pass.
+        if out.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(Error::NonFinitePixel) }
+    }
+}

@@ -1,0 +1,56 @@
+//! contactus-core: the contact-aware impedance method for robot-assisted ultrasound, `no_std`.
+//!
+//! The crate reads like the method (`docs/method.md` in the project, section numbers in
+//! brackets): a B-mode frame becomes a column profile and a contact state ([`frame`],
+//! [`contact`], P1–P2); in contact, an exact constrained parabola fit places the acoustic
+//! contact centre ([`fit`], L1–L4) and maps it to an angle on the probe arc ([`angle`], L5);
+//! out of contact, a potential contact point comes from a known surface ([`surface`], S1–S2).
+//! The probe arc ([`geometry`], G1–G3) turns the angle into a contact frame, and the 1 kHz
+//! contact-aware impedance law ([`law`], C1–C8) regulates that frame, with a contact-conditioned
+//! force tare ([`tare`]), an estimator between the ~9 Hz frames and the loop ([`estimator`])
+//! and a safety layer ([`safety`]). [`controller`] composes them; [`record`] holds the
+//! postcard-serialisable records; [`config`] holds the parameters and the paper preset.
+//!
+//! Frames: `O` robot base, `E` end effector (probe mount, also the FCI stiffness frame `K`),
+//! `C` the instantaneous contact frame. Units are SI (m, rad, s, N, N m) unless a name says
+//! otherwise (`_deg`, `_mm`). Vectors named `o_*` are expressed in `O`, `e_*` in `E`.
+//!
+//! Nothing here allocates, panics by design, or touches the world: the edges own threads,
+//! sockets, files and clocks.
+#![no_std]
+#![forbid(unsafe_code)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::todo,
+        clippy::unimplemented,
+        clippy::unreachable
+    )
+)]
+#![warn(missing_docs)]
+
+pub mod angle;
+pub mod config;
+pub mod contact;
+pub mod controller;
+pub mod error;
+pub mod estimator;
+pub mod fit;
+pub mod frame;
+pub mod geometry;
+pub mod law;
+pub mod record;
+pub mod safety;
+pub mod surface;
+pub mod tare;
+pub mod types;
+
+pub use config::Params;
+pub use controller::{Controller, FrameProcessor, Reference, RobotInput, StepOutput};
+pub use error::Error;
+pub use frame::{FrameView, Layout};
+pub use record::Measurement;

@@ -1,0 +1,23 @@
+//! Fixed-size linear-algebra aliases used across the crate (f64 throughout; see method.md §3
+//! "Numerics").
+
+/// 3-vector.
+pub type Vec3 = nalgebra::Vector3<f64>;
+/// 6-vector, linear part first (`[v; w]` or `[f; m]`).
+pub type Vec6 = nalgebra::Vector6<f64>;
+/// 7-vector, one entry per FR3 joint.
+pub type Vec7 = nalgebra::SVector<f64, 7>;
+/// 3x3 matrix.
+pub type Mat3 = nalgebra::Matrix3<f64>;
+/// 6x6 matrix.
+pub type Mat6 = nalgebra::Matrix6<f64>;
+/// 7x7 matrix.
+pub type Mat7 = nalgebra::SMatrix<f64, 7, 7>;
+/// 6x7 geometric Jacobian, linear rows first, columns per joint.
+pub type Jac = nalgebra::SMatrix<f64, 6, 7>;
+
+/// True when every entry is finite.
+#[must_use]
+pub fn all_finite<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
