@@ -106,6 +106,8 @@ pub struct EstimatorParams {
     pub stale_after: f64,
     /// Duration of the cross-fade between image and geometric estimates, s.
     pub blend: f64,
+    /// Surface points used for the local plane of the potential contact point (S1), k.
+    pub surface_k: usize,
 }
 
 /// Safety layer (`safety` module docs).
@@ -186,6 +188,7 @@ impl Params {
                 max_accel: 20.0,
                 stale_after: 0.5,
                 blend: 0.2,
+                surface_k: 10,
             },
             safety: SafetyParams { tau_max: FR3_TAU_MAX, dtau_max: 1.0, force_max: 60.0, period: 0.001 },
         }
@@ -261,7 +264,6 @@ impl Values {
         Self { buf, len }
     }
     /// The values.
-    #[must_use]
     pub fn iter(&self) -> impl Iterator<Item = &f64> {
         self.buf.iter().take(self.len)
     }
@@ -312,6 +314,7 @@ param_table! {
     EstimatorMaxRate, "estimator.max_rate", "rad/s", 1e-3, 100.0, "bound on |thetadot_C|", |p| Values::one(p.estimator.max_rate);
     EstimatorMaxAccel, "estimator.max_accel", "rad/s^2", 1e-3, 1e4, "bound on |thetaddot_C|", |p| Values::one(p.estimator.max_accel);
     EstimatorStaleAfter, "estimator.stale_after", "s", 1e-3, 60.0, "stale-stream timeout", |p| Values::one(p.estimator.stale_after);
+    EstimatorSurfaceK, "estimator.surface_k", "points", 3.0, 32.0, "surface points per local plane (k)", |p| Values::one(p.estimator.surface_k as f64);
     EstimatorBlend, "estimator.blend", "s", 0.0, 10.0, "cross-fade between image and geometric estimates", |p| Values::one(p.estimator.blend);
     SafetyTauMax, "safety.tau_max", "N m", 0.0, 87.0, "per-joint torque bound", |p| Values::many(&p.safety.tau_max);
     SafetyDtauMax, "safety.dtau_max", "N m per cycle", 0.0, 1.0, "per-joint torque change bound per cycle", |p| Values::one(p.safety.dtau_max);

@@ -1,13 +1,41 @@
 //! The controller: frame processing (any thread) and the 1 kHz `step`, composed from the
 //! stages of the method.
+//!
+//! Two entry points:
+//! - [`FrameProcessor::process`] (any thread): a frame becomes a small `Copy` [`Measurement`]
+//!   (P1–P2, L1–L5).
+//! - [`Controller::step`] (the 1 kHz callback): measurements handed over through a lock-free
+//!   single-producer single-consumer queue ([`MeasurementQueue`]) update the estimator; then
+//!   tare, potential contact point, geometry, the law (C1–C8) and the safety layer run on the
+//!   robot input, and torques come out.
+//!
+//! One cycle of `step`, in order:
+//! 1. every input is checked for NaN/infinity before use (a fault latches, see `safety`);
+//! 2. `dt` is the robot-time difference, or the nominal period when it is not in
+//!    `(0, 10 period]`;
+//! 3. the estimator advances (`theta_C`, `thetadot_C`, image weight, contact, stale); out of
+//!    contact its geometric target is the potential contact point from the surface set;
+//! 4. the tare sees the raw wrench and the image contact state (frozen while the stream is
+//!    stale); the tared wrench is low-pass filtered, watched (force watchdog) and bounded;
+//! 5. the contact frame (G1–G3) and the law (C1–C8) give torques; the safety layer clamps and
+//!    rate-limits them.
+//!
+//! In the baseline mode `theta_C = 0`, `thetadot_C = 0` and the tare keeps its initial offset.
 
 use crate::angle::column_to_angle;
-use crate::config::{Localizer, Params};
+use crate::config::{Localizer, Mode, Params};
 use crate::contact::ContactDetector;
 use crate::error::Error;
+use crate::estimator::{Estimator, ThetaEstimate};
 use crate::fit::{FitParams, fit_parabola};
 use crate::frame::{ColumnProfile, FrameView, Pixel};
+use crate::geometry::{arc_velocity, contact_pose};
+use crate::law::{Gains, LawInput, impedance};
 use crate::record::{Localization, Measurement};
+use crate::safety::{Fault, Safety};
+use crate::surface::Surface;
+use crate::tare::{Tare, TarePhase};
+use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
 
 /// Frame side of the controller: turns B-mode frames into [`Measurement`]s (P1–P2, L1–L5).
 /// Owns the contact-state machine of its stream; runs on any thread.
@@ -79,15 +107,327 @@ impl FrameProcessor {
     }
 }
 
-/// The loop side (being written).
-#[derive(Debug)]
-pub struct Controller;
-/// Robot input (being written).
-#[derive(Debug)]
-pub struct RobotInput;
-/// Reference (being written).
-#[derive(Debug)]
-pub struct Reference;
-/// Step output (being written).
-#[derive(Debug)]
-pub struct StepOutput;
+/// Capacity of the measurement hand-off (holds `MEASUREMENT_QUEUE - 1` items).
+pub const MEASUREMENT_QUEUE: usize = 8;
+
+/// The lock-free single-producer single-consumer hand-off from the frame thread to the loop.
+/// Split it with `heapless::spsc::Queue::split`; a full queue hands the measurement back to
+/// the producer (the loop drains it every cycle, so this means the loop is not running).
+pub type MeasurementQueue = heapless::spsc::Queue<Measurement, MEASUREMENT_QUEUE>;
+
+/// Loop side of the hand-off.
+pub type MeasurementConsumer<'a> = heapless::spsc::Consumer<'a, Measurement>;
+
+/// Robot state for one cycle, all in the base frame O.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotInput {
+    /// Robot time, s (monotonic).
+    pub t: f64,
+    /// Joint positions, rad.
+    pub q: Vec7,
+    /// Joint velocities, rad/s.
+    pub dq: Vec7,
+    /// Flange/end-effector E position `p_E`, m.
+    pub o_p_e: Vec3,
+    /// Flange/end-effector E orientation `R_E`.
+    pub o_r_e: Mat3,
+    /// Zero Jacobian of E (6x7, linear rows first).
+    pub j_e: Jac,
+    /// Raw external wrench `O_F_ext_hat_K` with K = E: the wrench the robot applies to the
+    /// environment, `[f; m]`, N and N m, referred to the E origin, expressed in O.
+    pub o_f_ext: Vec6,
+    /// Coriolis torques from the robot model, N m.
+    pub coriolis: Vec7,
+}
+
+/// What the loop should do this cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference {
+    /// Desired contact point `p_d`, O, m.
+    pub o_p_d: Vec3,
+    /// Desired orientation of E `R_d`, O.
+    pub o_r_d: Mat3,
+    /// Desired twist `[v_d; w_d]`, O, m/s and rad/s.
+    pub o_twist_d: Vec6,
+}
+
+impl Reference {
+    /// Hold a pose: `p_d`, `R_d`, zero twist.
+    #[must_use]
+    pub fn hold(o_p_d: Vec3, o_r_d: Mat3) -> Self {
+        Self { o_p_d, o_r_d, o_twist_d: Vec6::zeros() }
+    }
+}
+
+/// Per-cycle diagnostics, alongside the torques.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Diagnostics {
+    /// Robot time of the cycle, s.
+    pub t: f64,
+    /// `theta_C` used by the law, rad.
+    pub theta: f64,
+    /// `thetadot_C` used by the law, rad/s.
+    pub theta_dot: f64,
+    /// Estimator output (image weight, contact, stale).
+    pub estimate: ThetaEstimate,
+    /// Contact point `p_C`, O, m.
+    pub o_p_c: Vec3,
+    /// Position error `x_p`, m.
+    pub x_p: Vec3,
+    /// Orientation error `x_R`, rad.
+    pub x_r: Vec3,
+    /// Tared, filtered wrench at E, O, N and N m.
+    pub o_f_tared: Vec6,
+    /// Current tare offset, N and N m.
+    pub tare_offset: Vec6,
+    /// Tare phase.
+    pub tare_phase: TarePhase,
+    /// Latched fault.
+    pub fault: Option<Fault>,
+    /// Measurements accepted since start.
+    pub measurements: u32,
+}
+
+/// Torques and diagnostics of one cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput {
+    /// Joint torque command without gravity (the FR3 adds gravity itself), N m. Always finite
+    /// and within the safety limits.
+    pub tau: Vec7,
+    /// Diagnostics.
+    pub diag: Diagnostics,
+}
+
+/// The loop side of the method, with a surface point set of capacity `S` for the potential
+/// contact point.
+#[derive(Clone, Debug)]
+pub struct Controller<const S: usize = 1024> {
+    params: Params,
+    gains: Gains,
+    estimator: Estimator,
+    tare: Tare,
+    safety: Safety,
+    surface: Surface<S>,
+    f_filtered: Vec6,
+    t_prev: f64,
+    measurements: u32,
+}
+
+impl<const S: usize> Controller<S> {
+    /// A controller for validated parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] from [`Params::validate`].
+    pub fn new(params: &Params) -> Result<Self, Error> {
+        params.validate()?;
+        Ok(Self {
+            params: *params,
+            gains: Gains::new(&params.law),
+            estimator: Estimator::new(),
+            tare: Tare::new(&params.tare),
+            safety: Safety::new(),
+            surface: Surface::new(),
+            f_filtered: Vec6::zeros(),
+            t_prev: f64::NAN,
+            measurements: 0,
+        })
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// A frame processor with the same parameters (for the image thread).
+    #[must_use]
+    pub fn frame_processor(&self) -> FrameProcessor {
+        FrameProcessor::new(&self.params)
+    }
+
+    /// The surface point set for the potential contact point (O, m); fill it before the loop.
+    pub fn surface_mut(&mut self) -> &mut Surface<S> {
+        &mut self.surface
+    }
+
+    /// The surface point set.
+    #[must_use]
+    pub fn surface(&self) -> &Surface<S> {
+        &self.surface
+    }
+
+    /// The latched fault, if any.
+    #[must_use]
+    pub fn fault(&self) -> Option<Fault> {
+        self.safety.fault()
+    }
+
+    /// Clears a latched fault (the host decides when that is safe).
+    pub fn reset_fault(&mut self) {
+        self.safety.reset();
+    }
+
+    /// Hands one measurement to the estimator (when not using the queue).
+    pub fn accept(&mut self, m: &Measurement) {
+        self.estimator.on_measurement(m);
+        self.measurements = self.measurements.wrapping_add(1);
+    }
+
+    /// Drains the hand-off queue, then runs [`Controller::step`].
+    pub fn step_draining(
+        &mut self,
+        queue: &mut MeasurementConsumer<'_>,
+        input: &RobotInput,
+        reference: &Reference,
+    ) -> StepOutput {
+        while let Some(m) = queue.dequeue() {
+            self.accept(&m);
+        }
+        self.step(input, reference)
+    }
+
+    /// One 1 kHz cycle; see the module docs for its stages.
+    pub fn step(&mut self, input: &RobotInput, reference: &Reference) -> StepOutput {
+        let p = self.params;
+        if !input_finite(input) {
+            self.safety.trip(Fault::NonFiniteInput);
+        }
+        if !(all_finite(&reference.o_p_d) && all_finite(&reference.o_r_d) && all_finite(&reference.o_twist_d))
+        {
+            self.safety.trip(Fault::NonFiniteReference);
+        }
+        if self.safety.fault().is_some() {
+            return self.faulted(input.t);
+        }
+
+        let dt = {
+            let d = input.t - self.t_prev;
+            if d > 0.0 && d <= 10.0 * p.safety.period { d } else { p.safety.period }
+        };
+        self.t_prev = input.t;
+        let half_span = 0.5 * p.probe.span;
+
+        // Estimator, with the potential contact point as the geometric target.
+        let theta_geo = if p.law.mode == Mode::Proposed && !self.surface.is_empty() {
+            let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
+            self.surface
+                .potential_contact(&o_c_p, &input.o_r_e, p.estimator.surface_k, p.probe.span)
+                .map(|pc| pc.theta)
+        } else {
+            None
+        };
+        let estimate = self.estimator.update(&p.estimator, input.t, dt, theta_geo, half_span);
+        let (theta, theta_dot) = match p.law.mode {
+            Mode::Proposed => (estimate.theta, estimate.theta_dot),
+            Mode::Baseline => (0.0, 0.0),
+        };
+
+        // Tare, filter, watchdog, bound.
+        let offset = match p.law.mode {
+            Mode::Proposed if !estimate.stale => {
+                self.tare.update(&p.tare, &input.o_f_ext, estimate.contact, input.t)
+            }
+            Mode::Proposed => self.tare.offset(),
+            Mode::Baseline => Vec6::from(p.tare.initial),
+        };
+        let tared = input.o_f_ext - offset;
+        let alpha = {
+            let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
+            dt / (dt + tc)
+        };
+        self.f_filtered += (tared - self.f_filtered) * alpha;
+        if self.f_filtered.fixed_rows::<3>(0).norm() > p.safety.force_max {
+            self.safety.trip(Fault::ForceLimit);
+            return self.faulted(input.t);
+        }
+        let f_ff = if p.law.wrench_feedforward {
+            bound_wrench(&self.f_filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
+        } else {
+            Vec6::zeros()
+        };
+
+        // Geometry (G1–G3) and the law (C1–C8).
+        let (o_p_c, _o_r_c) = contact_pose(&p.probe, &input.o_p_e, &input.o_r_e, theta);
+        let o_v_theta = arc_velocity(&p.probe, &input.o_r_e, theta, theta_dot);
+        let law = impedance(
+            &self.gains,
+            &LawInput {
+                o_p_e: &input.o_p_e,
+                o_r_e: &input.o_r_e,
+                o_p_c: &o_p_c,
+                o_v_theta: &o_v_theta,
+                j_e: &input.j_e,
+                q: &input.q,
+                dq: &input.dq,
+                coriolis: &input.coriolis,
+                o_p_d: &reference.o_p_d,
+                o_r_d: &reference.o_r_d,
+                o_twist_d: &reference.o_twist_d,
+                o_f_e: &f_ff,
+            },
+        );
+        let tau = self.safety.limit(&p.safety, &law.tau);
+        StepOutput {
+            tau,
+            diag: Diagnostics {
+                t: input.t,
+                theta,
+                theta_dot,
+                estimate,
+                o_p_c,
+                x_p: law.x_p,
+                x_r: law.x_r,
+                o_f_tared: self.f_filtered,
+                tare_offset: offset,
+                tare_phase: self.tare.phase(),
+                fault: self.safety.fault(),
+                measurements: self.measurements,
+            },
+        }
+    }
+
+    /// Output in a latched fault: the previous torque ramped to zero at the rate limit.
+    fn faulted(&mut self, t: f64) -> StepOutput {
+        let tau = self.safety.limit(&self.params.safety, &Vec7::zeros());
+        StepOutput {
+            tau,
+            diag: Diagnostics {
+                t: if t.is_finite() { t } else { 0.0 },
+                theta: 0.0,
+                theta_dot: 0.0,
+                estimate: ThetaEstimate { stale: true, ..ThetaEstimate::default() },
+                o_p_c: Vec3::zeros(),
+                x_p: Vec3::zeros(),
+                x_r: Vec3::zeros(),
+                o_f_tared: if all_finite(&self.f_filtered) { self.f_filtered } else { Vec6::zeros() },
+                tare_offset: self.tare.offset(),
+                tare_phase: self.tare.phase(),
+                fault: self.safety.fault(),
+                measurements: self.measurements,
+            },
+        }
+    }
+}
+
+fn input_finite(i: &RobotInput) -> bool {
+    i.t.is_finite()
+        && all_finite(&i.q)
+        && all_finite(&i.dq)
+        && all_finite(&i.o_p_e)
+        && all_finite(&i.o_r_e)
+        && all_finite(&i.j_e)
+        && all_finite(&i.o_f_ext)
+        && all_finite(&i.coriolis)
+}
+
+/// Scales the force and moment parts of a wrench down to the given magnitudes.
+fn bound_wrench(w: &Vec6, f_max: f64, m_max: f64) -> Vec6 {
+    let f = w.fixed_rows::<3>(0).into_owned();
+    let m = w.fixed_rows::<3>(3).into_owned();
+    let scale = |v: Vec3, max: f64| {
+        let n = v.norm();
+        if n > max && n > 0.0 { v * (max / n) } else { v }
+    };
+    let (f, m) = (scale(f, f_max), scale(m, m_max));
+    Vec6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+}

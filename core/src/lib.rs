@@ -53,4 +53,4 @@ pub use config::Params;
 pub use controller::{Controller, FrameProcessor, Reference, RobotInput, StepOutput};
 pub use error::Error;
 pub use frame::{FrameView, Layout};
-pub use record::Measurement;
+pub use record::{Measurement, Telemetry};

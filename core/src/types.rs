@@ -21,3 +21,10 @@ pub type Jac = nalgebra::SMatrix<f64, 6, 7>;
 pub fn all_finite<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())
 }
+
+/// `v` limited to `[lo, hi]`; unlike `f64::clamp` it never panics (bad bounds are applied
+/// in order: first `lo`, then `hi`). A NaN `v` gives `lo` (or `hi` if that is smaller).
+#[must_use]
+pub fn clampf(v: f64, lo: f64, hi: f64) -> f64 {
+    v.max(lo).min(hi)
+}
