@@ -141,14 +141,16 @@ impl<const CAP: usize> Surface<CAP> {
         }) * inv;
         let to_centre = o_c_p - centroid;
         let (vals, vecs) = sym3_eigen(&cov);
+        // Variances below (1 nm)^2 count as zero: coincident points or a line.
+        const TINY: f64 = 1e-18;
         let scale = vals[2].max(0.0);
-        let o_p_pi = if scale > 0.0 && vals[1] > 1e-12 * scale {
+        let o_p_pi = if scale > TINY && vals[1] > (1e-12 * scale).max(TINY) {
             let mut normal = vecs.column(0).into_owned();
             if normal.dot(&to_centre) < 0.0 {
                 normal = -normal;
             }
             o_c_p - normal * normal.dot(&to_centre)
-        } else if scale > 0.0 {
+        } else if scale > TINY {
             // Collinear: the nearest point of the principal line.
             let dir = vecs.column(2).into_owned();
             centroid + dir * dir.dot(&to_centre)

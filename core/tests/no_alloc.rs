@@ -1,0 +1,112 @@
+//! Zero heap allocations across frame processing and 10,000 `step` calls, counted by a global
+//! allocator that counts only on the test's own thread. (Installing an allocator is the one
+//! place the project needs `unsafe`; the library itself forbids it.)
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
+use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+use contactus_core::{Controller, FrameView, Layout, Params};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; it only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: AllocLayout) -> *mut u8 {
+        if ARMED.with(|a| a.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: AllocLayout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: AllocLayout, new_size: usize) -> *mut u8 {
+        if ARMED.with(|a| a.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    let before = ALLOCS.load(Ordering::Relaxed);
+    ARMED.with(|a| a.set(true));
+    let r = f();
+    ARMED.with(|a| a.set(false));
+    (r, ALLOCS.load(Ordering::Relaxed) - before)
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let (_, n) = counted(|| std::hint::black_box(vec![1u8; 10]));
+    assert!(n >= 1);
+}
+
+#[test]
+fn frame_processing_and_ten_thousand_steps_allocate_nothing() {
+    let params = Params::paper();
+    let mut ctrl: Box<Controller<256>> = Box::new(Controller::new(&params).unwrap());
+    for i in 0..100 {
+        let (x, y) = ((i % 10) as f64 * 0.01, (i / 10) as f64 * 0.01);
+        ctrl.surface_mut().push([0.3 + x - 0.05, y - 0.05, 0.0]).unwrap();
+    }
+    let mut queue = MeasurementQueue::new();
+    let (mut producer, mut consumer) = queue.split();
+    let mut fp = ctrl.frame_processor();
+    // Synthetic 512 x 128 frames: a bright band whose centre moves, and dark frames.
+    let frames: Vec<Vec<u8>> = (0..8)
+        .map(|k| {
+            let centre = 30 + 10 * k;
+            let mut f = vec![3u8; 512 * 128];
+            for m in 0..512 {
+                for j in 0..128 {
+                    if k > 0 && (j as i32 - centre as i32).abs() < 25 {
+                        f[m * 128 + j] = 60 + ((m * 7 + j * 13) % 40) as u8;
+                    }
+                }
+            }
+            f
+        })
+        .collect();
+    let views: Vec<FrameView<'_, u8>> =
+        frames.iter().map(|f| FrameView::new(f, 512, 128, Layout::RowMajor).unwrap()).collect();
+    let mut ref_ = Reference::hold(Vec3::new(0.3, 0.0, 0.0), Mat3::identity());
+    let (torque_sum, n) = counted(|| {
+        let mut acc = 0.0;
+        for i in 0..10_000usize {
+            let t = i as f64 * 1e-3;
+            if i % 111 == 0 {
+                let m = fp.process(&views[(i / 111) % views.len()], t).unwrap();
+                let _ = producer.enqueue(m);
+            }
+            let s = (t * 3.0).sin();
+            let input = RobotInput {
+                t,
+                q: Vec7::repeat(0.1 * s),
+                dq: Vec7::repeat(0.01),
+                o_p_e: Vec3::new(0.3, 0.001 * s, 0.05),
+                o_r_e: contactus_core::geometry::rot_x(0.2 * s),
+                j_e: Jac::from_fn(|r, c| ((r * 7 + c) as f64 * 0.37).sin()),
+                o_f_ext: Vec6::new(0.0, 0.0, -5.0 - 5.0 * s, 0.0, 0.1, 0.0),
+                coriolis: Vec7::repeat(0.01),
+            };
+            ref_.o_p_d.y = 0.002 * s;
+            let out = ctrl.step_draining(&mut consumer, &input, &ref_);
+            acc += out.tau.sum();
+        }
+        acc
+    });
+    assert!(torque_sum.is_finite());
+    assert_eq!(n, 0, "allocations in the loop");
+}

@@ -1,0 +1,70 @@
+//! The records' postcard bytes are exactly those written in docs/records.md.
+
+use contactus_core::record::{Localization, Measurement, Telemetry, encode_measurement, encode_telemetry};
+use contactus_core::safety::Fault;
+
+#[test]
+fn measurement_bytes_match_the_spec() {
+    let m = Measurement {
+        t: 1.5,
+        seq: 300,
+        peak: 12844.0,
+        contact: true,
+        loc: Some(Localization { a: 0.75, b: 56.5, residual: 0.125, valid: 100, theta: -0.0625 }),
+    };
+    let mut buf = [0u8; contactus_core::record::MEASUREMENT_MAX_BYTES];
+    let bytes = encode_measurement(&m, &mut buf).unwrap().to_vec();
+    let expected: Vec<u8> = [
+        &[0, 0, 0, 0, 0, 0, 0xF8, 0x3F][..],
+        &[0xAC, 0x02],
+        &[0, 0, 0, 0, 0, 0x16, 0xC9, 0x40],
+        &[0x01, 0x01],
+        &[0, 0, 0, 0, 0, 0, 0xE8, 0x3F],
+        &[0, 0, 0, 0, 0, 0x40, 0x4C, 0x40],
+        &[0, 0, 0, 0, 0, 0, 0xC0, 0x3F],
+        &[0x64],
+        &[0, 0, 0, 0, 0, 0, 0xB0, 0xBF],
+    ]
+    .concat();
+    assert_eq!(bytes.len(), 53);
+    assert_eq!(bytes, expected);
+    let back: Measurement = postcard::from_bytes(&bytes).unwrap();
+    assert_eq!(back, m);
+
+    let off = Measurement { contact: false, loc: None, ..m };
+    let bytes = encode_measurement(&off, &mut buf).unwrap().to_vec();
+    assert_eq!(&bytes[bytes.len() - 2..], &[0, 0]);
+    assert_eq!(bytes.len(), 8 + 2 + 8 + 2);
+}
+
+#[test]
+fn telemetry_bytes_match_the_spec() {
+    let mut tau = [0.0; 7];
+    tau[6] = -0.0625;
+    let t = Telemetry {
+        t: 1.5,
+        theta: 0.0,
+        theta_dot: 0.0,
+        weight: 0.0,
+        contact: true,
+        stale: false,
+        o_p_c: [0.0; 3],
+        x_p: [0.0; 3],
+        x_r: [0.0; 3],
+        o_f_tared: [0.0; 6],
+        tau,
+        fault: Some(Fault::ForceLimit),
+    };
+    let mut buf = [0u8; contactus_core::record::TELEMETRY_MAX_BYTES];
+    let bytes = encode_telemetry(&t, &mut buf).unwrap().to_vec();
+    let mut expected = vec![0, 0, 0, 0, 0, 0, 0xF8, 0x3F];
+    expected.extend([0u8; 24]);
+    expected.extend([1, 0]);
+    expected.extend([0u8; 168]);
+    expected.extend([0, 0, 0, 0, 0, 0, 0xB0, 0xBF]);
+    expected.extend([1, 3]);
+    assert_eq!(bytes.len(), 212);
+    assert_eq!(bytes, expected);
+    let none = Telemetry { fault: None, ..t };
+    assert_eq!(encode_telemetry(&none, &mut buf).unwrap().len(), 211);
+}
