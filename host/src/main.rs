@@ -1,1 +1,35 @@
-fn main() {}
+//! `contactus`: the command line of the contact-aware ultrasound controller.
+//!
+//! `host` owns the world (files, sockets, threads, clocks); the method itself lives in
+//! `contactus-core`. Subcommands live in [`cmd`], one module each; image files are read by
+//! [`image_io`].
+#![forbid(unsafe_code)]
+
+mod cmd;
+mod image_io;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Contact-aware impedance control for robot-assisted ultrasound.
+#[derive(Debug, Parser)]
+#[command(name = "contactus", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Contact state, column-profile peak and contact angle of B-mode frame files.
+    #[command(long_about = cmd::frame::LONG_ABOUT)]
+    Frame(cmd::frame::FrameArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Frame(args) => cmd::frame::run(&args),
+    }
+}

@@ -1,0 +1,374 @@
+//! `contactus frame`: contact state (method.md §2, P1–P2) and contact localisation (§3,
+//! L1–L5) of B-mode frame files, one result line per file.
+//!
+//! Each file is an independent frame: it gets a fresh [`FrameProcessor`] (out of contact,
+//! no hysteresis or debounce history) at `t = 0`, so "contact" means `A_c > mu_c` for that
+//! frame alone. A file that cannot be read or processed produces one `error: <file>: <reason>`
+//! line on stderr and the other files are still processed; the exit status is then 1.
+
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+use contactus_core::config::{PARAMS, ParamId};
+use contactus_core::{FrameProcessor, FrameView, Layout, Measurement, Params};
+use serde::Serialize;
+
+use super::{EXIT_FAILURE, EXIT_USAGE};
+use crate::image_io::{
+    Endian, Frame, ImageError, Pixels, RawSpec, decode_image, decode_raw, read_image_file, read_raw_file,
+};
+
+/// Long help of `contactus frame`.
+pub const LONG_ABOUT: &str = "\
+Contact state, column-profile peak and contact angle of B-mode frame files.
+
+A frame has M rows (axial samples, depth) and N columns (scan lines, at most 256). Input
+formats, detected by signature:
+  PGM  binary P5; maxval <= 255: 8-bit samples, maxval > 255: 16-bit big-endian samples.
+       Width = N scan lines, height = M samples, row-major.
+  PNG  8- or 16-bit greyscale (no colour, palette or alpha), row-major.
+  raw  with --raw WxH:TYPE: W columns by H rows of TYPE (u8, u16, f32) in the --endian byte
+       order and the --layout storage order; the file must be exactly W*H*size bytes.
+--layout and --endian apply to raw frames only and are usage errors without --raw (PGM and
+PNG rasters are always row-major with a fixed byte order). Pixel values are used as stored
+(maxval does not rescale them), so --mu-c is in stored-pixel-sum units.
+
+Each file is processed on its own: a fresh frame processor, out of contact, at t = 0. A
+file that fails prints one 'error: <file>: <reason>' line on stderr; the other files are
+still processed.
+
+Exit status: 0 all files processed, 1 some file failed, 2 usage error or parameter out of
+range.";
+
+/// Storage order of a raw frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LayoutArg {
+    /// M rows of N pixels.
+    Row,
+    /// N scan lines of M samples.
+    Scanline,
+}
+
+impl From<LayoutArg> for Layout {
+    fn from(l: LayoutArg) -> Self {
+        match l {
+            LayoutArg::Row => Layout::RowMajor,
+            LayoutArg::Scanline => Layout::ScanLineMajor,
+        }
+    }
+}
+
+/// Arguments of `contactus frame`.
+#[derive(Debug, Args)]
+pub struct FrameArgs {
+    /// Print one JSON object per file and line instead of the human-readable line.
+    #[arg(long)]
+    pub json: bool,
+    /// Read every FILE as a raw frame of W columns (scan lines) by H rows (samples), pixel
+    /// TYPE u8, u16 or f32.
+    #[arg(long, value_name = "WxH:TYPE")]
+    pub raw: Option<RawSpec>,
+    /// Byte order of raw u16/f32 pixels [default: little]. Needs --raw.
+    #[arg(long, value_enum, requires = "raw")]
+    pub endian: Option<Endian>,
+    /// Storage order of raw frames [default: row]. Needs --raw.
+    #[arg(long, value_enum, requires = "raw")]
+    pub layout: Option<LayoutArg>,
+    /// Contact threshold mu_c on the column-sum peak A_c, stored-pixel-sum units; sets the
+    /// leave threshold too (no hysteresis) [default: 2000, the paper's].
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    pub mu_c: Option<f64>,
+    /// Probe arc span Psi_p, degrees [default: 48, the paper's].
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub psi_deg: Option<f64>,
+    /// Mounting direction: 1 if column N-1 lies at positive theta_C, -1 if column 0 does
+    /// [default: 1].
+    #[arg(long, value_name = "1|-1", value_parser = parse_direction, allow_negative_numbers = true)]
+    pub direction: Option<f64>,
+    /// Frame files (PGM, PNG, or raw with --raw).
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+}
+
+fn parse_direction(s: &str) -> Result<f64, String> {
+    match s {
+        "1" | "+1" => Ok(1.0),
+        "-1" => Ok(-1.0),
+        _ => Err(format!("'{s}' is not a direction; expected 1 or -1")),
+    }
+}
+
+/// The core parameters for these arguments: the paper preset with the flags applied, validated.
+fn params_from(args: &FrameArgs) -> Result<Params, String> {
+    let mut p = Params::paper();
+    if let Some(mu) = args.mu_c {
+        p.image.mu_c = mu;
+        p.image.mu_leave = mu;
+    }
+    if let Some(psi) = args.psi_deg {
+        p.probe.span = psi.to_radians();
+    }
+    if let Some(d) = args.direction {
+        p.image.direction = d;
+    }
+    p.validate().map_err(|e| match e {
+        contactus_core::Error::InvalidParameter(id) => describe_invalid(id, args, e),
+        other => format!("invalid parameters: {other}"),
+    })?;
+    Ok(p)
+}
+
+fn describe_invalid(id: ParamId, args: &FrameArgs, e: contactus_core::Error) -> String {
+    let Some(spec) = PARAMS.iter().find(|s| s.id == id) else {
+        return format!("invalid parameters: {e}");
+    };
+    let flag = match id {
+        ParamId::ImageMuC | ParamId::ImageMuLeave => args.mu_c.map(|v| format!("--mu-c {v}")),
+        ParamId::ProbeSpan => args.psi_deg.map(|v| format!("--psi-deg {v}")),
+        ParamId::ImageDirection => args.direction.map(|v| format!("--direction {v}")),
+        _ => None,
+    };
+    let range = if id == ParamId::ProbeSpan {
+        format!("{:.4} to {:.4} deg", spec.min.to_degrees(), spec.max.to_degrees())
+    } else {
+        format!("{} to {} {}", short(spec.min), short(spec.max), spec.unit)
+    };
+    match flag {
+        Some(flag) => format!("invalid {flag}: {e} (allowed: finite, {range})"),
+        None => format!("invalid parameters: {e} (allowed: finite, {range})"),
+    }
+}
+
+/// A range bound, in exponent notation when large.
+fn short(v: f64) -> String {
+    if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v}") }
+}
+
+/// Why one file produced no result.
+#[derive(Debug, thiserror::Error)]
+enum FileError {
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    #[error("frame rejected: {0}")]
+    Core(#[from] contactus_core::Error),
+}
+
+/// How the files are to be read.
+#[derive(Debug, Clone, Copy)]
+enum Source {
+    /// PGM or PNG, by signature.
+    Image,
+    /// Raw frames.
+    Raw { spec: RawSpec, endian: Endian, layout: Layout },
+}
+
+/// One line of output (the JSON keys, in this order).
+#[derive(Debug, Serialize)]
+struct Report {
+    file: String,
+    format: &'static str,
+    rows: usize,
+    cols: usize,
+    peak: f64,
+    contact: bool,
+    a: Option<f64>,
+    b: Option<f64>,
+    theta_deg: Option<f64>,
+    residual: Option<f64>,
+    valid: Option<u16>,
+}
+
+impl Report {
+    fn new(path: &Path, frame: &Frame<'_>, m: &Measurement) -> Self {
+        let loc = m.loc.filter(|_| m.contact);
+        Self {
+            file: path.display().to_string(),
+            format: frame.format.name(),
+            rows: frame.rows,
+            cols: frame.cols,
+            peak: m.peak,
+            contact: m.contact,
+            a: loc.map(|l| l.a),
+            b: loc.map(|l| l.b),
+            theta_deg: loc.map(|l| l.theta.to_degrees()),
+            residual: loc.map(|l| l.residual),
+            valid: loc.map(|l| l.valid),
+        }
+    }
+
+    fn human(&self) -> String {
+        let mut s = format!("{}: ", self.file);
+        match (self.contact, self.a, self.b, self.theta_deg) {
+            (false, ..) => s.push_str(&format!("no contact  peak {}", self.peak)),
+            (true, Some(a), Some(b), Some(theta)) => s.push_str(&format!(
+                "contact  peak {}  theta_C {theta:+.2} deg  b {b:.2}  a {a:.3}",
+                self.peak
+            )),
+            (true, ..) => s.push_str(&format!("contact  peak {}  (no localisation)", self.peak)),
+        }
+        if let (Some(residual), Some(valid)) = (self.residual, self.valid) {
+            s.push_str(&format!("  residual {residual:.3e}  valid {valid}"));
+        }
+        s.push_str(&format!("  [{}x{} {}]", self.rows, self.cols, self.format));
+        s
+    }
+}
+
+fn measure(frame: &Frame<'_>, params: &Params) -> Result<Measurement, contactus_core::Error> {
+    // Files are independent frames: a fresh processor each, at t = 0.
+    let mut processor = FrameProcessor::new(params);
+    let (rows, cols, layout) = (frame.rows, frame.cols, frame.layout);
+    match &frame.pixels {
+        Pixels::U8(d) => processor.process(&FrameView::new(d, rows, cols, layout)?, 0.0),
+        Pixels::U16(d) => processor.process(&FrameView::new(d, rows, cols, layout)?, 0.0),
+        Pixels::F32(d) => processor.process(&FrameView::new(d, rows, cols, layout)?, 0.0),
+    }
+}
+
+fn analyse(path: &Path, source: Source, params: &Params) -> Result<Report, FileError> {
+    let (bytes, frame);
+    match source {
+        Source::Image => {
+            bytes = read_image_file(path)?;
+            frame = decode_image(&bytes)?;
+        }
+        Source::Raw { spec, endian, layout } => {
+            bytes = read_raw_file(path, spec)?;
+            frame = decode_raw(&bytes, spec, endian, layout)?;
+        }
+    }
+    let m = measure(&frame, params)?;
+    Ok(Report::new(path, &frame, &m))
+}
+
+/// Makes a message fit on its line.
+fn one_line(s: &str) -> String {
+    s.replace(['\n', '\r'], " ")
+}
+
+/// Runs `contactus frame`.
+pub fn run(args: &FrameArgs) -> ExitCode {
+    let mut stderr = io::stderr().lock();
+    let params = match params_from(args) {
+        Ok(p) => p,
+        Err(msg) => {
+            let _ = writeln!(stderr, "error: {}", one_line(&msg));
+            return ExitCode::from(EXIT_USAGE);
+        }
+    };
+    let source = match args.raw {
+        None => Source::Image,
+        Some(spec) => Source::Raw {
+            spec,
+            endian: args.endian.unwrap_or_default(),
+            layout: args.layout.map_or(Layout::RowMajor, Layout::from),
+        },
+    };
+    let mut stdout = io::stdout().lock();
+    let mut failed = false;
+    for path in &args.files {
+        match analyse(path, source, &params) {
+            Ok(report) => {
+                let line = if args.json {
+                    serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+                } else {
+                    report.human()
+                };
+                if let Err(e) = writeln!(stdout, "{line}") {
+                    // A closed pipe (`| head`) ends the run quietly; anything else is reported.
+                    if e.kind() != io::ErrorKind::BrokenPipe {
+                        let _ = writeln!(stderr, "error: writing output: {e}");
+                    }
+                    return ExitCode::from(EXIT_FAILURE);
+                }
+            }
+            Err(e) => {
+                failed = true;
+                let _ = stdout.flush();
+                let _ = writeln!(stderr, "error: {}: {}", path.display(), one_line(&e.to_string()));
+            }
+        }
+    }
+    if stdout.flush().is_err() {
+        return ExitCode::from(EXIT_FAILURE);
+    }
+    if failed { ExitCode::from(EXIT_FAILURE) } else { ExitCode::SUCCESS }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        args: FrameArgs,
+    }
+
+    fn parse(argv: &[&str]) -> Result<FrameArgs, clap::Error> {
+        Wrap::try_parse_from(std::iter::once("frame").chain(argv.iter().copied())).map(|w| w.args)
+    }
+
+    #[test]
+    fn flags_set_the_paper_parameters_they_name() {
+        let args = parse(&["--mu-c", "500", "--psi-deg", "60", "--direction", "-1", "f.pgm"]).unwrap();
+        let p = params_from(&args).unwrap();
+        assert_eq!((p.image.mu_c, p.image.mu_leave), (500.0, 500.0));
+        assert!((p.probe.span - 60f64.to_radians()).abs() < 1e-15);
+        assert_eq!(p.image.direction, -1.0);
+        let defaults = params_from(&parse(&["f.pgm"]).unwrap()).unwrap();
+        assert_eq!(defaults, Params::paper());
+    }
+
+    #[test]
+    fn out_of_range_parameters_name_the_flag() {
+        for (argv, needle) in [
+            (&["--mu-c", "-1", "f"][..], "--mu-c -1"),
+            (&["--mu-c", "NaN", "f"][..], "--mu-c NaN"),
+            (&["--psi-deg", "0", "f"][..], "--psi-deg 0"),
+            (&["--psi-deg", "inf", "f"][..], "--psi-deg inf"),
+        ] {
+            let err = params_from(&parse(argv).unwrap()).unwrap_err();
+            assert!(err.contains(needle), "{err}");
+        }
+    }
+
+    #[test]
+    fn direction_accepts_only_plus_or_minus_one() {
+        assert_eq!(parse(&["--direction", "-1", "f"]).unwrap().direction, Some(-1.0));
+        assert_eq!(parse(&["--direction=+1", "f"]).unwrap().direction, Some(1.0));
+        assert!(parse(&["--direction", "2", "f"]).is_err());
+        assert!(parse(&["--direction", "0", "f"]).is_err());
+    }
+
+    #[test]
+    fn layout_and_endian_need_raw() {
+        assert!(parse(&["--layout", "scanline", "f.pgm"]).is_err());
+        assert!(parse(&["--endian", "big", "f.pgm"]).is_err());
+        assert!(parse(&["--raw", "4x4:u16", "--endian", "big", "--layout", "scanline", "f"]).is_ok());
+        assert!(parse(&[]).is_err());
+    }
+
+    #[test]
+    fn json_report_has_nulls_out_of_contact() {
+        let frame = Frame {
+            pixels: Pixels::U8(std::borrow::Cow::Borrowed(&[0u8; 4][..])),
+            rows: 2,
+            cols: 2,
+            layout: Layout::RowMajor,
+            format: crate::image_io::Format::Pgm8,
+        };
+        let m = measure(&frame, &Params::paper()).unwrap();
+        let r = Report::new(Path::new("x.pgm"), &frame, &m);
+        let v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
+        assert_eq!(v["contact"], false);
+        assert_eq!(v["peak"], 0.0);
+        for key in ["a", "b", "theta_deg", "residual", "valid"] {
+            assert!(v[key].is_null(), "{key}");
+        }
+        assert!(r.human().starts_with("x.pgm: no contact  peak 0"), "{}", r.human());
+    }
+}

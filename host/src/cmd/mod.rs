@@ -1,0 +1,14 @@
+//! Subcommands of the `contactus` binary, one module each. `main` only dispatches; a new
+//! subcommand (`demo`, `experiment`, `run`, `bench`, `fixtures`) adds a module here with its
+//! `Args` struct and a `run(&Args) -> ExitCode`, and one variant in `main::Command`.
+//!
+//! Exit statuses shared by every subcommand: 0 success, [`EXIT_FAILURE`] when some input
+//! could not be processed (the others still were), [`EXIT_USAGE`] for a usage error (clap's
+//! own status for bad arguments, also used for out-of-range parameters).
+
+pub mod frame;
+
+/// Some input failed; the rest was processed.
+pub const EXIT_FAILURE: u8 = 1;
+/// Usage error: bad arguments or parameters out of range (clap exits with 2 as well).
+pub const EXIT_USAGE: u8 = 2;
