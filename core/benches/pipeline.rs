@@ -1,0 +1,264 @@
+//! Criterion benches of the real-time paths: the frame pipeline (P1–P2, L1–L5) per pixel type
+//! and layout, the fit (L4) alone, the impedance law (C1–C8) alone and the full 1 kHz
+//! `Controller::step`. Everything goes through the public API.
+//!
+//! Inputs vary from call to call (pre-generated sets cycled, `black_box`), so no work can be
+//! hoisted out of the loop. Run (short, on a shared machine):
+//!
+//! ```text
+//! cargo bench -p contactus-core --bench pipeline -- --warm-up-time 1 --measurement-time 3
+//! ```
+//!
+//! See `docs/performance.md` for the numbers and what they mean.
+
+mod support;
+
+use std::hint::black_box;
+
+use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
+use contactus_core::fit::{FitParams, fit_parabola};
+use contactus_core::geometry::{arc_velocity, contact_pose};
+use contactus_core::law::{Gains, LawInput, impedance};
+use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Params};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rand::Rng;
+use support::{COLS, GenPixel, ROWS, RobotSim};
+
+/// Distinct frames cycled by the in-cache benches (at most 1 MiB in all, inside L2).
+const HOT_FRAMES: usize = 4;
+/// MiB of distinct u8 frames cycled by the cold bench: each frame is touched once per pass
+/// over this many bytes, far past L2 (2 MiB per core here). The VM reports a 480 MiB L3, but a
+/// 1 GiB pool measures the same as 64 MiB on this machine, so 64 MiB is the default. Override
+/// with `CONTACTUS_COLD_MIB`.
+const COLD_MIB_DEFAULT: usize = 64;
+
+fn layout_name(l: Layout) -> &'static str {
+    match l {
+        Layout::RowMajor => "row",
+        Layout::ScanLineMajor => "scanline",
+    }
+}
+
+fn bench_frames_of<P: GenPixel>(c: &mut Criterion, type_name: &str) {
+    let params = Params::paper();
+    let mut group = c.benchmark_group("frame_512x128");
+    group.throughput(Throughput::Bytes((ROWS * COLS * size_of::<P>()) as u64));
+    for layout in [Layout::RowMajor, Layout::ScanLineMajor] {
+        let mut r = support::rng(1);
+        let frames: Vec<Vec<P>> = (0..HOT_FRAMES).map(|_| support::frame::<P>(&mut r, layout)).collect();
+        let views: Vec<FrameView<'_, P>> =
+            frames.iter().map(|f| FrameView::new(f, ROWS, COLS, layout).expect("frame")).collect();
+        let mut fp = FrameProcessor::new(&params);
+        // Every frame is in contact, so each timed call runs the fit and the angle mapping.
+        for v in &views {
+            assert!(fp.process(v, 0.0).expect("process").loc.is_some(), "a bench frame is not in contact");
+        }
+        let mut k = 0usize;
+        group.bench_function(BenchmarkId::new(type_name, layout_name(layout)), |b| {
+            b.iter(|| {
+                k = k.wrapping_add(1);
+                let view = &views[k % views.len()];
+                fp.process(black_box(view), black_box(k as f64 * 0.11)).expect("process")
+            });
+        });
+    }
+    group.finish();
+}
+
+/// The column sum (P1) alone, the read floor of the pipeline.
+fn bench_profile(c: &mut Criterion) {
+    let mut group = c.benchmark_group("profile_512x128");
+    group.throughput(Throughput::Bytes((ROWS * COLS) as u64));
+    for layout in [Layout::RowMajor, Layout::ScanLineMajor] {
+        let mut r = support::rng(1);
+        let frames: Vec<Vec<u8>> = (0..HOT_FRAMES).map(|_| support::frame::<u8>(&mut r, layout)).collect();
+        let views: Vec<FrameView<'_, u8>> =
+            frames.iter().map(|f| FrameView::new(f, ROWS, COLS, layout).expect("frame")).collect();
+        let mut k = 0usize;
+        group.bench_function(BenchmarkId::new("u8", layout_name(layout)), |b| {
+            b.iter(|| {
+                k = k.wrapping_add(1);
+                black_box(&views[k % views.len()]).profile().expect("profile")
+            });
+        });
+    }
+    group.finish();
+}
+
+fn bench_frames(c: &mut Criterion) {
+    bench_frames_of::<u8>(c, "u8");
+    bench_frames_of::<u16>(c, "u16");
+    bench_frames_of::<f32>(c, "f32");
+}
+
+fn bench_frame_cold(c: &mut Criterion) {
+    let mib =
+        std::env::var("CONTACTUS_COLD_MIB").ok().and_then(|v| v.parse().ok()).unwrap_or(COLD_MIB_DEFAULT);
+    let count = ((mib << 20) / (ROWS * COLS)).max(2);
+    let params = Params::paper();
+    let mut fp = FrameProcessor::new(&params);
+    // Built on first use, so a filtered-out run does not allocate the pool.
+    let mut pool: Option<Vec<Vec<u8>>> = None;
+    let mut k = 0usize;
+    let mut group = c.benchmark_group("frame_512x128_cold");
+    group.throughput(Throughput::Bytes((ROWS * COLS) as u64));
+    group.bench_function(BenchmarkId::new("u8", format!("row_{mib}MiB")), |b| {
+        let frames = pool.get_or_insert_with(|| {
+            let frames = support::frame_pool_u8(&mut support::rng(2), count);
+            for f in frames.iter().take(8) {
+                let v = FrameView::new(f, ROWS, COLS, Layout::RowMajor).expect("frame");
+                assert!(
+                    fp.process(&v, 0.0).expect("process").loc.is_some(),
+                    "a bench frame is not in contact"
+                );
+            }
+            frames
+        });
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let view = FrameView::new(&frames[k % count], ROWS, COLS, Layout::RowMajor).expect("frame");
+            fp.process(black_box(&view), black_box(k as f64 * 0.11)).expect("process")
+        });
+    });
+    group.finish();
+}
+
+fn bench_fit(c: &mut Criterion) {
+    let mut r = support::rng(3);
+    let profiles: Vec<Vec<f64>> = (0..64)
+        .map(|_| {
+            let f = support::frame::<u8>(&mut r, Layout::RowMajor);
+            let view = FrameView::new(&f, ROWS, COLS, Layout::RowMajor).expect("frame");
+            view.profile().expect("profile").sums().to_vec()
+        })
+        .collect();
+    let mut k = 0usize;
+    c.bench_function("fit/128", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            fit_parabola(black_box(&profiles[k % profiles.len()]), black_box(FitParams::PAPER)).expect("fit")
+        });
+    });
+}
+
+/// Owned inputs of one law evaluation.
+struct LawCase {
+    o_p_e: Vec3,
+    o_r_e: Mat3,
+    o_p_c: Vec3,
+    o_v_theta: Vec3,
+    j_e: Jac,
+    q: Vec7,
+    dq: Vec7,
+    coriolis: Vec7,
+    o_p_d: Vec3,
+    o_r_d: Mat3,
+    o_twist_d: Vec6,
+    o_f_e: Vec6,
+}
+
+fn bench_law(c: &mut Criterion) {
+    let params = Params::paper();
+    let gains = Gains::new(&params.law);
+    let mut r = support::rng(4);
+    let sim = RobotSim::random(&mut r);
+    let cases: Vec<LawCase> = (0..1024)
+        .map(|i| {
+            let input = sim.input(&mut r, i as f64 * 0.0137, i % 2 == 0);
+            let reference = RobotSim::reference(&mut r, &input);
+            let theta = r.random_range(-0.4..0.4);
+            let (o_p_c, _) = contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, theta);
+            LawCase {
+                o_p_e: input.o_p_e,
+                o_r_e: input.o_r_e,
+                o_p_c,
+                o_v_theta: arc_velocity(&params.probe, &input.o_r_e, theta, r.random_range(-1.0..1.0)),
+                j_e: input.j_e,
+                q: input.q,
+                dq: input.dq,
+                coriolis: input.coriolis,
+                o_p_d: reference.o_p_d,
+                o_r_d: reference.o_r_d,
+                o_twist_d: reference.o_twist_d,
+                o_f_e: input.o_f_ext,
+            }
+        })
+        .collect();
+    let mut k = 0usize;
+    c.bench_function("law", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let x = &cases[k % cases.len()];
+            impedance(
+                black_box(&gains),
+                black_box(&LawInput {
+                    o_p_e: &x.o_p_e,
+                    o_r_e: &x.o_r_e,
+                    o_p_c: &x.o_p_c,
+                    o_v_theta: &x.o_v_theta,
+                    j_e: &x.j_e,
+                    q: &x.q,
+                    dq: &x.dq,
+                    coriolis: &x.coriolis,
+                    o_p_d: &x.o_p_d,
+                    o_r_d: &x.o_r_d,
+                    o_twist_d: &x.o_twist_d,
+                    o_f_e: &x.o_f_e,
+                }),
+            )
+        });
+    });
+}
+
+/// `step_draining` at 1 kHz with a ~9 Hz measurement stream through the queue, over a
+/// pre-generated set of robot states; `surface` points for the potential contact point.
+fn bench_step_with(c: &mut Criterion, name: &str, surface: usize) {
+    let params = Params::paper();
+    let mut ctrl: Box<Controller<1024>> = Box::new(Controller::new(&params).expect("params"));
+    let mut r = support::rng(5);
+    for p in support::phantom_points(&mut r, surface) {
+        ctrl.surface_mut().push(p).expect("surface capacity");
+    }
+    let sim = RobotSim::random(&mut r);
+    // Pressing and hovering wrenches alternate; the tare sees both.
+    let mut inputs: Vec<(RobotInput, Reference)> = (0..1024)
+        .map(|i| {
+            let t = i as f64 * 1e-3;
+            let input = sim.input(&mut r, t, i % 2 == 0);
+            let reference = RobotSim::reference(&mut r, &input);
+            (input, reference)
+        })
+        .collect();
+    let measurements: Vec<_> = (0..4096u32).map(|k| support::measurement(&mut r, k, 0.0)).collect();
+    let mut queue = MeasurementQueue::new();
+    let (mut producer, mut consumer) = queue.split();
+    let mut cycle = 0u64;
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            cycle += 1;
+            let t = cycle as f64 * 1e-3;
+            if cycle % 111 == 0 {
+                let k = (cycle / 111) as usize;
+                let mut m = measurements[k % measurements.len()];
+                m.t = t;
+                let _ = producer.enqueue(m);
+            }
+            let slot = &mut inputs[(cycle % 1024) as usize];
+            slot.0.t = t;
+            let (input, reference) = &*slot;
+            ctrl.step_draining(&mut consumer, black_box(input), black_box(reference))
+        });
+    });
+    assert!(ctrl.fault().is_none(), "the generated inputs tripped the safety layer: {:?}", ctrl.fault());
+}
+
+fn bench_step(c: &mut Criterion) {
+    bench_step_with(c, "step/no_surface", 0);
+    bench_step_with(c, "step/surface_100", 100);
+    bench_step_with(c, "step/surface_1000", 1000);
+}
+
+criterion_group!(frames, bench_profile, bench_frames, bench_frame_cold);
+criterion_group!(parts, bench_fit, bench_law, bench_step);
+criterion_main!(frames, parts);
