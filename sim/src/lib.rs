@@ -1,0 +1,15 @@
+//! contactus-sim: a deterministic simulator of the paper's setup — an FR3 holding a convex
+//! probe against a 4 % agar phantom — for the contact-aware impedance controller in
+//! `contactus-core`.
+//!
+//! One module per part of the world:
+//! - [`arm`]: FR3 rigid-body dynamics from the FR3 URDF (franka-rs model), friction, torque
+//!   limits, fixed-step integrator, probe mount.
+//!
+//! Frames and conventions follow `contactus-core` (O base, E end effector = probe mount,
+//! wrenches `[f; m]` in O with the moment about the origin of E, Jacobians 6x7 linear rows
+//! first). Everything random is drawn from seeded `rand_chacha` generators, so a seed fixes a
+//! run bit for bit.
+#![forbid(unsafe_code)]
+
+pub mod arm;
