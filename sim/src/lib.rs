@@ -5,6 +5,8 @@
 //! One module per part of the world:
 //! - [`arm`]: FR3 rigid-body dynamics from the FR3 URDF (franka-rs model), friction, torque
 //!   limits, fixed-step integrator, probe mount.
+//! - [`phantom`]: flat 4 % agar block, Winkler contact over the arc calibrated to 15 N at
+//!   3 mm, damping and friction, per-scan-line penetration and pressure.
 //!
 //! Frames and conventions follow `contactus-core` (O base, E end effector = probe mount,
 //! wrenches `[f; m]` in O with the moment about the origin of E, Jacobians 6x7 linear rows
@@ -13,3 +15,4 @@
 #![forbid(unsafe_code)]
 
 pub mod arm;
+pub mod phantom;
