@@ -7,6 +7,9 @@
 //!   limits, fixed-step integrator, probe mount.
 //! - [`phantom`]: flat 4 % agar block, Winkler contact over the arc calibrated to 15 N at
 //!   3 mm, damping and friction, per-scan-line penetration and pressure.
+//! - [`sensing`]: emulated FR3 `O_F_ext_hat_K` (bias, drift, noise, filter) and a 100 Hz force
+//!   plate.
+//! - [`bmode`]: 512 x 128 u8 B-mode frames from the per-line coupling, and their ~9 Hz stream.
 //!
 //! Frames and conventions follow `contactus-core` (O base, E end effector = probe mount,
 //! wrenches `[f; m]` in O with the moment about the origin of E, Jacobians 6x7 linear rows
@@ -15,4 +18,6 @@
 #![forbid(unsafe_code)]
 
 pub mod arm;
+pub mod bmode;
 pub mod phantom;
+pub mod sensing;
