@@ -133,11 +133,13 @@ fn bench_fit(c: &mut Criterion) {
             view.profile().expect("profile").sums().to_vec()
         })
         .collect();
+    let image = Params::paper().image;
+    let fit_params = FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor };
     let mut k = 0usize;
     c.bench_function("fit/128", |b| {
         b.iter(|| {
             k = k.wrapping_add(1);
-            fit_parabola(black_box(&profiles[k % profiles.len()]), black_box(FitParams::PAPER)).expect("fit")
+            fit_parabola(black_box(&profiles[k % profiles.len()]), black_box(fit_params)).expect("fit")
         });
     });
 }
@@ -238,7 +240,7 @@ fn bench_step_with(c: &mut Criterion, name: &str, surface: usize) {
         b.iter(|| {
             cycle += 1;
             let t = cycle as f64 * 1e-3;
-            if cycle % 111 == 0 {
+            if cycle.is_multiple_of(111) {
                 let k = (cycle / 111) as usize;
                 let mut m = measurements[k % measurements.len()];
                 m.t = t;

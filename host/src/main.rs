@@ -25,11 +25,15 @@ enum Command {
     /// Contact state, column-profile peak and contact angle of B-mode frame files.
     #[command(long_about = cmd::frame::LONG_ABOUT)]
     Frame(cmd::frame::FrameArgs),
+    /// Worst-case timing of frame processing, fit, law and step (build with --release).
+    #[command(long_about = cmd::bench::LONG_ABOUT)]
+    Bench(cmd::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Frame(args) => cmd::frame::run(&args),
+        Command::Bench(args) => cmd::bench::run(&args),
     }
 }

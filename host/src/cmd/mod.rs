@@ -6,6 +6,7 @@
 //! could not be processed (the others still were), [`EXIT_USAGE`] for a usage error (clap's
 //! own status for bad arguments, also used for out-of-range parameters).
 
+pub mod bench;
 pub mod frame;
 
 /// Some input failed; the rest was processed.

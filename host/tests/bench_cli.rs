@@ -1,0 +1,72 @@
+//! `contactus bench` end to end, with small counts so the run is quick: the JSON object has
+//! exactly the documented keys, and every item's numbers are positive and ordered. No timing
+//! thresholds here: timing belongs to the benches and the bench command, not to tests.
+
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const ITEMS: [&str; 5] = ["frame_u8_512x128", "frame_u8_512x128_cold", "fit", "law", "step"];
+const STATS: [&str; 4] = ["median_ns", "p99_ns", "p999_ns", "max_ns"];
+
+fn bench(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_contactus"))
+        .arg("bench")
+        .args(["--frames", "200", "--steps", "2000", "--cold-mib", "4"])
+        .args(args)
+        .output()
+        .expect("run contactus")
+}
+
+#[test]
+fn json_output_has_exactly_the_documented_keys_with_ordered_positive_numbers() {
+    // GIVEN small counts WHEN the bench runs with --json
+    let out = bench(&["--json"]);
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    // THEN stdout is one JSON object ...
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
+    let v: Value = serde_json::from_str(&stdout).unwrap();
+    let obj = v.as_object().unwrap();
+    // ... with the five items, in order, each with the four statistics, in order
+    assert_eq!(obj.len(), ITEMS.len(), "{stdout}");
+    for item in ITEMS {
+        let stats =
+            obj.get(item).and_then(Value::as_object).unwrap_or_else(|| panic!("missing {item}: {stdout}"));
+        assert_eq!(stats.len(), STATS.len(), "{item}: {stdout}");
+        let n: Vec<u64> = STATS
+            .iter()
+            .map(|k| stats.get(*k).and_then(Value::as_u64).unwrap_or_else(|| panic!("{item}.{k}: {stdout}")))
+            .collect();
+        assert!(n[0] > 0, "{item}: median is not positive: {stdout}");
+        assert!(n.windows(2).all(|w| w[0] <= w[1]), "{item}: median <= p99 <= p99.9 <= max fails: {n:?}");
+    }
+    let text = stdout.trim();
+    let positions: Vec<usize> = ITEMS.iter().map(|k| text.find(&format!("\"{k}\"")).unwrap()).collect();
+    assert!(positions.windows(2).all(|w| w[0] < w[1]), "items out of order: {text}");
+}
+
+#[test]
+fn the_table_names_every_item_and_statistic() {
+    let out = bench(&[]);
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    for word in ITEMS.iter().chain(["median", "p99", "p99.9", "max"].iter()) {
+        assert!(stdout.contains(word), "missing {word}: {stdout}");
+    }
+}
+
+#[test]
+fn zero_counts_are_usage_errors() {
+    for flag in ["--frames", "--steps"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_contactus")).args(["bench", flag, "0"]).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag} 0");
+    }
+}
+
+#[test]
+fn help_says_to_build_with_release() {
+    let out = Command::new(env!("CARGO_BIN_EXE_contactus")).args(["bench", "--help"]).output().unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("--release"));
+}
