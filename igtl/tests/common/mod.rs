@@ -31,9 +31,19 @@ pub fn venv_python() -> Option<PathBuf> {
 }
 
 /// Prints the loud skip line used when the pyigtl venv is missing.
+/// Written straight to the process's stderr, so it shows even though the harness captures
+/// `println!` of passing tests. With `CONTACTUS_REQUIRE_PYIGTL=1` (set it in CI) a missing
+/// venv fails the test instead.
 pub fn skip(test: &str) {
-    eprintln!("SKIP: {test}: {}/.venv/bin/python not found; run tools/igtl_venv.sh", workspace().display());
-    println!("SKIP: {test}: .venv/bin/python not found; run tools/igtl_venv.sh");
+    use std::io::Write;
+    if std::env::var_os("CONTACTUS_REQUIRE_PYIGTL").is_some_and(|v| v == "1") {
+        panic!("{test}: CONTACTUS_REQUIRE_PYIGTL=1 but .venv/bin/python is missing; run tools/igtl_venv.sh");
+    }
+    let line = format!(
+        "SKIP: {test}: {}/.venv/bin/python not found; run tools/igtl_venv.sh (pyigtl 0.3.4)\n",
+        workspace().display()
+    );
+    let _ = std::io::stderr().write_all(line.as_bytes());
 }
 
 /// Lowercase hex of `bytes`.
