@@ -2,7 +2,7 @@
 //! and a fixed-step semi-implicit Euler integrator.
 //!
 //! ```text
-//! M(q) qdd = sat(tau_cmd) + J_E(q)^T F_contact - c(q, qd) - tau_f(qd)
+//! (M(q) + A) qdd = sat(tau_cmd) + J_E(q)^T F_contact - c(q, qd) - tau_f(qd)
 //! tau_f,i(qd) = f_c,i tanh(qd_i / v_s,i) + b_i qd_i
 //! ```
 //!
@@ -10,6 +10,12 @@
 //!   `robot/fr3.urdf` (franka-rs 0.4, the same evaluator the real bridge gets from
 //!   `Robot::load_model`). Gravity is absent: the FR3 compensates it itself, as on the real
 //!   robot, so the command `tau_cmd` is the controller's torque without gravity.
+//! - `A = diag(armature)`: the drives' rotor inertia reflected through the gears (`N^2 J_rotor`,
+//!   with gear ratios of order 100 and rotor inertias of order 1e-5 kg m^2), which the URDF's
+//!   link inertias do not contain. Default 0.1 kg m^2 on every joint, the value franka-sim
+//!   1.1.7 and its MJCF of the FR3 use (`robot/README.md` of the shared references). Without
+//!   it the bare wrist (joint 7: 2.5e-4 kg m^2) is so light that no 1 kHz controller with the
+//!   paper's rotational damping could hold it — which the real arm, with its rotors, does.
 //! - `F_contact = [f; m]` is the wrench the environment applies to the probe, in O, with the
 //!   moment about the origin of E, so `J_E^T F_contact` is its joint-space image (`J_E` is the
 //!   zero Jacobian of E: linear rows first).
@@ -183,6 +189,8 @@ pub struct ArmParams {
     pub tau_max: [f64; 7],
     /// Flange payload.
     pub payload: Payload,
+    /// Reflected rotor inertia per joint added to the mass matrix, kg m^2.
+    pub armature: [f64; 7],
     /// Probe mount.
     pub mount: Mount,
 }
@@ -195,6 +203,7 @@ impl Default for ArmParams {
             friction: Friction::panda_identified(),
             tau_max: contactus_core::config::FR3_TAU_MAX,
             payload: Payload::probe(),
+            armature: [0.1; 7],
             mount: Mount::default(),
         }
     }
@@ -214,6 +223,9 @@ impl ArmParams {
         }
         if !self.friction.smoothing.iter().all(|v| *v > 0.0) {
             return Err(ArmError::InvalidParameter("friction.smoothing"));
+        }
+        if !self.armature.iter().all(|v| *v >= 0.0) {
+            return Err(ArmError::InvalidParameter("armature"));
         }
         if !self.tau_max.iter().all(|v| *v > 0.0) {
             return Err(ArmError::InvalidParameter("tau_max"));
@@ -320,11 +332,15 @@ impl SimArm {
         Jac::from_column_slice(&j)
     }
 
-    /// Mass matrix at `q` (with the payload), kg m^2.
+    /// Mass matrix at `q` (with the payload and the armature), kg m^2.
     #[must_use]
     pub fn mass_at(&self, q: &[f64; 7]) -> Mat7 {
         let p = &self.params.payload;
-        Mat7::from_column_slice(&self.model.mass_q(q, &p.inertia, p.mass, &p.f_x_c))
+        let mut m = Mat7::from_column_slice(&self.model.mass_q(q, &p.inertia, p.mass, &p.f_x_c));
+        for i in 0..7 {
+            m[(i, i)] += self.params.armature[i];
+        }
+        m
     }
 
     /// Coriolis and centrifugal torque `C(q, dq) dq`, N m.

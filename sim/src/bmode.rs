@@ -34,6 +34,8 @@
 //! Storage: scan-line-major (`Layout::ScanLineMajor`: 128 lines of 512 samples), line `j` at
 //! arc angle `t_j` of [`crate::phantom::line_angle`] (the core's `direction = +1`).
 //!
+//! Speckle and noise are drawn by inverse-CDF table lookup (see [`BModeSynth`]).
+//!
 //! ## Stream ([`FrameStream`])
 //!
 //! Acquisitions at a nominal 9 Hz (paper: about 9 Hz over Wi-Fi), each period jittered
@@ -84,32 +86,96 @@ impl Default for BModeParams {
     }
 }
 
+/// Entries of the inverse-CDF tables that draw speckle and noise (12-bit quantiles).
+const QUANTILES: usize = 4096;
+
 /// Renders frames.
+///
+/// Speckle and noise are drawn by inverse-CDF lookup: each 32-bit random word gives two
+/// 12-bit indices into tables of the mid-quantiles of the unit-mean Rayleigh and the
+/// half-normal distributions (a 4096-level discretisation, far finer than the 8-bit output).
 #[derive(Clone, Debug)]
 pub struct BModeSynth {
     params: BModeParams,
     rng: ChaCha8Rng,
-    depth_gain: Vec<f64>,
-    ringing: Vec<f64>,
+    depth_gain: Vec<f32>,
+    ringing: Vec<f32>,
+    rayleigh: Vec<f32>,
+    half_normal: Vec<f32>,
+}
+
+/// Inverse of the standard normal CDF (Acklam's rational approximation, relative error
+/// below 1.2e-9), for the half-normal table.
+fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.38357751867269e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
 }
 
 impl BModeSynth {
     /// A renderer with its own generator seeded by `seed`.
     #[must_use]
     pub fn new(params: BModeParams, seed: u64) -> Self {
-        // Rayleigh with unit mean: sqrt(4 / pi) sqrt(-ln u).
-        let k = (4.0 / std::f64::consts::PI).sqrt();
         let depth_gain = (0..ROWS)
-            .map(|m| k * params.speckle_mean * (-params.attenuation * m as f64 / ROWS as f64).exp())
+            .map(|m| (params.speckle_mean * (-params.attenuation * m as f64 / ROWS as f64).exp()) as f32)
             .collect();
         let ringing = (0..ROWS)
             .map(|m| {
-                params.ringing_amp
+                (params.ringing_amp
                     * (-(m as f64) / params.ringing_decay).exp()
-                    * (std::f64::consts::FRAC_PI_2 * m as f64).cos().abs()
+                    * (std::f64::consts::FRAC_PI_2 * m as f64).cos().abs()) as f32
             })
             .collect();
-        BModeSynth { params, rng: ChaCha8Rng::seed_from_u64(seed), depth_gain, ringing }
+        // Mid-quantiles p_i = (i + 1/2) / n. Rayleigh with unit mean: sqrt(4/pi) sqrt(-ln(1-p)).
+        let k = (4.0 / std::f64::consts::PI).sqrt();
+        let p = |i: usize| (i as f64 + 0.5) / QUANTILES as f64;
+        let rayleigh = (0..QUANTILES).map(|i| (k * (-(1.0 - p(i)).ln()).sqrt()) as f32).collect();
+        // Half-normal |N(0, sigma)|: sigma * Phi^-1((1 + p) / 2).
+        let half_normal =
+            (0..QUANTILES).map(|i| (params.noise_std * normal_quantile(0.5 * (1.0 + p(i)))) as f32).collect();
+        BModeSynth {
+            params,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            depth_gain,
+            ringing,
+            rayleigh,
+            half_normal,
+        }
     }
 
     /// Coupling of a line from its face element's penetration.
@@ -124,16 +190,14 @@ impl BModeSynth {
     /// If `out.len() != PIXELS`.
     pub fn render(&mut self, penetration: &[f64; LINES], out: &mut [u8]) {
         assert_eq!(out.len(), PIXELS, "frame buffer size");
-        let sigma = self.params.noise_std;
+        const MASK: u32 = QUANTILES as u32 - 1;
         for (j, line) in out.chunks_exact_mut(ROWS).enumerate() {
-            let c = self.coupling(penetration[j]);
+            let c = self.coupling(penetration[j]) as f32;
             for (m, px) in line.iter_mut().enumerate() {
-                let mut v = (1.0 - c) * self.ringing[m];
-                if c > 0.0 {
-                    let u: f64 = 1.0 - self.rng.random::<f64>();
-                    v += c * self.depth_gain[m] * (-u.ln()).sqrt();
-                }
-                v += (sigma * crate::sensing::gaussian(&mut self.rng)).abs();
+                let r: u32 = self.rng.random();
+                let noise = self.half_normal[(r & MASK) as usize];
+                let speckle = self.rayleigh[((r >> 16) & MASK) as usize];
+                let v = (1.0 - c) * self.ringing[m] + c * self.depth_gain[m] * speckle + noise;
                 // Round to the nearest grey level; `as` saturates at 0 and 255.
                 *px = (v + 0.5) as u8;
             }
@@ -259,6 +323,22 @@ mod tests {
         let mut fp = FrameProcessor::new(&params);
         let view = FrameView::new(&px, ROWS, LINES, Layout::ScanLineMajor).expect("frame shape");
         (fp.process(&view, 0.0).expect("u8 frames are finite"), px)
+    }
+
+    #[test]
+    fn the_lookup_tables_have_the_right_moments() {
+        // Analytic oracles: unit-mean Rayleigh has E[x^2] = 4 / pi; |N(0, s)| has mean
+        // s sqrt(2 / pi); and Phi^-1(0.975) = 1.959964.
+        assert!((normal_quantile(0.975) - 1.959_964).abs() < 1e-6);
+        assert!((normal_quantile(0.01) + 2.326_348).abs() < 1e-6);
+        let s = BModeSynth::new(BModeParams::default(), 0);
+        let n = QUANTILES as f64;
+        let mean = |t: &[f32]| t.iter().map(|v| f64::from(*v)).sum::<f64>() / n;
+        let m2 = s.rayleigh.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>() / n;
+        assert!((mean(&s.rayleigh) - 1.0).abs() < 1e-3, "{}", mean(&s.rayleigh));
+        assert!((m2 - 4.0 / std::f64::consts::PI).abs() < 5e-3, "{m2}");
+        let hn = 2.0 * (2.0 / std::f64::consts::PI).sqrt();
+        assert!((mean(&s.half_normal) - hn).abs() < 1e-3, "{}", mean(&s.half_normal));
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! - [`sensing`]: emulated FR3 `O_F_ext_hat_K` (bias, drift, noise, filter) and a 100 Hz force
 //!   plate.
 //! - [`bmode`]: 512 x 128 u8 B-mode frames from the per-line coupling, and their ~9 Hz stream.
+//! - [`sim`]: the closed loop — the core's controller against all of the above at 1 kHz.
 //!
 //! Frames and conventions follow `contactus-core` (O base, E end effector = probe mount,
 //! wrenches `[f; m]` in O with the moment about the origin of E, Jacobians 6x7 linear rows
@@ -21,3 +22,4 @@ pub mod arm;
 pub mod bmode;
 pub mod phantom;
 pub mod sensing;
+pub mod sim;

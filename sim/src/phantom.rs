@@ -158,6 +158,10 @@ pub struct Phantom {
     mount: Mount,
     /// Arc length between neighbouring scan lines, m.
     ds: f64,
+    /// Face element of each scan line, in E, m.
+    e_points: [Vec3; LINES],
+    /// Arc angle of each scan line, rad.
+    angles: [f64; LINES],
 }
 
 impl Phantom {
@@ -165,7 +169,10 @@ impl Phantom {
     #[must_use]
     pub fn new(params: PhantomParams, mount: Mount) -> Self {
         let ds = mount.radius * mount.span / (LINES as f64 - 1.0);
-        Phantom { params, mount, ds }
+        let angles: [f64; LINES] = std::array::from_fn(|j| line_angle(j, mount.span));
+        let c_e = Vec3::from(mount.e_c_p);
+        let e_points = angles.map(|t| c_e + Vec3::new(0.0, -t.sin(), t.cos()) * mount.radius);
+        Phantom { params, mount, ds, e_points, angles }
     }
 
     /// Parameters.
@@ -194,7 +201,6 @@ impl Phantom {
         let c_w = p.k_w * p.tau_r;
         let v = kin.o_twist_e.fixed_rows::<3>(0).into_owned();
         let w = kin.o_twist_e.fixed_rows::<3>(3).into_owned();
-        let c_e = Vec3::from(self.mount.e_c_p);
         let x_e = kin.o_r_e.column(0).into_owned();
         // Two-point Gauss across the width: +-w/(2 sqrt 3), weight w/2 each.
         let gx = p.width / (2.0 * 3f64.sqrt());
@@ -202,9 +208,8 @@ impl Phantom {
         let (mut f, mut m) = (Vec3::zeros(), Vec3::zeros());
         let (mut load, mut load_theta) = (0.0, 0.0);
         for j in 0..LINES {
-            let t = line_angle(j, self.mount.span);
-            let r_e = c_e + Vec3::new(0.0, -t.sin(), t.cos()) * self.mount.radius;
-            let r_o = kin.o_r_e * r_e; // from E's origin, in O
+            let t = self.angles[j];
+            let r_o = kin.o_r_e * self.e_points[j]; // from E's origin, in O
             out.penetration[j] = p.z0 - (kin.o_p_e.z + r_o.z);
             if !touch {
                 continue;

@@ -1,0 +1,371 @@
+//! The closed loop: `contactus-core`'s controller against the simulated arm, phantom, force
+//! sensing and B-mode stream, at the FCI's 1 kHz.
+//!
+//! One cycle at robot time `t = k dt`, in the order a real setup sees it:
+//! 1. the phantom is sampled at the arm's current state (contact wrench, plate force, per-line
+//!    penetration);
+//! 2. if a frame acquisition is due, the frame is rendered from that state and handed to the
+//!    stream (which may lose it); frames whose delivery time has come go through the core's
+//!    [`FrameProcessor`] (timestamped with their acquisition time) into `Controller::accept`;
+//! 3. the emulated `O_F_ext_hat_K` and the force plate sample the contact;
+//! 4. `Controller::step` turns the robot input into torques;
+//! 5. the arm integrates one period under those torques, the contact re-evaluated at every
+//!    sub-step.
+//!
+//! The phantom's top surface is registered with the controller as a grid of points (the
+//! "known, stationary tissue surface" of method.md §4).
+//!
+//! Every random source has its own generator, seeded from the run's seed, so one seed fixes
+//! the run bit for bit.
+
+use contactus_core::geometry::arc_point_e;
+use contactus_core::types::{Mat3, Vec3, Vec6, Vec7};
+use contactus_core::{
+    Controller, FrameProcessor, FrameView, Layout, Params, Reference, RobotInput, StepOutput,
+};
+
+use crate::arm::{ArmError, ArmParams, SimArm};
+use crate::bmode::{BModeParams, BModeSynth, FrameStream, FrameTimingParams, PIXELS, ROWS};
+use crate::phantom::{LINES, Phantom, PhantomParams};
+use crate::sensing::{ForcePlate, ForcePlateParams, PlateSample, WrenchSensor, WrenchSensorParams};
+
+/// Capacity of the controller's surface point set.
+pub const SURFACE_CAPACITY: usize = 1024;
+/// Surface grid: points per side and spacing (m), centred under the probe's start position.
+pub const SURFACE_GRID: (usize, f64) = (31, 0.005);
+
+/// Everything that defines a run.
+#[derive(Clone, Copy, Debug)]
+pub struct SimConfig {
+    /// Seed of every random source.
+    pub seed: u64,
+    /// Initial joint positions, rad.
+    pub q0: [f64; 7],
+    /// Gap between the lowest arc point and the phantom surface at the start, m; the surface
+    /// is placed this far below the probe's lowest point at `q0`.
+    pub initial_gap: f64,
+    /// Arm.
+    pub arm: ArmParams,
+    /// Core parameters (the probe geometry is taken from `arm.mount`).
+    pub core: Params,
+    /// Phantom, except `z0` (set from `initial_gap`).
+    pub phantom: PhantomParams,
+    /// `O_F_ext_hat_K` emulation.
+    pub sensor: WrenchSensorParams,
+    /// Force plate.
+    pub plate: ForcePlateParams,
+    /// Pixel model.
+    pub bmode: BModeParams,
+    /// Frame stream.
+    pub frames: FrameTimingParams,
+}
+
+impl SimConfig {
+    /// The paper's setup: FR3 at the ready pose, 4 % agar calibrated to 15 N at 3 mm, the
+    /// paper's controller preset, the documented sensing and imaging models.
+    #[must_use]
+    pub fn paper(seed: u64) -> Self {
+        let arm = ArmParams::default();
+        let mut core = Params::paper();
+        core.probe = arm.mount.probe_params();
+        SimConfig {
+            seed,
+            q0: contactus_core::config::FR3_Q_READY,
+            initial_gap: 0.005,
+            arm,
+            core,
+            phantom: PhantomParams::agar(0.0, &arm.mount),
+            sensor: WrenchSensorParams::default(),
+            plate: ForcePlateParams::default(),
+            bmode: BModeParams::default(),
+            frames: FrameTimingParams::default(),
+        }
+    }
+}
+
+/// Errors setting a run up.
+#[derive(Debug)]
+pub enum SimError {
+    /// The arm could not be built.
+    Arm(ArmError),
+    /// The core rejected its parameters.
+    Core(contactus_core::Error),
+}
+
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimError::Arm(e) => write!(f, "{e}"),
+            SimError::Core(e) => write!(f, "core parameters: {e:?}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// One cycle's record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Record {
+    /// Robot time, s.
+    pub t: f64,
+    /// Joint positions, rad.
+    pub q: Vec7,
+    /// Torque command from the controller, N m.
+    pub tau: Vec7,
+    /// Flange/E position, O, m.
+    pub o_p_e: Vec3,
+    /// True lowest arc point (geometric reference), O, m.
+    pub o_p_low: Vec3,
+    /// The controller's contact point `p_C`, O, m.
+    pub o_p_c: Vec3,
+    /// The controller's `theta_C`, rad.
+    pub theta: f64,
+    /// Emulated `O_F_ext_hat_K`, N and N m.
+    pub o_f_ext: Vec6,
+    /// True normal force on the phantom, N.
+    pub normal_force: f64,
+    /// Latest force-plate sample.
+    pub plate: PlateSample,
+    /// Image contact state as the estimator sees it.
+    pub image_contact: bool,
+    /// The controller's full diagnostics.
+    pub diag: contactus_core::controller::Diagnostics,
+}
+
+/// The closed-loop simulation.
+pub struct Sim {
+    cfg: SimConfig,
+    arm: SimArm,
+    phantom: Phantom,
+    sensor: WrenchSensor,
+    plate: ForcePlate,
+    synth: BModeSynth,
+    stream: FrameStream,
+    controller: Controller<SURFACE_CAPACITY>,
+    processor: FrameProcessor,
+    k: u64,
+    frames_processed: u64,
+}
+
+impl std::fmt::Debug for Sim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sim").field("t", &self.time()).field("arm", &self.arm).finish_non_exhaustive()
+    }
+}
+
+/// Independent sub-seeds from one seed (SplitMix64 steps), one per random source.
+fn sub_seed(seed: u64, stream: u64) -> u64 {
+    let mut z = seed.wrapping_add(stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl Sim {
+    /// Builds a run: the arm at rest at `q0`, the phantom surface `initial_gap` below the lowest
+    /// arc point, the surface registered with the controller.
+    ///
+    /// # Errors
+    /// [`SimError`] if the arm or the core rejects its parameters.
+    pub fn new(mut cfg: SimConfig) -> Result<Self, SimError> {
+        cfg.core.probe = cfg.arm.mount.probe_params();
+        let arm = SimArm::new(cfg.arm, cfg.q0).map_err(SimError::Arm)?;
+        let kin = arm.kinematics();
+        let low = kin.o_p_e
+            + kin.o_r_e * arc_point_e(&cfg.core.probe, crate::phantom::lowest_point_theta(&kin.o_r_e));
+        cfg.phantom.z0 = low.z - cfg.initial_gap;
+        let mut controller = Controller::<SURFACE_CAPACITY>::new(&cfg.core).map_err(SimError::Core)?;
+        let (n, h) = SURFACE_GRID;
+        let half = (n as f64 - 1.0) / 2.0;
+        for i in 0..n {
+            for j in 0..n {
+                let p = [low.x + (i as f64 - half) * h, low.y + (j as f64 - half) * h, cfg.phantom.z0];
+                // The grid fits the capacity by construction (31^2 < 1024).
+                let _ = controller.surface_mut().push(p);
+            }
+        }
+        let processor = controller.frame_processor();
+        Ok(Sim {
+            phantom: Phantom::new(cfg.phantom, cfg.arm.mount),
+            sensor: WrenchSensor::new(cfg.sensor, sub_seed(cfg.seed, 1)),
+            plate: ForcePlate::new(cfg.plate, sub_seed(cfg.seed, 2)),
+            synth: BModeSynth::new(cfg.bmode, sub_seed(cfg.seed, 3)),
+            stream: FrameStream::new(cfg.frames, sub_seed(cfg.seed, 4), 0.0),
+            cfg,
+            arm,
+            controller,
+            processor,
+            k: 0,
+            frames_processed: 0,
+        })
+    }
+
+    /// The configuration (with `z0` filled in).
+    #[must_use]
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    /// Height of the phantom surface, m.
+    #[must_use]
+    pub fn surface_z(&self) -> f64 {
+        self.cfg.phantom.z0
+    }
+
+    /// The arm.
+    #[must_use]
+    pub fn arm(&self) -> &SimArm {
+        &self.arm
+    }
+
+    /// Robot time, s.
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.cfg.arm.dt
+    }
+
+    /// Frames processed by the core so far.
+    #[must_use]
+    pub fn frames_processed(&self) -> u64 {
+        self.frames_processed
+    }
+
+    /// Frames lost by the stream so far.
+    #[must_use]
+    pub fn frames_lost(&self) -> u64 {
+        self.stream.lost
+    }
+
+    /// The true lowest arc point at the current state, O.
+    #[must_use]
+    pub fn lowest_point(&self) -> Vec3 {
+        let kin = self.arm.kinematics();
+        let t = crate::phantom::lowest_point_theta(&kin.o_r_e)
+            .clamp(-self.cfg.core.probe.span / 2.0, self.cfg.core.probe.span / 2.0);
+        kin.o_p_e + kin.o_r_e * arc_point_e(&self.cfg.core.probe, t)
+    }
+
+    /// Flange orientation now (for holding it).
+    #[must_use]
+    pub fn orientation(&self) -> Mat3 {
+        self.arm.kinematics().o_r_e
+    }
+
+    /// One 1 kHz cycle under `reference`.
+    pub fn step(&mut self, reference: &Reference) -> Record {
+        let t = self.time();
+        let kin = self.arm.kinematics();
+        let contact = self.phantom.sample(&kin);
+        if self.stream.acquisition_due(t) {
+            let mut px = vec![0u8; PIXELS];
+            self.synth.render(&contact.penetration, &mut px);
+            self.stream.acquired(t, px);
+        }
+        while let Some(frame) = self.stream.deliver(t) {
+            if let Ok(view) = FrameView::new(&frame.pixels, ROWS, LINES, Layout::ScanLineMajor)
+                && let Ok(m) = self.processor.process(&view, frame.t_acq)
+            {
+                self.controller.accept(&m);
+                self.frames_processed += 1;
+            }
+        }
+        let q = self.arm.q();
+        let o_f_ext = self.sensor.sample(&q, &contact.wrench);
+        self.plate.offer(t, contact.normal_force);
+        let input = RobotInput {
+            t,
+            q,
+            dq: self.arm.dq(),
+            o_p_e: kin.o_p_e,
+            o_r_e: kin.o_r_e,
+            j_e: kin.j_e,
+            o_f_ext,
+            coriolis: self.arm.coriolis(),
+        };
+        let StepOutput { tau, diag } = self.controller.step(&input, reference);
+        let record = Record {
+            t,
+            q,
+            tau,
+            o_p_e: kin.o_p_e,
+            o_p_low: self.lowest_point(),
+            o_p_c: diag.o_p_c,
+            theta: diag.theta,
+            o_f_ext,
+            normal_force: contact.normal_force,
+            plate: self.plate.last(),
+            image_contact: diag.estimate.contact,
+            diag,
+        };
+        let phantom = &self.phantom;
+        self.arm.step(&tau, |k| phantom.sample(k).wrench);
+        self.k += 1;
+        record
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(seed: u64, seconds: f64) -> (Sim, Vec<Record>) {
+        let mut sim = Sim::new(SimConfig::paper(seed)).expect("paper setup");
+        let target = {
+            let low = sim.lowest_point();
+            Vec3::new(low.x, low.y, sim.surface_z() - 0.003)
+        };
+        // Hover at the start pose for 1 s (the tare needs more than 400 samples out of contact,
+        // method.md §6), then ask for the point 3 mm below the surface.
+        let hover = Reference::hold(sim.lowest_point(), sim.orientation());
+        let reference = Reference::hold(target, sim.orientation());
+        let n = (seconds / 0.001).round() as usize;
+        let records = (0..n).map(|k| sim.step(if k < 1000 { &hover } else { &reference })).collect();
+        (sim, records)
+    }
+
+    #[test]
+    fn holding_3_mm_below_the_surface_presses_with_about_15_newtons() {
+        // GIVEN the probe hovering 5 mm above the phantom for 1 s, then a desired contact point
+        // 3 mm below its surface at theta = 0, WHEN the loop runs for 2.5 s more, THEN it
+        // settles in contact, the lowest point near 3 mm deep and the independent plate
+        // reading near the phantom's calibrated 15 N.
+        let (sim, rec) = run(1, 3.5);
+        let last = rec.last().expect("records");
+        assert!(sim.frames_processed() > 20, "{}", sim.frames_processed());
+        assert!(last.image_contact);
+        let depth = sim.surface_z() - last.o_p_low.z;
+        let plate: Vec<f64> = rec.iter().rev().take(500).map(|r| r.plate.force).collect();
+        let mean = plate.iter().sum::<f64>() / plate.len() as f64;
+        assert!((depth - 0.003).abs() < 0.0005, "depth {depth}");
+        assert!((mean - 15.0).abs() < 1.5, "plate {mean}");
+        // The tare took the posture bias out: a non-zero offset was set at contact onset.
+        assert!(last.diag.tare_offset.fixed_rows::<3>(0).norm() > 0.5, "{:?}", last.diag.tare_offset);
+        // Settled: the last half second moves less than 0.2 mm.
+        let z: Vec<f64> = rec.iter().rev().take(500).map(|r| r.o_p_low.z).collect();
+        let span = z.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - z.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(span < 0.0002, "z span {span}");
+    }
+
+    #[test]
+    fn the_same_seed_gives_bit_identical_telemetry() {
+        let bits = |rec: &[Record]| -> Vec<u64> {
+            rec.iter()
+                .flat_map(|r| {
+                    r.q.iter()
+                        .chain(r.tau.iter())
+                        .chain(r.o_p_c.iter())
+                        .chain(r.o_f_ext.iter())
+                        .chain([r.theta, r.normal_force, r.plate.force].iter())
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        let (_, a) = run(7, 0.6);
+        let (_, b) = run(7, 0.6);
+        let (_, c) = run(8, 0.6);
+        assert_eq!(bits(&a), bits(&b));
+        assert_ne!(bits(&a), bits(&c));
+    }
+}
