@@ -1,7 +1,7 @@
 //! A blocking OpenIGTLink client on its own thread.
 //!
 //! [`IgtlClient::spawn`] starts a thread that connects to `host:port`, reads `IMAGE` messages
-//! with [`MessageReader`](crate::stream::MessageReader) and queues [`ReceivedFrame`]s for the
+//! with [`MessageReader`] and queues [`ReceivedFrame`]s for the
 //! consumer (bounded: the oldest frame is dropped and counted when the consumer falls
 //! behind). When the sender goes away — EOF, I/O error, idle timeout, or a framing error
 //! (see [`crate::stream`]) — it closes the socket and reconnects with exponential back-off
