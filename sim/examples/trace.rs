@@ -15,6 +15,9 @@ fn main() {
     if std::env::var("NOFRIC").is_ok() {
         cfg.phantom.mu = 0.0;
     }
+    if let Some(n) = std::env::var("SUBSTEPS").ok().and_then(|s| s.parse().ok()) {
+        cfg.arm.substeps = n;
+    }
     let mut sim = Sim::new(cfg).expect("paper setup");
     let low = sim.lowest_point();
     let hover = Reference::hold(low, sim.orientation());

@@ -348,6 +348,40 @@ mod tests {
     }
 
     #[test]
+    fn sub_stepping_has_converged_while_sliding_in_contact() {
+        // GIVEN contact at 3 mm, WHEN the desired point sweeps along x at the paper's
+        // 2.75 mm/s (friction is the stiffest term then), THEN the default 4 sub-steps give the
+        // same path as 16: to 0.1 mm through the touch-down transient, to 20 um while sliding.
+        let path = |substeps: u32| {
+            let mut cfg = SimConfig::paper(3);
+            cfg.arm.substeps = substeps;
+            let mut sim = Sim::new(cfg).expect("paper setup");
+            let low = sim.lowest_point();
+            let r_d = sim.orientation();
+            let (z0, mut out) = (sim.surface_z(), Vec::new());
+            for k in 0..2200 {
+                let t = k as f64 * 0.001;
+                let x = low.x + 0.00275 * (t - 1.7).max(0.0);
+                let p_d = if k < 1000 { low } else { Vec3::new(x, low.y, z0 - 0.003) };
+                let mut reference = Reference::hold(p_d, r_d);
+                if t > 1.7 {
+                    reference.o_twist_d[0] = 0.00275;
+                }
+                out.push(sim.step(&reference).o_p_low);
+            }
+            out
+        };
+        let (a, b) = (path(4), path(16));
+        let d: Vec<f64> = a.iter().zip(&b).map(|(p, q)| (p - q).norm()).collect();
+        let worst = |r: std::ops::Range<usize>| d[r].iter().copied().fold(0.0, f64::max);
+        // The touch-down transient (a few mm of motion) agrees to 0.1 mm, the sweep to 20 um.
+        assert!(worst(0..1700) < 1e-4, "touch-down paths differ by {} m", worst(0..1700));
+        assert!(worst(1700..2200) < 2e-5, "sliding paths differ by {} m", worst(1700..2200));
+        // And the probe did slide.
+        assert!(a[2199].x - a[1700].x > 0.0008, "{}", a[2199].x - a[1700].x);
+    }
+
+    #[test]
     fn the_same_seed_gives_bit_identical_telemetry() {
         let bits = |rec: &[Record]| -> Vec<u64> {
             rec.iter()
