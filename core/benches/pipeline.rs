@@ -187,30 +187,35 @@ fn bench_law(c: &mut Criterion) {
             }
         })
         .collect();
-    let mut k = 0usize;
-    c.bench_function("law", |b| {
-        b.iter(|| {
-            k = k.wrapping_add(1);
-            let x = &cases[k % cases.len()];
-            impedance(
-                black_box(&gains),
-                black_box(&LawInput {
-                    o_p_e: &x.o_p_e,
-                    o_r_e: &x.o_r_e,
-                    o_p_c: &x.o_p_c,
-                    o_v_theta: &x.o_v_theta,
-                    j_e: &x.j_e,
-                    q: &x.q,
-                    dq: &x.dq,
-                    coriolis: &x.coriolis,
-                    o_p_d: &x.o_p_d,
-                    o_r_d: &x.o_r_d,
-                    o_twist_d: &x.o_twist_d,
-                    o_f_e: &x.o_f_e,
-                }),
-            )
+    // "full" is what `step` runs (C1–C8 and the null-space posture term); "c1_c8" drops
+    // the null-space term (k_null = 0), the scope of the C++/Eigen reference.
+    let no_null = Gains { k_null: 0.0, ..gains };
+    for (name, gains) in [("law/full", gains), ("law/c1_c8", no_null)] {
+        let mut k = 0usize;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                k = k.wrapping_add(1);
+                let x = &cases[k % cases.len()];
+                impedance(
+                    black_box(&gains),
+                    black_box(&LawInput {
+                        o_p_e: &x.o_p_e,
+                        o_r_e: &x.o_r_e,
+                        o_p_c: &x.o_p_c,
+                        o_v_theta: &x.o_v_theta,
+                        j_e: &x.j_e,
+                        q: &x.q,
+                        dq: &x.dq,
+                        coriolis: &x.coriolis,
+                        o_p_d: &x.o_p_d,
+                        o_r_d: &x.o_r_d,
+                        o_twist_d: &x.o_twist_d,
+                        o_f_e: &x.o_f_e,
+                    }),
+                )
+            });
         });
-    });
+    }
 }
 
 /// `step_draining` at 1 kHz with a ~9 Hz measurement stream through the queue, over a
