@@ -11,7 +11,7 @@
 //! - `law`: [`impedance`] (C1–C8 and the null-space term) alone on random robot states;
 //! - `step`: [`Controller::step_draining`] at 1 kHz with a ~9 Hz measurement stream through the
 //!   queue, contact switching on and off (so the tare's onset cycle is among the samples) and
-//!   occasional stream outages (stale), over a surface of 100 points.
+//!   occasional stream outages (stale), over a surface of `--surface` points (default 100).
 //!
 //! Robot states come from the FR3's forward kinematics along a smooth random joint
 //! trajectory (pose and Jacobian agree, joints within limits), with a probe-like wrench: all
@@ -50,7 +50,8 @@ typically 20-40 ns). Items:
   frame_u8_512x128_cold  the same over --cold-mib MiB of distinct frames (from memory)
   fit                    the parabola fit alone, random profiles       (--frames calls)
   law                    the impedance law alone, random robot states  (--steps calls)
-  step                   the full 1 kHz controller step with a measurement stream (--steps)
+  step                   the full 1 kHz controller step with a measurement stream (--steps),
+                         and a --surface of N points for the potential contact point
 
 Inputs are randomised but valid (FR3 kinematics, probe-like wrenches, in-contact frames).
 The machine's load shows up in the tail: compare runs on a quiet machine.
@@ -77,6 +78,10 @@ pub struct BenchArgs {
     /// Size of the pool of distinct frames for the cold item, MiB (64 KiB per frame).
     #[arg(long, value_name = "MIB", default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..=4096))]
     pub cold_mib: u64,
+    /// Surface points (a curved phantom) for the potential contact point in the `step` item;
+    /// each step scans all of them (S1). 0 runs the step without a surface.
+    #[arg(long, value_name = "N", default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=256))]
+    pub surface: u64,
     /// Seed of the input generators.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
@@ -89,8 +94,6 @@ const COLS: usize = 128;
 const HOT_FRAMES: usize = 4;
 /// Loop cycles per image frame (~9 Hz at 1 kHz).
 const CYCLES_PER_FRAME: u64 = 111;
-/// Surface points for the potential contact point in the `step` item.
-const SURFACE_POINTS: usize = 100;
 
 /// Summary of one item, nanoseconds (the JSON keys, in this order).
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -143,7 +146,8 @@ pub fn run(args: &BenchArgs) -> ExitCode {
     let cold = time_frames(&pool(&mut rng, cold_frames), frames);
     let fit = time_fit(&mut rng, frames);
     let law = time_law(&mut rng, steps);
-    let step = match time_step(&mut rng, steps) {
+    let surface = usize::try_from(args.surface).unwrap_or(0);
+    let step = match time_step(&mut rng, steps, surface) {
         Ok(s) => s,
         Err(msg) => {
             eprintln!("error: {msg}");
@@ -178,8 +182,8 @@ fn print_table(
 ) -> io::Result<()> {
     writeln!(
         out,
-        "contactus bench: {} frames ({} in cache, {} cold = {} MiB), {} steps; seed {}",
-        args.frames, HOT_FRAMES, cold_frames, args.cold_mib, args.steps, args.seed
+        "contactus bench: {} frames ({} in cache, {} cold = {} MiB), {} steps with {} surface points; seed {}",
+        args.frames, HOT_FRAMES, cold_frames, args.cold_mib, args.steps, args.surface, args.seed
     )?;
     writeln!(out, "each sample includes the clock's overhead, median {overhead} ns")?;
     writeln!(out, "{:<24}{:>12}{:>12}{:>12}{:>12}", "item (ns)", "median", "p99", "p99.9", "max")?;
@@ -388,7 +392,7 @@ impl Stream {
     }
 }
 
-fn time_step(rng: &mut Rng, calls: usize) -> Result<Stats, String> {
+fn time_step(rng: &mut Rng, calls: usize, surface: usize) -> Result<Stats, String> {
     let params = Params::paper();
     let mut ctrl: Box<Controller<256>> =
         Box::new(Controller::new(&params).map_err(|e| format!("paper parameters: {e}"))?);
@@ -396,8 +400,11 @@ fn time_step(rng: &mut Rng, calls: usize) -> Result<Stats, String> {
     let (p0, r0, _) = forward_kinematics(&Vec7::from(FR3_Q_READY));
     // A gently curved phantom a little below the probe at the ready posture.
     let below = p0 + r0 * Vec3::new(0.0, 0.0, params.probe.radius + 0.01);
-    for i in 0..SURFACE_POINTS {
-        let (x, y) = ((i % 10) as f64 * 0.02 - 0.09, (i / 10) as f64 * 0.02 - 0.09);
+    // A 0.2 m square grid of `surface` points.
+    let side = ((surface as f64).sqrt().ceil() as usize).max(1);
+    let pitch = 0.2 / side as f64;
+    for i in 0..surface {
+        let (x, y) = ((i % side) as f64 * pitch - 0.1, (i / side) as f64 * pitch - 0.1);
         let p = [below.x + x, below.y + y, below.z - 2.0 * (x * x + y * y) + rng.range(-1e-4, 1e-4)];
         ctrl.surface_mut().push(p).map_err(|_| "surface capacity".to_string())?;
     }
