@@ -19,9 +19,10 @@ use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
 use contactus_core::fit::{FitParams, fit_parabola};
 use contactus_core::geometry::{arc_velocity, contact_pose};
 use contactus_core::law::{Gains, LawInput, impedance};
+use contactus_core::tare::Tare;
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Params};
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rand::Rng;
 use support::{COLS, GenPixel, ROWS, RobotSim};
 
@@ -260,6 +261,26 @@ fn bench_step_with(c: &mut Criterion, name: &str, surface: usize) {
     assert!(ctrl.fault().is_none(), "the generated inputs tripped the safety layer: {:?}", ctrl.fault());
 }
 
+/// The tare's contact-onset cycle, the one heavier cycle of `step`: a pass over the buffered
+/// samples (window 1000, discard 400: 600 samples averaged). Every other cycle is O(1).
+fn bench_tare_onset(c: &mut Criterion) {
+    let params = Params::paper().tare;
+    let mut r = support::rng(6);
+    let mut full = Tare::new(&params);
+    for i in 0..params.window {
+        let w = Vec6::from_fn(|_, _| r.random_range(-1.0..1.0));
+        full.update(&params, &w, false, i as f64 * 1e-3);
+    }
+    let touch = Vec6::new(0.0, 0.0, -5.0, 0.0, 0.0, 0.0);
+    c.bench_function("tare/onset_600_of_1000", |b| {
+        b.iter_batched_ref(
+            || full.clone(),
+            |tare| tare.update(black_box(&params), black_box(&touch), true, 1.0),
+            BatchSize::SmallInput,
+        );
+    });
+}
+
 fn bench_step(c: &mut Criterion) {
     bench_step_with(c, "step/no_surface", 0);
     bench_step_with(c, "step/surface_100", 100);
@@ -267,5 +288,5 @@ fn bench_step(c: &mut Criterion) {
 }
 
 criterion_group!(frames, bench_profile, bench_frames, bench_frame_cold);
-criterion_group!(parts, bench_fit, bench_law, bench_step);
+criterion_group!(parts, bench_fit, bench_law, bench_tare_onset, bench_step);
 criterion_main!(frames, parts);
