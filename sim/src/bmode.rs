@@ -357,6 +357,20 @@ mod tests {
     }
 
     #[test]
+    #[ignore = "needs the core's parabola fit (L4), a stub at HEAD while it is being written; run with --ignored"]
+    fn fitted_contact_angle_is_centred_at_zero_roll() {
+        // The coupled lines form a flat top about +-20 deg wide; speckle (column sums vary by
+        // a few per cent) moves the fixed-width parabola's vertex by up to about a degree
+        // (0.9 mm of arc) from frame to frame, around the truth.
+        let thetas: Vec<f64> = (0..20)
+            .map(|seed| process(0.003, 0.0, seed).0.loc.expect("in contact, localised").theta.to_degrees())
+            .collect();
+        let mean = thetas.iter().sum::<f64>() / thetas.len() as f64;
+        assert!(mean.abs() < 0.3, "mean {mean} deg of {thetas:?}");
+        assert!(thetas.iter().all(|t| t.abs() < 1.5), "{thetas:?}");
+    }
+
+    #[test]
     fn the_image_is_centred_on_the_lowest_point_at_zero_roll() {
         // Image-level truth, independent of the core's fit: the intensity centroid of the
         // column sums above 20 % of the peak is the middle of the image.
