@@ -6,7 +6,9 @@
 #![forbid(unsafe_code)]
 
 mod cmd;
+mod config;
 mod image_io;
+mod telemetry;
 
 use std::process::ExitCode;
 
@@ -28,6 +30,12 @@ enum Command {
     /// Worst-case timing of frame processing, fit, law and step (build with --release).
     #[command(long_about = cmd::bench::LONG_ABOUT)]
     Bench(cmd::bench::BenchArgs),
+    /// Run the controller on a Franka Research 3 (or franka-sim) with a live probe stream.
+    #[command(long_about = cmd::run::LONG_ABOUT)]
+    Run(cmd::run::RunArgs),
+    /// Run logs (MCAP): export to CSV.
+    #[command(long_about = cmd::log::LONG_ABOUT)]
+    Log(cmd::log::LogArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,5 +43,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Frame(args) => cmd::frame::run(&args),
         Command::Bench(args) => cmd::bench::run(&args),
+        Command::Run(args) => cmd::run::run(&args),
+        Command::Log(args) => cmd::log::run(&args),
     }
 }

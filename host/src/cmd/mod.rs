@@ -8,6 +8,8 @@
 
 pub mod bench;
 pub mod frame;
+pub mod log;
+pub mod run;
 
 /// Some input failed; the rest was processed.
 pub const EXIT_FAILURE: u8 = 1;

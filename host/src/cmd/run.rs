@@ -1,0 +1,804 @@
+//! `contactus run`: the contact-aware controller on a real FR3 (or franka-sim) with a live
+//! probe stream, logging to MCAP.
+//!
+//! Threads (all scoped; the torque loop runs on the calling thread, which franka-rs raises to
+//! realtime priority when `--realtime enforce`):
+//!
+//! ```text
+//! probe thread   OpenIGTLink client or file replay -> FrameProcessor -> Measurement
+//!                  --(core MeasurementQueue, lock-free spsc)--> torque loop
+//!                  --(mpsc)--> log writer (measurements, stream events)
+//! torque loop    ArmState -> Controller::step_draining -> torques (1 kHz callback);
+//!                  CycleRecord --(lock-free spsc)--> log writer; status atomics
+//! log writer     MCAP file (see telemetry.rs); finishes the file on every exit path
+//! status thread  reads the atomics twice a second and prints one line to stderr
+//! ```
+//!
+//! The callback never allocates, locks, blocks, logs or does I/O: it reads two clocks, steps
+//! the core, stores atomics and pushes `Copy` records into bounded lock-free queues (a full
+//! queue drops the record and counts it).
+//!
+//! Ending the motion: Ctrl-C, the end of `--duration`, or a latched core fault. On Ctrl-C or
+//! at the end of the duration the callback ramps the last command to zero at
+//! `safety.dtau_max` per cycle ([`contactus_fr3::StopRamp`]) and then finishes the motion; a
+//! core fault ramps inside the core's safety layer and then finishes, and the run reports
+//! the fault. Robot errors (reflexes, lost communication) end the run with their FCI names.
+//!
+//! Frame times: by default a frame is stamped with its arrival time, mapped onto the robot
+//! clock through the offset the loop publishes every cycle (robot time does not run at wall
+//! speed in franka-sim); `stream.timestamps = "message"` uses the sender's timestamp instead
+//! (for senders whose clock is synchronised with this host).
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Sender, channel};
+use std::time::{Duration, Instant, SystemTime};
+
+use clap::{Args, ValueEnum};
+use contactus_core::config::Mode;
+use contactus_core::controller::{MeasurementQueue, RobotInput};
+use contactus_core::geometry::contact_pose;
+use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement, Reference, Telemetry};
+use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, StopRamp, TorqueArm};
+use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
+
+use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
+use crate::image_io;
+use crate::telemetry::{
+    CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer,
+};
+
+/// Long help of `contactus run`.
+pub const LONG_ABOUT: &str = "Run the contact-aware controller on a Franka Research 3 (or franka-sim).\n\n\
+The robot keeps the pose it has at start (`--task hold`), regulating the probe's contact point \
+from the B-mode stream. Frames come over OpenIGTLink (`--probe igtl://HOST:PORT`, e.g. PLUS or \
+3D Slicer) or from PGM/PNG files replayed in name order (`--probe replay:DIR`, `--replay-hz`). \
+Parameters come from `--config FILE` (TOML; the paper preset by default). Ctrl-C ramps the \
+torques to zero and ends the motion. Every run writes an MCAP log (`--log`, default \
+contactus-run-<unix time>.mcap) that `contactus log export` turns into CSV.\n\n\
+A real robot needs a PREEMPT_RT kernel (`--realtime enforce`, the default); `--realtime ignore` \
+is for franka-sim and tests.\n\n\
+Example: contactus run --robot 172.16.0.2 --probe igtl://192.168.0.10:18944 --config lab.toml \
+--duration 60 --log hold.mcap";
+
+/// The task to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Task {
+    /// Keep the start pose, contact-aware.
+    Hold,
+    /// Approach a configured surface (simulator protocol; not yet on the robot).
+    Approach,
+    /// Localisation sweep (simulator protocol; not yet on the robot).
+    Localize,
+    /// Static contact (simulator protocol; not yet on the robot).
+    Static,
+    /// Scan along the surface (simulator protocol; not yet on the robot).
+    Scan,
+}
+
+/// `--realtime`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RealtimeArg {
+    /// Require a PREEMPT_RT kernel (real robots).
+    Enforce,
+    /// Run on any kernel (franka-sim, tests).
+    Ignore,
+}
+
+/// `--mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Contact-aware.
+    Proposed,
+    /// Fixed tip point, no adaptive tare.
+    Baseline,
+}
+
+/// `contactus run` arguments.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Robot address (FCI), e.g. 172.16.0.2, or 127.0.0.1 for franka-sim.
+    #[arg(long, value_name = "HOST")]
+    pub robot: String,
+    /// Probe frames: igtl://HOST[:PORT] or replay:DIR.
+    #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe)]
+    pub probe: ProbeSpec,
+    /// Configuration file (TOML).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Task.
+    #[arg(long, value_enum, default_value = "hold")]
+    pub task: Task,
+    /// Seconds of motion (default: until Ctrl-C).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// MCAP log file.
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<PathBuf>,
+    /// Realtime requirement.
+    #[arg(long, value_enum, default_value = "enforce")]
+    pub realtime: RealtimeArg,
+    /// Control mode (overrides `law.mode` of the configuration).
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Frame rate of `--probe replay:DIR`, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 9.0)]
+    pub replay_hz: f64,
+}
+
+/// Where frames come from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ProbeSpec {
+    /// An OpenIGTLink sender.
+    Igtl {
+        /// Host.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+    /// Frame files in a directory, replayed in name order.
+    Replay(PathBuf),
+}
+
+fn parse_probe(s: &str) -> Result<ProbeSpec, String> {
+    if let Some(rest) = s.strip_prefix("igtl://") {
+        let rest = rest.trim_end_matches('/');
+        let (host, port) = match rest.rsplit_once(':') {
+            Some((h, p)) => (h, p.parse::<u16>().map_err(|_| format!("bad port in `{s}`"))?),
+            None => (rest, contactus_igtl::DEFAULT_PORT),
+        };
+        if host.is_empty() {
+            return Err(format!("no host in `{s}`"));
+        }
+        Ok(ProbeSpec::Igtl { host: host.to_string(), port })
+    } else if let Some(dir) = s.strip_prefix("replay:") {
+        if dir.is_empty() {
+            return Err("replay: needs a directory".into());
+        }
+        Ok(ProbeSpec::Replay(PathBuf::from(dir)))
+    } else {
+        Err(format!("`{s}`: expected igtl://HOST:PORT or replay:DIR"))
+    }
+}
+
+/// Raised by Ctrl-C.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// What the loop and the probe thread publish for the status line (and the summary).
+#[derive(Debug, Default)]
+struct Status {
+    cycles: AtomicU64,
+    theta: AtomicU64,
+    force: AtomicU64,
+    success: AtomicU64,
+    contact: AtomicBool,
+    stale: AtomicBool,
+    frames: AtomicU64,
+    rejected: AtomicU64,
+    lost: AtomicU64,
+    handoff_full: AtomicU64,
+    /// Robot time minus monotonic seconds since `WallClock` pairing, f64 bits; NaN before the loop.
+    clock_offset: AtomicU64,
+    over: AtomicBool,
+}
+
+fn store_f64(a: &AtomicU64, v: f64) {
+    a.store(v.to_bits(), Ordering::Relaxed);
+}
+
+fn load_f64(a: &AtomicU64) -> f64 {
+    f64::from_bits(a.load(Ordering::Relaxed))
+}
+
+/// The lock-free hand-offs of a run.
+struct Queues<'q> {
+    cycle_tx: heapless::spsc::Producer<'q, CycleRecord>,
+    m_tx: heapless::spsc::Producer<'q, Measurement>,
+    m_rx: heapless::spsc::Consumer<'q, Measurement>,
+}
+
+/// Why a run failed.
+#[derive(Debug)]
+enum RunError {
+    Usage(String),
+    Failed(String),
+}
+
+/// Runs `contactus run`.
+pub fn run(args: &RunArgs) -> ExitCode {
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    match run_inner(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(RunError::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(super::EXIT_USAGE)
+        }
+        Err(RunError::Failed(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(super::EXIT_FAILURE)
+        }
+    }
+}
+
+fn run_inner(args: &RunArgs) -> Result<(), RunError> {
+    // Everything that can be checked without the robot, before anything else.
+    let mut cfg =
+        config::load(args.config.as_deref()).map_err(|e| RunError::Usage(format!("config: {e}")))?;
+    if let Some(m) = args.mode {
+        config::set_mode(&mut cfg, if m == ModeArg::Baseline { Mode::Baseline } else { Mode::Proposed });
+    }
+    if args.task != Task::Hold {
+        return Err(RunError::Usage(format!(
+            "task `{}` is not yet available on the robot (it is one of the simulator's experiment \
+             protocols); use `--task hold`",
+            args.task.to_possible_value().map_or(String::new(), |v| v.get_name().to_string())
+        )));
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(RunError::Usage("--duration must be a positive number of seconds".into()));
+    }
+    if !(args.replay_hz.is_finite() && args.replay_hz > 0.0 && args.replay_hz <= 1000.0) {
+        return Err(RunError::Usage("--replay-hz must be in (0, 1000]".into()));
+    }
+    let replay = match &args.probe {
+        ProbeSpec::Replay(dir) => Some(load_replay(dir).map_err(RunError::Usage)?),
+        ProbeSpec::Igtl { .. } => None,
+    };
+
+    let log_path = args.log.clone().unwrap_or_else(|| {
+        let secs = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+        PathBuf::from(format!("contactus-run-{secs}.mcap"))
+    });
+    let mut md = BTreeMap::new();
+    md.insert("command".to_string(), std::env::args().collect::<Vec<_>>().join(" "));
+    md.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+    md.insert("params".to_string(), serde_json::to_string(&cfg.params).unwrap_or_default());
+    md.insert("mount_f_t_ee".to_string(), format!("{:?}", cfg.mount.f_t_ee()));
+    md.insert("decimation".to_string(), cfg.telemetry.decimation.to_string());
+    let log = LogWriter::create(&log_path, md).map_err(RunError::Failed)?;
+
+    let mut cycle_q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
+    let (cycle_tx, cycle_rx) = cycle_q.split();
+    let mut mq: Box<MeasurementQueue> = Box::new(heapless::spsc::Queue::new());
+    let (m_tx, m_rx) = mq.split();
+    let (notes_tx, notes_rx) = channel::<Note>();
+    let shared = WriterShared::default();
+    let status = Status::default();
+    store_f64(&status.clock_offset, f64::NAN);
+    let wall = WallClock::new();
+
+    let result = std::thread::scope(|s| {
+        let shared_ref = &shared;
+        let writer = s.spawn(move || run_writer(log, cycle_rx, &notes_rx, shared_ref));
+        let queues = Queues { cycle_tx, m_tx, m_rx };
+        let r = session(s, args, &cfg, replay, &wall, &status, queues, &notes_tx, &shared);
+        let level = if r.is_ok() { "info" } else { "error" };
+        let message = match &r {
+            Ok(line) => format!("run ended: {line}"),
+            Err(RunError::Usage(m) | RunError::Failed(m)) => format!("run failed: {m}"),
+        };
+        let _ = notes_tx.send(Note::Event(Event { wall_ns: wall.now_ns(), level, message }));
+        status.over.store(true, Ordering::SeqCst);
+        shared.done.store(true, Ordering::Release);
+        let w = writer.join().unwrap_or_else(|_| Err("log writer panicked".into()));
+        (r, w)
+    });
+    let (r, w) = result;
+    match (&r, &w) {
+        (_, Err(e)) => eprintln!("error: log {}: {e}", log_path.display()),
+        _ => eprintln!(
+            "log: {} ({} cycle records)",
+            log_path.display(),
+            shared.written.load(Ordering::Relaxed)
+        ),
+    }
+    match r {
+        Ok(line) => {
+            println!("{line}");
+            w.map_err(|e| RunError::Failed(format!("log: {e}")))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn session<'s, 'e>(
+    s: &'s std::thread::Scope<'s, 'e>,
+    args: &'e RunArgs,
+    cfg: &'e RunConfig,
+    replay: Option<Replay>,
+    wall: &'e WallClock,
+    status: &'e Status,
+    queues: Queues<'e>,
+    notes: &'e Sender<Note>,
+    shared: &'e WriterShared,
+) -> Result<String, RunError> {
+    let event = |level: &'static str, message: String| {
+        let _ = notes.send(Note::Event(Event { wall_ns: wall.now_ns(), level, message }));
+    };
+    let params = cfg.params;
+    let mut ctrl = Controller::<SURFACE_CAPACITY>::new(&params)
+        .map_err(|e| RunError::Usage(format!("parameters: {e:?}")))?;
+    for p in &cfg.surface {
+        ctrl.surface_mut().push(*p).map_err(|_| RunError::Usage("surface: too many points".into()))?;
+    }
+
+    // Probe thread: starts now so the stream is connected by the time the motion starts.
+    let Queues { mut cycle_tx, m_tx, mut m_rx } = queues;
+    let processor = ctrl.frame_processor();
+    let probe = args.probe.clone();
+    let (replay_hz, stamps) = (args.replay_hz, cfg.stream.timestamps);
+    let probe_thread = s.spawn(move || {
+        let src = match replay {
+            Some(r) => Source::Replay(r, replay_hz),
+            None => Source::Igtl(probe),
+        };
+        probe_loop(src, stamps, processor, m_tx, wall, status, notes);
+    });
+    let status_thread = s.spawn(move || status_loop(status));
+
+    let outcome = (|| {
+        event("info", format!("connecting to {}", args.robot));
+        let fr3 = Fr3Config {
+            address: args.robot.clone(),
+            realtime: if args.realtime == RealtimeArg::Ignore { Realtime::Ignore } else { Realtime::Enforce },
+            f_t_ee: cfg.mount.f_t_ee(),
+            collision: cfg.robot.collision(),
+            auto_recover: cfg.robot.auto_recover,
+            limit_rate: cfg.robot.limit_rate,
+            cutoff_hz: cfg.robot.cutoff_hz,
+        };
+        let mut arm = Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?;
+        let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
+        let reference = hold_reference(&params, &start.input);
+        check_limits(cfg, &start.input, &reference, 0.0).map_err(RunError::Failed)?;
+        event(
+            "info",
+            format!(
+                "{}: hold p_d = [{:.4}, {:.4}, {:.4}] m, mode {:?}",
+                arm.name(),
+                reference.o_p_d.x,
+                reference.o_p_d.y,
+                reference.o_p_d.z,
+                params.law.mode
+            ),
+        );
+        if STOP.load(Ordering::SeqCst) {
+            return Err(RunError::Failed("interrupted before the motion started".into()));
+        }
+        let t0 = Instant::now();
+        let mut lp = LoopState::new(&params, cfg.telemetry.decimation, args.duration);
+        let r = arm.run(&mut |a: &ArmState| {
+            lp.cycle(a, &mut ctrl, &reference, &mut m_rx, &mut cycle_tx, status, wall, shared)
+        });
+        let wall_s = t0.elapsed().as_secs_f64();
+        Ok((r, lp, wall_s))
+    })();
+
+    status.over.store(true, Ordering::SeqCst);
+    let _ = probe_thread.join();
+    let _ = status_thread.join();
+    let (r, lp, wall_s) = outcome?;
+    let counts = format!(
+        "frames {}, rejected {}, lost {}",
+        status.frames.load(Ordering::Relaxed),
+        status.rejected.load(Ordering::Relaxed),
+        status.lost.load(Ordering::Relaxed)
+    );
+    match r {
+        Ok(sum) => {
+            let line = summary_line(&sum, wall_s, &counts);
+            if let Some(f) = lp.fault {
+                Err(RunError::Failed(format!("core safety fault {f:?}; torques ramped to zero; {line}")))
+            } else {
+                Ok(line)
+            }
+        }
+        Err(e) => {
+            let cycles = status.cycles.load(Ordering::Relaxed);
+            Err(RunError::Failed(format!("{e} (after {cycles} cycles, {wall_s:.2} s; {counts})")))
+        }
+    }
+}
+
+fn summary_line(sum: &RunSummary, wall_s: f64, counts: &str) -> String {
+    let rate = if wall_s > 0.0 { sum.cycles as f64 / wall_s } else { 0.0 };
+    format!(
+        "run: cycles {}, robot time {:.3} s, wall {:.3} s, loop rate {:.0} Hz, \
+         control_command_success_rate min {:.3} last {:.3}, {counts}",
+        sum.cycles, sum.robot_time, wall_s, rate, sum.min_success_rate, sum.last_success_rate
+    )
+}
+
+/// The hold task: the contact point of the start pose at `theta_C = 0` and the start
+/// orientation, zero twist.
+fn hold_reference(p: &contactus_core::Params, start: &RobotInput) -> Reference {
+    let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
+    Reference::hold(o_p_c, start.o_r_e)
+}
+
+/// Workspace and speed limits, before any motion.
+fn check_limits(cfg: &RunConfig, start: &RobotInput, r: &Reference, speed: f64) -> Result<(), String> {
+    let l = &cfg.limits;
+    let e: [f64; 3] = start.o_p_e.into();
+    let d: [f64; 3] = r.o_p_d.into();
+    let fmt = |p: &[f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]);
+    let bx = format!("{} .. {}", fmt(&l.workspace_min), fmt(&l.workspace_max));
+    if !l.contains(&e) {
+        return Err(format!("limits: the start pose of E {} is outside the workspace box {bx} m", fmt(&e)));
+    }
+    if !l.contains(&d) {
+        return Err(format!("limits: the task target {} is outside the workspace box {bx} m", fmt(&d)));
+    }
+    if speed > l.max_speed {
+        return Err(format!(
+            "limits: the task speed {speed} m/s exceeds limits.max_speed {} m/s",
+            l.max_speed
+        ));
+    }
+    Ok(())
+}
+
+/// The per-cycle state of the torque loop. Everything here is fixed-size.
+struct LoopState {
+    decimation: u64,
+    duration: Option<f64>,
+    dtau_max: f64,
+    t_start: f64,
+    cycle: u64,
+    last_tau: [f64; 7],
+    ramp: Option<StopRamp>,
+    fault: Option<contactus_core::safety::Fault>,
+}
+
+impl LoopState {
+    fn new(p: &contactus_core::Params, decimation: u32, duration: Option<f64>) -> Self {
+        Self {
+            decimation: u64::from(decimation.max(1)),
+            duration,
+            dtau_max: p.safety.dtau_max,
+            t_start: f64::NAN,
+            cycle: 0,
+            last_tau: [0.0; 7],
+            ramp: None,
+            fault: None,
+        }
+    }
+
+    /// One 1 kHz cycle. No allocation, no lock, no I/O.
+    #[allow(clippy::too_many_arguments)]
+    fn cycle(
+        &mut self,
+        a: &ArmState,
+        ctrl: &mut Controller<SURFACE_CAPACITY>,
+        reference: &Reference,
+        m_rx: &mut heapless::spsc::Consumer<'_, Measurement>,
+        cycle_tx: &mut heapless::spsc::Producer<'_, CycleRecord>,
+        status: &Status,
+        wall: &WallClock,
+        shared: &WriterShared,
+    ) -> Command {
+        let now = Instant::now();
+        let t = a.input.t;
+        if self.t_start.is_nan() {
+            self.t_start = t;
+        }
+        store_f64(&status.clock_offset, t - wall.secs(now));
+        let out = ctrl.step_draining(m_rx, &a.input, reference);
+        let mut tau: [f64; 7] = out.tau.into();
+        let elapsed = t - self.t_start;
+        let stop = STOP.load(Ordering::Relaxed) || self.duration.is_some_and(|d| elapsed >= d);
+        let mut finish = false;
+        if let Some(f) = out.diag.fault {
+            // The core ramps to zero itself in a fault; finish once it got there.
+            self.fault.get_or_insert(f);
+            finish = tau.iter().all(|x| *x == 0.0);
+        } else if stop || self.ramp.is_some() {
+            let ramp = self.ramp.get_or_insert_with(|| StopRamp::new(self.last_tau, self.dtau_max));
+            tau = ramp.next_torques();
+            finish = ramp.done();
+        }
+        self.last_tau = tau;
+        self.cycle += 1;
+        if self.cycle.is_multiple_of(self.decimation) || finish {
+            let mut tel = Telemetry::from(&out);
+            tel.tau = tau;
+            let rec = CycleRecord {
+                cycle: self.cycle,
+                success_rate: a.success_rate,
+                wall_ns: wall.at_ns(now),
+                tel,
+            };
+            if cycle_tx.enqueue(rec).is_err() {
+                shared.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        status.cycles.store(self.cycle, Ordering::Relaxed);
+        store_f64(&status.theta, out.diag.theta);
+        store_f64(&status.force, out.diag.o_f_tared.fixed_rows::<3>(0).norm());
+        store_f64(&status.success, a.success_rate);
+        status.contact.store(out.diag.estimate.contact, Ordering::Relaxed);
+        status.stale.store(out.diag.estimate.stale, Ordering::Relaxed);
+        if finish { Command::Finish } else { Command::Torques(tau) }
+    }
+}
+
+fn status_loop(status: &Status) {
+    let tty = std::io::stderr().is_terminal();
+    let period = Duration::from_millis(if tty { 250 } else { 1000 });
+    let mut last = (Instant::now(), 0u64);
+    while !status.over.load(Ordering::Relaxed) {
+        std::thread::sleep(period);
+        let cycles = status.cycles.load(Ordering::Relaxed);
+        if cycles == 0 {
+            continue;
+        }
+        let now = Instant::now();
+        let rate = (cycles - last.1) as f64 / now.duration_since(last.0).as_secs_f64().max(1e-9);
+        last = (now, cycles);
+        let line = format!(
+            "contact {:<3} theta_C {:+.3} rad  |F| {:5.1} N  loop {:4.0} Hz  success {:.2}  frames {} lost {} rejected {}{}",
+            if status.contact.load(Ordering::Relaxed) { "yes" } else { "no" },
+            load_f64(&status.theta),
+            load_f64(&status.force),
+            rate,
+            load_f64(&status.success),
+            status.frames.load(Ordering::Relaxed),
+            status.lost.load(Ordering::Relaxed),
+            status.rejected.load(Ordering::Relaxed),
+            if status.stale.load(Ordering::Relaxed) { "  STALE" } else { "" },
+        );
+        if tty {
+            eprint!("\r{line}   ");
+        } else {
+            eprintln!("{line}");
+        }
+    }
+    if tty {
+        eprintln!();
+    }
+}
+
+/// Frame files of a replay directory, read once before the run.
+#[derive(Debug)]
+struct Replay {
+    files: Vec<(PathBuf, Vec<u8>)>,
+}
+
+fn load_replay(dir: &Path) -> Result<Replay, String> {
+    let rd = std::fs::read_dir(dir).map_err(|e| format!("replay: cannot read {}: {e}", dir.display()))?;
+    let mut paths: Vec<PathBuf> = rd
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| {
+            p.extension()
+                .and_then(|x| x.to_str())
+                .is_some_and(|x| x.eq_ignore_ascii_case("pgm") || x.eq_ignore_ascii_case("png"))
+        })
+        .collect();
+    paths.sort();
+    if paths.is_empty() {
+        return Err(format!("replay: no .pgm or .png files in {}", dir.display()));
+    }
+    let mut files = Vec::new();
+    for p in paths {
+        let bytes = image_io::read_image_file(&p).map_err(|e| format!("replay: {}: {e}", p.display()))?;
+        image_io::decode_image(&bytes).map_err(|e| format!("replay: {}: {e}", p.display()))?;
+        files.push((p, bytes));
+    }
+    Ok(Replay { files })
+}
+
+enum Source {
+    Igtl(ProbeSpec),
+    Replay(Replay, f64),
+}
+
+/// The probe thread: frames -> measurements, until the run is over.
+fn probe_loop(
+    src: Source,
+    stamps: Timestamps,
+    mut processor: FrameProcessor,
+    mut tx: heapless::spsc::Producer<'_, Measurement>,
+    wall: &WallClock,
+    status: &Status,
+    notes: &Sender<Note>,
+) {
+    let mut hand_off = |processor: &mut FrameProcessor, frame: FrameData<'_>, at: Instant| {
+        let t_mono = wall.secs(at);
+        let offset = load_f64(&status.clock_offset);
+        let t = t_mono + if offset.is_nan() { 0.0 } else { offset };
+        let r =
+            match frame.pixels {
+                PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                    .and_then(|v| processor.process(&v, t)),
+                PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                    .and_then(|v| processor.process(&v, t)),
+                PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                    .and_then(|v| processor.process(&v, t)),
+            };
+        status.frames.fetch_add(1, Ordering::Relaxed);
+        match r {
+            Ok(m) => {
+                // Before the loop runs there is no robot clock to put the frame on.
+                if !offset.is_nan() && tx.enqueue(m).is_err() {
+                    status.handoff_full.fetch_add(1, Ordering::Relaxed);
+                }
+                let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
+            }
+            Err(e) => {
+                status.rejected.fetch_add(1, Ordering::Relaxed);
+                let _ = notes.send(Note::Event(Event {
+                    wall_ns: wall.at_ns(at),
+                    level: "warn",
+                    message: format!("frame rejected by the core: {e:?}"),
+                }));
+            }
+        }
+    };
+    match src {
+        Source::Replay(r, hz) => {
+            let period = Duration::from_secs_f64(1.0 / hz);
+            let mut next = Instant::now();
+            'outer: loop {
+                for (path, bytes) in &r.files {
+                    while Instant::now() < next {
+                        if status.over.load(Ordering::Relaxed) {
+                            break 'outer;
+                        }
+                        std::thread::sleep((next - Instant::now()).min(Duration::from_millis(20)));
+                    }
+                    next += period;
+                    match image_io::decode_image(bytes) {
+                        Ok(f) => {
+                            let pixels = match &f.pixels {
+                                image_io::Pixels::U8(p) => PixelsRef::U8(p),
+                                image_io::Pixels::U16(p) => PixelsRef::U16(p),
+                                image_io::Pixels::F32(p) => PixelsRef::F32(p),
+                            };
+                            hand_off(
+                                &mut processor,
+                                FrameData { pixels, rows: f.rows, cols: f.cols, layout: f.layout },
+                                Instant::now(),
+                            );
+                        }
+                        Err(e) => {
+                            status.rejected.fetch_add(1, Ordering::Relaxed);
+                            let _ = notes.send(Note::Event(Event {
+                                wall_ns: wall.now_ns(),
+                                level: "warn",
+                                message: format!("replay: {}: {e}", path.display()),
+                            }));
+                        }
+                    }
+                }
+            }
+        }
+        Source::Igtl(spec) => {
+            let ProbeSpec::Igtl { host, port } = spec else { return };
+            let mut cc = ClientConfig::new(host, port);
+            cc.connect_timeout = Duration::from_millis(300);
+            cc.idle_timeout = Some(Duration::from_secs(2));
+            let hook_tx = std::sync::Mutex::new(notes.clone());
+            cc.on_event = Some(std::sync::Arc::new(move |e: &ClientEvent| {
+                let (level, message) = match e {
+                    ClientEvent::Connected(a) => ("info", format!("probe stream connected to {a}")),
+                    ClientEvent::ConnectFailed { error, retry_in } => {
+                        ("warn", format!("probe stream: connect failed ({error:?}), retry in {retry_in:?}"))
+                    }
+                    ClientEvent::Rejected(r) => {
+                        ("warn", format!("probe stream: message rejected: {}", r.name()))
+                    }
+                    ClientEvent::Disconnected(why) => ("warn", format!("probe stream disconnected: {why}")),
+                    other => ("info", format!("probe stream: {other:?}")),
+                };
+                if let Ok(tx) = hook_tx.lock() {
+                    let _ =
+                        tx.send(Note::Event(Event { wall_ns: crate::telemetry::wall_ns(), level, message }));
+                }
+            }));
+            let client = match IgtlClient::spawn(cc) {
+                Ok(c) => c,
+                Err(e) => {
+                    let _ = notes.send(Note::Event(Event {
+                        wall_ns: wall.now_ns(),
+                        level: "error",
+                        message: format!("probe stream: cannot start the client: {e}"),
+                    }));
+                    return;
+                }
+            };
+            while !status.over.load(Ordering::Relaxed) {
+                if let Some(rx) = client.recv_timeout(Duration::from_millis(50)) {
+                    let at = match (stamps, rx.message_time) {
+                        (Timestamps::Message, Some(mt)) => {
+                            let age = rx.arrival_time.duration_since(mt).unwrap_or_default();
+                            rx.arrival_instant.checked_sub(age).unwrap_or(rx.arrival_instant)
+                        }
+                        _ => rx.arrival_instant,
+                    };
+                    let pixels = match &rx.frame.pixels {
+                        Pixels::U8(p) => PixelsRef::U8(p),
+                        Pixels::U16(p) => PixelsRef::U16(p),
+                        Pixels::F32(p) => PixelsRef::F32(p),
+                    };
+                    hand_off(
+                        &mut processor,
+                        FrameData {
+                            pixels,
+                            rows: rx.frame.rows,
+                            cols: rx.frame.cols,
+                            layout: Layout::RowMajor,
+                        },
+                        at,
+                    );
+                }
+                let st = client.stats();
+                status.rejected.store(st.rejected_total(), Ordering::Relaxed);
+                status.lost.store(st.dropped_frames, Ordering::Relaxed);
+            }
+            let st = client.stats();
+            status.rejected.store(st.rejected_total(), Ordering::Relaxed);
+            status.lost.store(st.dropped_frames, Ordering::Relaxed);
+            let _ = notes.send(Note::Event(Event {
+                wall_ns: wall.now_ns(),
+                level: "info",
+                message: format!("probe stream stats: {st:?}"),
+            }));
+            client.stop();
+        }
+    }
+}
+
+enum PixelsRef<'a> {
+    U8(&'a [u8]),
+    U16(&'a [u16]),
+    F32(&'a [f32]),
+}
+
+struct FrameData<'a> {
+    pixels: PixelsRef<'a>,
+    rows: usize,
+    cols: usize,
+    layout: Layout,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn probe_specs_parse_with_default_port_and_reject_other_schemes() {
+        assert_eq!(
+            parse_probe("igtl://10.0.0.5:18945"),
+            Ok(ProbeSpec::Igtl { host: "10.0.0.5".into(), port: 18945 })
+        );
+        assert_eq!(parse_probe("igtl://probe"), Ok(ProbeSpec::Igtl { host: "probe".into(), port: 18944 }));
+        assert_eq!(parse_probe("replay:frames"), Ok(ProbeSpec::Replay("frames".into())));
+        assert!(parse_probe("http://x").is_err());
+        assert!(parse_probe("igtl://:5").is_err());
+        assert!(parse_probe("igtl://h:99999").is_err());
+    }
+
+    #[test]
+    fn the_stop_ramp_keeps_the_rate_and_then_finishes() {
+        let p = contactus_core::Params::paper();
+        let mut lp = LoopState::new(&p, 1, Some(0.0));
+        lp.last_tau = [3.0, -2.0, 0.5, 0.0, 0.0, 0.0, 0.0];
+        let mut r = StopRamp::new(lp.last_tau, p.safety.dtau_max);
+        let mut n = 0;
+        while !r.done() {
+            let before = r;
+            let t = r.next_torques();
+            let _ = before;
+            assert!(t.iter().all(|x| x.abs() <= 3.0));
+            n += 1;
+        }
+        assert_eq!(n, 3);
+    }
+}

@@ -1,0 +1,538 @@
+//! Run configuration in TOML: every core parameter (the paper preset is the default), the probe
+//! mount, the surface point file for the potential contact point, limits, robot options and
+//! telemetry.
+//!
+//! ```toml
+//! [image]            # core parameters: sections and names as in contactus_core::config::PARAMS
+//! mu_c = 2000.0
+//! [law]
+//! stiffness = [1500, 1500, 1500, 100, 100, 100]
+//! mode = "proposed"  # or "baseline" (the CLI's --mode overrides it)
+//!
+//! [mount]            # pose of E (the probe mount, also K) in the flange frame
+//! translation = [0.0, 0.0, 0.0]   # m
+//! rpy = [0.0, 0.0, 0.0]           # rad, R = Rz(yaw) Ry(pitch) Rx(roll)
+//!
+//! [surface]
+//! points = "surface.xyz"          # "x y z" per line, O, m; relative to this file
+//!
+//! [limits]
+//! workspace_min = [0.15, -0.6, 0.02]   # box in O that E and the task targets must stay in, m
+//! workspace_max = [0.85, 0.6, 1.0]
+//! max_speed = 0.05                     # largest task speed, m/s
+//!
+//! [robot]
+//! auto_recover = false
+//! cutoff_hz = 100.0
+//! limit_rate = false
+//! lower_torque = [...]  upper_torque = [...]  lower_force = [...]  upper_force = [...]
+//!
+//! [telemetry]
+//! decimation = 10                 # one cycle record every 10 cycles
+//!
+//! [stream]
+//! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
+//! ```
+//!
+//! Everything is optional. An unknown section or key, a value of the wrong type or length and
+//! a value outside its range are errors that name the key (`law.stiffness`); core ranges come
+//! from the core's table ([`contactus_core::config::PARAMS`]) through `Params::validate`.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use contactus_core::Params;
+use contactus_core::config::{Mode, PARAMS};
+use contactus_fr3::CollisionThresholds;
+use serde::Deserialize;
+use toml::{Table, Value};
+
+/// Largest surface point set (the controller's capacity).
+pub const SURFACE_CAPACITY: usize = 1024;
+
+/// The core sections of the file, in `Params` order.
+const CORE_SECTIONS: [&str; 6] = ["image", "probe", "law", "tare", "estimator", "safety"];
+
+/// A configuration error, naming the key (or the file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// Dotted key (`law.stiffness`), or empty for file-level errors.
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.key.is_empty() {
+            f.write_str(&self.message)
+        } else {
+            write!(f, "{}: {}", self.key, self.message)
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn err(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
+    ConfigError { key: key.into(), message: message.into() }
+}
+
+/// Workspace and speed limits checked before any motion.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Limits {
+    /// Lower corner of the workspace box in O, m.
+    pub workspace_min: [f64; 3],
+    /// Upper corner of the workspace box in O, m.
+    pub workspace_max: [f64; 3],
+    /// Largest Cartesian speed a task may command, m/s.
+    pub max_speed: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self { workspace_min: [0.15, -0.6, 0.02], workspace_max: [0.85, 0.6, 1.0], max_speed: 0.05 }
+    }
+}
+
+impl Limits {
+    /// True when `p` (O, m) lies inside the workspace box.
+    #[must_use]
+    pub fn contains(&self, p: &[f64; 3]) -> bool {
+        (0..3).all(|i| p[i] >= self.workspace_min[i] && p[i] <= self.workspace_max[i])
+    }
+}
+
+/// Probe mount in the flange frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mount {
+    /// Origin of E in the flange frame, m.
+    pub translation: [f64; 3],
+    /// Roll, pitch, yaw of E in the flange frame, rad (`R = Rz(yaw) Ry(pitch) Rx(roll)`).
+    pub rpy: [f64; 3],
+}
+
+impl Mount {
+    /// `F_T_EE`, column-major 4x4.
+    #[must_use]
+    pub fn f_t_ee(&self) -> [f64; 16] {
+        let [r, p, y] = self.rpy;
+        let (sr, cr, sp, cp, sy, cy) = (r.sin(), r.cos(), p.sin(), p.cos(), y.sin(), y.cos());
+        let m = [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ];
+        let t = self.translation;
+        [
+            m[0][0], m[1][0], m[2][0], 0.0, m[0][1], m[1][1], m[2][1], 0.0, m[0][2], m[1][2], m[2][2], 0.0,
+            t[0], t[1], t[2], 1.0,
+        ]
+    }
+}
+
+/// Robot options.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSection {
+    /// Run the robot's automatic error recovery after a reflex.
+    pub auto_recover: bool,
+    /// franka-rs's low-pass cutoff on the torque command, Hz (1000 disables it).
+    pub cutoff_hz: f64,
+    /// franka-rs's client-side rate limiter.
+    pub limit_rate: bool,
+    /// Collision thresholds (see `contactus_fr3::CollisionThresholds`).
+    pub lower_torque: [f64; 7],
+    /// Upper joint torque thresholds, N m.
+    pub upper_torque: [f64; 7],
+    /// Lower Cartesian thresholds, N and N m.
+    pub lower_force: [f64; 6],
+    /// Upper Cartesian thresholds, N and N m.
+    pub upper_force: [f64; 6],
+}
+
+impl Default for RobotSection {
+    fn default() -> Self {
+        let c = CollisionThresholds::default();
+        Self {
+            auto_recover: false,
+            cutoff_hz: 100.0,
+            limit_rate: false,
+            lower_torque: c.lower_torque,
+            upper_torque: c.upper_torque,
+            lower_force: c.lower_force,
+            upper_force: c.upper_force,
+        }
+    }
+}
+
+impl RobotSection {
+    /// The collision thresholds.
+    #[must_use]
+    pub fn collision(&self) -> CollisionThresholds {
+        CollisionThresholds {
+            lower_torque: self.lower_torque,
+            upper_torque: self.upper_torque,
+            lower_force: self.lower_force,
+            upper_force: self.upper_force,
+        }
+    }
+}
+
+/// Telemetry options.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TelemetrySection {
+    /// Write one cycle record every `decimation` cycles (1 = every cycle).
+    pub decimation: u32,
+}
+
+impl Default for TelemetrySection {
+    fn default() -> Self {
+        Self { decimation: 10 }
+    }
+}
+
+/// Which clock stamps a probe frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Timestamps {
+    /// Arrival time at this host (always usable; includes the network latency).
+    #[default]
+    Arrival,
+    /// The sender's message timestamp (only with synchronised clocks); arrival time when 0.
+    Message,
+}
+
+/// Probe stream options.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StreamSection {
+    /// Frame time source.
+    pub timestamps: Timestamps,
+}
+
+/// The non-core part of the file.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Extra {
+    #[serde(default)]
+    mount: Mount,
+    #[serde(default)]
+    surface: Option<SurfaceSection>,
+    #[serde(default)]
+    limits: Limits,
+    #[serde(default)]
+    robot: RobotSection,
+    #[serde(default)]
+    telemetry: TelemetrySection,
+    #[serde(default)]
+    stream: StreamSection,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SurfaceSection {
+    points: PathBuf,
+}
+
+/// A loaded, validated run configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunConfig {
+    /// Core parameters (validated).
+    pub params: Params,
+    /// Probe mount.
+    pub mount: Mount,
+    /// Surface points for the potential contact point, O, m (possibly empty).
+    pub surface: Vec<[f64; 3]>,
+    /// Limits.
+    pub limits: Limits,
+    /// Robot options.
+    pub robot: RobotSection,
+    /// Telemetry options.
+    pub telemetry: TelemetrySection,
+    /// Probe stream options.
+    pub stream: StreamSection,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            params: Params::paper(),
+            mount: Mount::default(),
+            surface: Vec::new(),
+            limits: Limits::default(),
+            robot: RobotSection::default(),
+            telemetry: TelemetrySection::default(),
+            stream: StreamSection::default(),
+        }
+    }
+}
+
+/// Loads a configuration file (`None`: the defaults).
+///
+/// # Errors
+/// [`ConfigError`] naming the key, or the file when it cannot be read or parsed.
+pub fn load(path: Option<&Path>) -> Result<RunConfig, ConfigError> {
+    let Some(path) = path else { return Ok(RunConfig::default()) };
+    let text =
+        std::fs::read_to_string(path).map_err(|e| err("", format!("cannot read {}: {e}", path.display())))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    parse(&text, base)
+        .map_err(|e| if e.key.is_empty() { err("", format!("{}: {}", path.display(), e.message)) } else { e })
+}
+
+/// Parses configuration text; relative paths resolve against `base`.
+///
+/// # Errors
+/// [`ConfigError`] naming the key.
+pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
+    let mut user: Table = text.parse().map_err(|e: toml::de::Error| err("", format!("bad TOML: {e}")))?;
+
+    // Core part: merge onto the serialised paper preset, key by key.
+    let mut merged = Value::try_from(Params::paper()).map_err(|e| err("", format!("internal: {e}")))?;
+    let Value::Table(merged_t) = &mut merged else { return Err(err("", "internal: preset is not a table")) };
+    for section in CORE_SECTIONS {
+        if let Some(v) = user.remove(section) {
+            let Value::Table(ut) = v else { return Err(err(section, "expected a table")) };
+            let Some(Value::Table(dt)) = merged_t.get_mut(section) else {
+                return Err(err(section, "internal: missing preset section"));
+            };
+            for (k, v) in ut {
+                let key = format!("{section}.{k}");
+                let Some(slot) = dt.get_mut(&k) else { return Err(err(key, "unknown key")) };
+                *slot = coerce(&key, slot, v)?;
+            }
+        }
+    }
+    let params: Params = merged.try_into().map_err(|e: toml::de::Error| err("", format!("{e}")))?;
+    params.validate().map_err(|e| match e {
+        contactus_core::Error::InvalidParameter(id) => {
+            let spec = PARAMS.iter().find(|s| s.id == id);
+            let range =
+                spec.map_or(String::new(), |s| format!(" (allowed {} ..= {} {})", s.min, s.max, s.unit));
+            err(id.name(), format!("value out of range{range}"))
+        }
+        other => err("", format!("{other:?}")),
+    })?;
+
+    // The rest: typed sections with deny_unknown_fields.
+    let extra: Extra = Value::Table(user).try_into().map_err(|e: toml::de::Error| {
+        let msg = e.to_string();
+        err("", msg.trim().replace('\n', " "))
+    })?;
+    check_extra(&extra)?;
+    let surface = match &extra.surface {
+        Some(s) => read_points(&base.join(&s.points))?,
+        None => Vec::new(),
+    };
+    Ok(RunConfig {
+        params,
+        mount: extra.mount,
+        surface,
+        limits: extra.limits,
+        robot: extra.robot,
+        telemetry: extra.telemetry,
+        stream: extra.stream,
+    })
+}
+
+/// The user's value for a preset slot, with the preset's type and length.
+fn coerce(key: &str, preset: &Value, v: Value) -> Result<Value, ConfigError> {
+    match (preset, v) {
+        (Value::Float(_), Value::Float(f)) => Ok(Value::Float(f)),
+        (Value::Float(_), Value::Integer(i)) => Ok(Value::Float(i as f64)),
+        (Value::Integer(_), Value::Integer(i)) => {
+            if i < 0 {
+                Err(err(key, "value out of range (must not be negative)"))
+            } else {
+                Ok(Value::Integer(i))
+            }
+        }
+        (Value::Boolean(_), Value::Boolean(b)) => Ok(Value::Boolean(b)),
+        (Value::String(_), Value::String(s)) => {
+            // Enums: `proposed` or `Proposed`.
+            let mut c = s.chars();
+            let s = c.next().map(|f| f.to_uppercase().chain(c).collect::<String>()).unwrap_or_default();
+            let allowed: &[&str] = match key {
+                "law.mode" => &["Proposed", "Baseline"],
+                "image.localizer" => &["Parabola"],
+                _ => &[],
+            };
+            if allowed.contains(&s.as_str()) {
+                Ok(Value::String(s))
+            } else {
+                Err(err(key, format!("expected one of {}", allowed.join(", ").to_lowercase())))
+            }
+        }
+        (Value::Array(p), Value::Array(a)) => {
+            if p.len() != a.len() {
+                return Err(err(key, format!("expected {} values, got {}", p.len(), a.len())));
+            }
+            let elem = p.first().cloned().unwrap_or(Value::Float(0.0));
+            a.into_iter().map(|x| coerce(key, &elem, x)).collect::<Result<Vec<_>, _>>().map(Value::Array)
+        }
+        (p, v) => Err(err(key, format!("expected {}, got {}", type_name(p), type_name(&v)))),
+    }
+}
+
+fn type_name(v: &Value) -> &'static str {
+    match v {
+        Value::Float(_) => "a number",
+        Value::Integer(_) => "an integer",
+        Value::Boolean(_) => "true or false",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+        Value::Datetime(_) => "a date",
+    }
+}
+
+fn check_extra(x: &Extra) -> Result<(), ConfigError> {
+    let finite = |key: &str, v: &[f64]| {
+        if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(err(key, "values must be finite")) }
+    };
+    finite("mount.translation", &x.mount.translation)?;
+    finite("mount.rpy", &x.mount.rpy)?;
+    if x.mount.translation.iter().any(|t| t.abs() > 0.5) {
+        return Err(err("mount.translation", "value out of range (allowed -0.5 ..= 0.5 m)"));
+    }
+    let l = &x.limits;
+    finite("limits.workspace_min", &l.workspace_min)?;
+    finite("limits.workspace_max", &l.workspace_max)?;
+    if (0..3).any(|i| l.workspace_min[i] >= l.workspace_max[i]) {
+        return Err(err("limits.workspace_max", "must be above limits.workspace_min on every axis"));
+    }
+    if !(l.max_speed > 0.0 && l.max_speed <= 0.5) {
+        return Err(err("limits.max_speed", "value out of range (allowed 0 < v <= 0.5 m/s)"));
+    }
+    let r = &x.robot;
+    if !(r.cutoff_hz > 0.0 && r.cutoff_hz <= 1000.0) {
+        return Err(err("robot.cutoff_hz", "value out of range (allowed 0 < f <= 1000 Hz)"));
+    }
+    for (key, lo, hi) in [
+        ("robot.upper_torque", &r.lower_torque[..], &r.upper_torque[..]),
+        ("robot.upper_force", &r.lower_force[..], &r.upper_force[..]),
+    ] {
+        if lo.iter().chain(hi).any(|v| !v.is_finite() || *v < 0.0) || lo.iter().zip(hi).any(|(l, h)| l > h) {
+            return Err(err(key, "thresholds must be finite, non-negative and upper >= lower"));
+        }
+    }
+    if x.telemetry.decimation == 0 || x.telemetry.decimation > 1000 {
+        return Err(err("telemetry.decimation", "value out of range (allowed 1 ..= 1000)"));
+    }
+    Ok(())
+}
+
+/// Reads a surface point file: `x y z` (m, in O) per line, `#` comments, blank lines ignored.
+///
+/// # Errors
+/// The file and line of the first bad line; more than [`SURFACE_CAPACITY`] points.
+pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, ConfigError> {
+    let key = "surface.points";
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| err(key, format!("cannot read {}: {e}", path.display())))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|s| !s.is_empty())
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .map_err(|_| err(key, format!("{}:{}: not a number", path.display(), n + 1)))?;
+        match v[..] {
+            [x, y, z] if x.is_finite() && y.is_finite() && z.is_finite() => out.push([x, y, z]),
+            _ => {
+                return Err(err(
+                    key,
+                    format!("{}:{}: expected three finite numbers `x y z`", path.display(), n + 1),
+                ));
+            }
+        }
+        if out.len() > SURFACE_CAPACITY {
+            return Err(err(key, format!("more than {SURFACE_CAPACITY} points")));
+        }
+    }
+    Ok(out)
+}
+
+/// Overrides the mode from the command line.
+pub fn set_mode(cfg: &mut RunConfig, mode: Mode) {
+    cfg.params.law.mode = mode;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(text: &str) -> Result<RunConfig, ConfigError> {
+        parse(text, Path::new("."))
+    }
+
+    #[test]
+    fn an_empty_file_is_the_paper_preset_with_default_limits() {
+        let c = p("").unwrap();
+        assert_eq!(c, RunConfig::default());
+        assert_eq!(c.params, Params::paper());
+    }
+
+    #[test]
+    fn core_keys_override_the_preset_one_by_one() {
+        let c = p(
+            "[image]\nmu_c = 3000\n[law]\nmode = \"baseline\"\nstiffness = [1000, 1000, 1000, 50, 50, 50]\n",
+        )
+        .unwrap();
+        assert_eq!(c.params.image.mu_c, 3000.0);
+        assert_eq!(c.params.image.mu_leave, 2000.0);
+        assert_eq!(c.params.law.mode, Mode::Baseline);
+        assert_eq!(c.params.law.stiffness[5], 50.0);
+    }
+
+    #[test]
+    fn unknown_keys_and_sections_are_errors_naming_the_key() {
+        assert_eq!(p("[image]\nmu_cc = 1.0\n").unwrap_err().key, "image.mu_cc");
+        let e = p("[imaging]\nmu_c = 1.0\n").unwrap_err();
+        assert!(e.to_string().contains("imaging"), "{e}");
+        let e = p("[limits]\nmax_sped = 1.0\n").unwrap_err();
+        assert!(e.to_string().contains("max_sped"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_and_mistyped_values_name_the_key() {
+        let e = p("[law]\nstiffness = [1500, 1500, 1e9, 100, 100, 100]\n").unwrap_err();
+        assert_eq!(e.key, "law.stiffness");
+        assert!(e.message.contains("out of range"), "{e}");
+        assert_eq!(p("[law]\nstiffness = [1, 2]\n").unwrap_err().key, "law.stiffness");
+        assert_eq!(p("[tare]\nwindow = 10.5\n").unwrap_err().key, "tare.window");
+        assert_eq!(p("[law]\nmode = \"fast\"\n").unwrap_err().key, "law.mode");
+        assert_eq!(p("[safety]\ndtau_max = 5.0\n").unwrap_err().key, "safety.dtau_max");
+        assert_eq!(p("[limits]\nmax_speed = -1.0\n").unwrap_err().key, "limits.max_speed");
+        assert_eq!(p("[telemetry]\ndecimation = 0\n").unwrap_err().key, "telemetry.decimation");
+    }
+
+    #[test]
+    fn the_mount_rotation_is_roll_pitch_yaw_and_column_major() {
+        let m = Mount { translation: [0.0, 0.0, 0.1], rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_2] };
+        let t = m.f_t_ee();
+        // x_E = y_F: first column (0, 1, 0).
+        assert!((t[0]).abs() < 1e-12 && (t[1] - 1.0).abs() < 1e-12);
+        assert_eq!(t[14], 0.1);
+    }
+
+    #[test]
+    fn surface_points_are_read_relative_to_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("s.xyz"), "# plate\n0.5 0 0.1\n0.6, 0, 0.1\n\n0.5 0.1 0.1\n").unwrap();
+        let c = parse("[surface]\npoints = \"s.xyz\"\n", dir.path()).unwrap();
+        assert_eq!(c.surface.len(), 3);
+        std::fs::write(dir.path().join("bad.xyz"), "0.5 0\n").unwrap();
+        let e = parse("[surface]\npoints = \"bad.xyz\"\n", dir.path()).unwrap_err();
+        assert!(e.message.contains(":1:"), "{e}");
+    }
+}

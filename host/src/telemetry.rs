@@ -1,0 +1,391 @@
+//! Run logs in MCAP (open them in Foxglove), JSON messages with JSON-schema channels, written
+//! off the real-time thread.
+//!
+//! Channels:
+//! - `/contactus/cycle`: one [`CycleRecord`] every `decimation` control cycles (the core's
+//!   `Telemetry` plus the cycle index and `control_command_success_rate`);
+//! - `/contactus/measurement`: every [`Measurement`] the frame thread handed to the loop;
+//! - `/contactus/event`: [`Event`]s (start, stream trouble, errors, the end of the run).
+//!
+//! `log_time` is wall-clock time (ns since the Unix epoch); the robot time is the `t` field.
+//! The file starts with a `contactus.run` metadata record (command line, configuration).
+//!
+//! The real-time side only pushes `Copy` records into a lock-free single-producer
+//! single-consumer queue ([`CycleQueue`]); a full queue drops the record and counts it. The
+//! writer thread ([`run_writer`]) drains the queues, flushes finished chunks every second and
+//! always finishes the file (summary and footer) when it is told to stop, so a run that fails
+//! still leaves a readable log.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write as _};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::Receiver;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use contactus_core::{Measurement, Telemetry};
+use serde::Serialize;
+
+/// Capacity of the cycle queue (holds `CYCLE_QUEUE - 1` records, ~4 s at 1 kHz undecimated).
+pub const CYCLE_QUEUE: usize = 4096;
+
+/// One logged cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CycleRecord {
+    /// Cycle index since the start of the motion.
+    pub cycle: u64,
+    /// FCI `control_command_success_rate` of this cycle.
+    pub success_rate: f64,
+    /// Wall-clock time, ns since the Unix epoch.
+    #[serde(skip)]
+    pub wall_ns: u64,
+    /// The core's telemetry.
+    #[serde(flatten)]
+    pub tel: Telemetry,
+}
+
+/// The real-time to writer hand-off.
+pub type CycleQueue = heapless::spsc::Queue<CycleRecord, CYCLE_QUEUE>;
+
+/// A logged event.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Event {
+    /// Wall-clock time, ns since the Unix epoch.
+    #[serde(skip)]
+    pub wall_ns: u64,
+    /// `info`, `warn` or `error`.
+    pub level: &'static str,
+    /// What happened.
+    pub message: String,
+}
+
+/// What the non-real-time threads send the writer.
+#[derive(Clone, Debug)]
+pub enum Note {
+    /// A measurement handed to the loop, with its wall-clock time (ns).
+    Measurement(u64, Measurement),
+    /// An event.
+    Event(Event),
+}
+
+/// Wall-clock ns now.
+#[must_use]
+pub fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// Wall-clock ns from a monotonic instant, given one (instant, wall ns) pair taken together.
+/// Cheap and lock-free: usable on the real-time thread.
+#[derive(Clone, Copy, Debug)]
+pub struct WallClock {
+    epoch: Instant,
+    epoch_ns: u64,
+}
+
+impl WallClock {
+    /// Pairs the monotonic and wall clocks now.
+    #[must_use]
+    pub fn new() -> Self {
+        Self { epoch: Instant::now(), epoch_ns: wall_ns() }
+    }
+    /// Wall-clock ns now.
+    #[must_use]
+    pub fn now_ns(&self) -> u64 {
+        self.at_ns(Instant::now())
+    }
+    /// Wall-clock ns at `i`.
+    #[must_use]
+    pub fn at_ns(&self, i: Instant) -> u64 {
+        let d = i.saturating_duration_since(self.epoch);
+        self.epoch_ns.saturating_add(u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+    }
+    /// Seconds since the pairing (monotonic).
+    #[must_use]
+    pub fn secs(&self, i: Instant) -> f64 {
+        i.saturating_duration_since(self.epoch).as_secs_f64()
+    }
+}
+
+impl Default for WallClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+const CYCLE_SCHEMA: &str = r#"{"type":"object","title":"contactus.Cycle","properties":{
+"cycle":{"type":"integer"},"success_rate":{"type":"number"},
+"t":{"type":"number","description":"robot time, s"},
+"theta":{"type":"number","description":"theta_C, rad"},"theta_dot":{"type":"number","description":"rad/s"},
+"weight":{"type":"number","description":"image weight 0..1"},
+"contact":{"type":"boolean"},"stale":{"type":"boolean"},
+"o_p_c":{"type":"array","items":{"type":"number"},"description":"contact point p_C, O, m"},
+"x_p":{"type":"array","items":{"type":"number"},"description":"position error, O, m"},
+"x_r":{"type":"array","items":{"type":"number"},"description":"orientation error, O, rad"},
+"o_f_tared":{"type":"array","items":{"type":"number"},"description":"tared filtered wrench at E, O, N and N m"},
+"tau":{"type":"array","items":{"type":"number"},"description":"torque command, N m"},
+"fault":{"type":["string","null"]}}}"#;
+
+const MEASUREMENT_SCHEMA: &str = r#"{"type":"object","title":"contactus.Measurement","properties":{
+"t":{"type":"number","description":"acquisition time on the loop clock, s"},
+"seq":{"type":"integer"},"peak":{"type":"number","description":"column-sum peak A_c"},
+"contact":{"type":"boolean"},
+"loc":{"type":["object","null"],"properties":{"a":{"type":"number"},"b":{"type":"number"},
+"residual":{"type":"number"},"valid":{"type":"integer"},"theta":{"type":"number","description":"rad"}}}}}"#;
+
+const EVENT_SCHEMA: &str = r#"{"type":"object","title":"contactus.Event","properties":{
+"level":{"type":"string"},"message":{"type":"string"}}}"#;
+
+/// Topic of the cycle records.
+pub const TOPIC_CYCLE: &str = "/contactus/cycle";
+/// Topic of the measurements.
+pub const TOPIC_MEASUREMENT: &str = "/contactus/measurement";
+/// Topic of the events.
+pub const TOPIC_EVENT: &str = "/contactus/event";
+
+/// An open MCAP log.
+pub struct LogWriter {
+    w: mcap::Writer<BufWriter<File>>,
+    cycle: u16,
+    measurement: u16,
+    event: u16,
+    seq: u32,
+}
+
+impl LogWriter {
+    /// Creates the file, its schemas and channels, and the run metadata.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn create(path: &Path, metadata: BTreeMap<String, String>) -> Result<Self, String> {
+        let f = File::create(path).map_err(|e| format!("cannot create log {}: {e}", path.display()))?;
+        let opts = mcap::WriteOptions::new().compression(None).profile("").chunk_size(Some(256 * 1024));
+        let mut w = opts.create(BufWriter::new(f)).map_err(|e| e.to_string())?;
+        let mut chan = |name: &str, schema: &str, topic: &str| -> Result<u16, String> {
+            let s = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| e.to_string())?;
+            w.add_channel(s, topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())
+        };
+        let cycle = chan("contactus.Cycle", CYCLE_SCHEMA, TOPIC_CYCLE)?;
+        let measurement = chan("contactus.Measurement", MEASUREMENT_SCHEMA, TOPIC_MEASUREMENT)?;
+        let event = chan("contactus.Event", EVENT_SCHEMA, TOPIC_EVENT)?;
+        w.write_metadata(&mcap::records::Metadata { name: "contactus.run".into(), metadata })
+            .map_err(|e| e.to_string())?;
+        Ok(Self { w, cycle, measurement, event, seq: 0 })
+    }
+
+    fn put<T: Serialize>(&mut self, channel: u16, log_time: u64, v: &T) -> Result<(), String> {
+        let data = serde_json::to_vec(v).map_err(|e| e.to_string())?;
+        self.seq = self.seq.wrapping_add(1);
+        let h = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.seq,
+            log_time,
+            publish_time: log_time,
+        };
+        self.w.write_to_known_channel(&h, &data).map_err(|e| e.to_string())
+    }
+
+    /// Writes a cycle record.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), String> {
+        self.put(self.cycle, r.wall_ns, r)
+    }
+
+    /// Writes a measurement.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn measurement(&mut self, wall: u64, m: &Measurement) -> Result<(), String> {
+        self.put(self.measurement, wall, m)
+    }
+
+    /// Writes an event.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn event(&mut self, e: &Event) -> Result<(), String> {
+        self.put(self.event, e.wall_ns, e)
+    }
+
+    /// Ends the current chunk and flushes it to the file.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn flush(&mut self) -> Result<(), String> {
+        self.w.flush().map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    /// Writes the summary and footer and closes the file.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.w.finish().map_err(|e| e.to_string())?;
+        let mut inner = self.w.into_inner();
+        inner.flush().map_err(|e| e.to_string())
+    }
+}
+
+/// Counters the writer shares with the rest of the run.
+#[derive(Debug, Default)]
+pub struct WriterShared {
+    /// Set when the run is over; the writer drains what is queued and finishes the file.
+    pub done: AtomicBool,
+    /// Cycle records the real-time side could not queue.
+    pub dropped: AtomicU64,
+    /// Cycle records written.
+    pub written: AtomicU64,
+}
+
+/// The writer thread's body: drains the cycle queue and the notes until `shared.done`, then
+/// finishes the file. Returns the first write error, if any (it keeps draining after one, so
+/// the producers never block).
+pub fn run_writer(
+    mut log: LogWriter,
+    mut cycles: heapless::spsc::Consumer<'_, CycleRecord>,
+    notes: &Receiver<Note>,
+    shared: &WriterShared,
+) -> Result<(), String> {
+    let mut first_err: Option<String> = None;
+    let mut keep = |r: Result<(), String>| {
+        if let Err(e) = r {
+            first_err.get_or_insert(e);
+        }
+    };
+    let mut last_flush = Instant::now();
+    loop {
+        let done = shared.done.load(Ordering::Acquire);
+        let mut n = 0u64;
+        while let Some(r) = cycles.dequeue() {
+            keep(log.cycle(&r));
+            n += 1;
+        }
+        shared.written.fetch_add(n, Ordering::Relaxed);
+        while let Ok(note) = notes.try_recv() {
+            keep(match &note {
+                Note::Measurement(w, m) => log.measurement(*w, m),
+                Note::Event(e) => log.event(e),
+            });
+        }
+        if done {
+            break;
+        }
+        if last_flush.elapsed() >= Duration::from_secs(1) {
+            keep(log.flush());
+            last_flush = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let dropped = shared.dropped.load(Ordering::Relaxed);
+    if dropped > 0 {
+        keep(log.event(&Event {
+            wall_ns: wall_ns(),
+            level: "warn",
+            message: format!("{dropped} cycle records dropped (writer behind)"),
+        }));
+    }
+    keep(log.finish());
+    first_err.map_or(Ok(()), Err)
+}
+
+/// Messages of one topic of a log, as JSON values, with the metadata and the number of
+/// records that could not be read (a truncated file reads up to its last complete chunk).
+#[derive(Debug, Default)]
+pub struct LogContents {
+    /// Topic -> (log time ns, message) in file order.
+    pub topics: BTreeMap<String, Vec<(u64, serde_json::Value)>>,
+    /// `contactus.run` metadata.
+    pub metadata: BTreeMap<String, String>,
+    /// Read error that ended the scan early, if any.
+    pub error: Option<String>,
+}
+
+/// Reads every message of a log.
+///
+/// # Errors
+/// The file cannot be read or is not MCAP at all.
+pub fn read_log(path: &Path) -> Result<LogContents, String> {
+    let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut out = LogContents::default();
+    let stream = mcap::MessageStream::new(&buf)
+        .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))?;
+    for m in stream {
+        match m {
+            Ok(m) => {
+                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
+                out.topics.entry(m.channel.topic.clone()).or_default().push((m.log_time, v));
+            }
+            Err(e) => {
+                out.error = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    if let Ok(records) = mcap::read::LinearReader::new(&buf) {
+        for r in records.flatten() {
+            if let mcap::records::Record::Metadata(md) = r
+                && md.name == "contactus.run"
+            {
+                out.metadata = md.metadata;
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tel(t: f64) -> Telemetry {
+        Telemetry {
+            t,
+            theta: 0.1,
+            theta_dot: 0.0,
+            weight: 1.0,
+            contact: true,
+            stale: false,
+            o_p_c: [0.5, 0.0, 0.3],
+            x_p: [0.0; 3],
+            x_r: [0.0; 3],
+            o_f_tared: [0.0, 0.0, -15.0, 0.0, 0.0, 0.0],
+            tau: [0.0; 7],
+            fault: None,
+        }
+    }
+
+    #[test]
+    fn a_finished_log_reads_back_every_record_by_topic() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let mut md = BTreeMap::new();
+        md.insert("command".to_string(), "contactus run".to_string());
+        let log = LogWriter::create(&path, md).unwrap();
+        let mut q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
+        let (mut p, c) = q.split();
+        let (tx, rx) = std::sync::mpsc::channel();
+        for i in 0..100u64 {
+            p.enqueue(CycleRecord { cycle: i, success_rate: 1.0, wall_ns: 1 + i, tel: tel(i as f64 * 1e-3) })
+                .unwrap();
+        }
+        let m = Measurement { t: 0.05, seq: 0, peak: 3000.0, contact: true, loc: None };
+        tx.send(Note::Measurement(7, m)).unwrap();
+        tx.send(Note::Event(Event { wall_ns: 9, level: "info", message: "hello".into() })).unwrap();
+        let shared = WriterShared::default();
+        shared.done.store(true, Ordering::Release);
+        run_writer(log, c, &rx, &shared).unwrap();
+        let got = read_log(&path).unwrap();
+        assert_eq!(got.error, None);
+        assert_eq!(got.topics[TOPIC_CYCLE].len(), 100);
+        assert_eq!(got.topics[TOPIC_CYCLE][42].1["cycle"], 42);
+        assert_eq!(got.topics[TOPIC_CYCLE][42].1["o_f_tared"][2], -15.0);
+        assert_eq!(got.topics[TOPIC_MEASUREMENT][0].1["peak"], 3000.0);
+        assert_eq!(got.topics[TOPIC_EVENT][0].1["message"], "hello");
+        assert_eq!(got.metadata["command"], "contactus run");
+    }
+}
