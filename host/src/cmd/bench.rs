@@ -594,7 +594,7 @@ mod tests {
     }
 
     #[test]
-    fn generated_frames_are_in_contact_and_localised() {
+    fn generated_frames_are_in_contact() {
         let mut rng = Rng::new(3);
         let mut fp = FrameProcessor::new(&Params::paper());
         for f in pool(&mut rng, 12) {
