@@ -6,8 +6,8 @@
 //! - [`Layout::RowMajor`]: `M` rows of `N` pixels, `I[m, j] = data[m * N + j]`;
 //! - [`Layout::ScanLineMajor`]: `N` scan lines of `M` samples, `I[m, j] = data[j * M + m]`.
 //!
-//! Integer pixels are summed exactly in integer accumulators (u32 blocks flushed into u64, so
-//! any `M` is exact); f32 pixels are summed in f64 and a NaN or infinite pixel is an error.
+//! Integer pixels are summed exactly in integer accumulators (narrow blocks flushed into u64,
+//! so any `M` is exact); f32 pixels are summed in f64 and a NaN or infinite pixel is an error.
 
 use crate::error::Error;
 
@@ -153,23 +153,51 @@ impl ColumnProfile {
     }
 }
 
-/// Integer accumulation shared by u8 and u16: exact u32 sums over blocks of `block` rows,
-/// flushed into u64 totals (`block * max_pixel < 2^32`).
-fn integer_column_sums<P: Copy + Into<u32>>(frame: &FrameView<'_, P>, block: usize, out: &mut [f64]) {
+/// Exact integer column sums shared by u8 and u16 pixels.
+///
+/// Pixels are added into narrow accumulators `A` (u16 for u8 pixels, u32 for u16 pixels) over
+/// blocks of `block` rows, chosen so that `block * P::MAX <= A::MAX`; each block is flushed
+/// into u64 totals, so any number of rows is exact. Row-major frames are processed in strips
+/// of `STRIP` columns whose accumulators fit in vector registers (one pass down the block per
+/// strip); scan-line-major frames sum each contiguous line in blocks.
+fn integer_column_sums<P, A, const STRIP: usize>(frame: &FrameView<'_, P>, block: usize, out: &mut [f64])
+where
+    P: Copy + Into<A>,
+    A: Copy + Default + core::ops::AddAssign + Into<u64>,
+{
     let cols = frame.cols;
     match frame.layout {
         Layout::RowMajor => {
             let mut total = [0u64; MAX_COLUMNS];
-            let mut acc = [0u32; MAX_COLUMNS];
-            for rows in frame.data.chunks(block * cols) {
-                for row in rows.chunks_exact(cols) {
-                    for (a, &p) in acc.iter_mut().zip(row) {
-                        *a += p.into();
+            let full = cols / STRIP;
+            for rows in frame.data.chunks(block.saturating_mul(cols)) {
+                // Full strips: fixed-size accumulators and slices, kept in vector registers.
+                for (k, tot) in total.chunks_exact_mut(STRIP).take(full).enumerate() {
+                    let mut acc = [A::default(); STRIP];
+                    for row in rows.chunks_exact(cols) {
+                        let seg =
+                            row.get(k * STRIP..(k + 1) * STRIP).and_then(|s| <&[P; STRIP]>::try_from(s).ok());
+                        if let Some(seg) = seg {
+                            for (a, &p) in acc.iter_mut().zip(seg.iter()) {
+                                *a += p.into();
+                            }
+                        }
+                    }
+                    for (t, a) in tot.iter_mut().zip(acc.iter()) {
+                        *t += (*a).into();
                     }
                 }
-                for (t, a) in total.iter_mut().zip(acc.iter_mut()) {
-                    *t += u64::from(*a);
-                    *a = 0;
+                // The remaining columns (fewer than STRIP).
+                if let Some(tot) = total.get_mut(full * STRIP..cols) {
+                    let mut acc = [A::default(); STRIP];
+                    for row in rows.chunks_exact(cols) {
+                        for (a, &p) in acc.iter_mut().zip(row.get(full * STRIP..).unwrap_or(&[])) {
+                            *a += p.into();
+                        }
+                    }
+                    for (t, a) in tot.iter_mut().zip(acc.iter()) {
+                        *t += (*a).into();
+                    }
                 }
             }
             for (o, &t) in out.iter_mut().zip(total.iter()) {
@@ -180,7 +208,11 @@ fn integer_column_sums<P: Copy + Into<u32>>(frame: &FrameView<'_, P>, block: usi
             for (o, line) in out.iter_mut().zip(frame.data.chunks_exact(frame.rows)) {
                 let mut total = 0u64;
                 for part in line.chunks(block) {
-                    total += u64::from(part.iter().fold(0u32, |s, &p| s + p.into()));
+                    let mut acc = A::default();
+                    for &p in part {
+                        acc += p.into();
+                    }
+                    total += acc.into();
                 }
                 *o = total as f64;
             }
@@ -190,14 +222,16 @@ fn integer_column_sums<P: Copy + Into<u32>>(frame: &FrameView<'_, P>, block: usi
 
 impl Pixel for u8 {
     fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
-        integer_column_sums(frame, (u32::MAX / 255) as usize, out);
+        // 257 * 255 = 65535: u16 accumulators over blocks of 257 rows.
+        integer_column_sums::<u8, u16, 64>(frame, 257, out);
         Ok(())
     }
 }
 
 impl Pixel for u16 {
     fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
-        integer_column_sums(frame, (u32::MAX / 65535) as usize, out);
+        // 65537 * 65535 = u32::MAX: u32 accumulators over blocks of 65537 rows.
+        integer_column_sums::<u16, u32, 32>(frame, 65537, out);
         Ok(())
     }
 }
@@ -215,7 +249,18 @@ impl Pixel for f32 {
             }
             Layout::ScanLineMajor => {
                 for (o, line) in out.iter_mut().zip(frame.data.chunks_exact(frame.rows)) {
-                    *o = line.iter().fold(0.0, |s, &p| s + f64::from(p));
+                    // Eight independent partial sums (a fixed order, so still deterministic)
+                    // instead of one chain of dependent adds.
+                    let mut part = [0.0f64; 8];
+                    let chunks = line.chunks_exact(8);
+                    let tail = chunks.remainder();
+                    for c in chunks {
+                        for (a, &p) in part.iter_mut().zip(c) {
+                            *a += f64::from(p);
+                        }
+                    }
+                    let head = part.iter().sum::<f64>();
+                    *o = tail.iter().fold(head, |s, &p| s + f64::from(p));
                 }
             }
         }

@@ -71,7 +71,7 @@ fn frame_processing_and_ten_thousand_steps_allocate_nothing() {
             let mut f = vec![3u8; 512 * 128];
             for m in 0..512 {
                 for j in 0..128 {
-                    if k > 0 && (j as i32 - centre as i32).abs() < 25 {
+                    if k > 0 && (j as i32 - centre).abs() < 25 {
                         f[m * 128 + j] = 60 + ((m * 7 + j * 13) % 40) as u8;
                     }
                 }
