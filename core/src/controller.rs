@@ -308,7 +308,11 @@ impl<const S: usize> Controller<S> {
         let half_span = 0.5 * p.probe.span;
 
         // Estimator, with the potential contact point as the geometric target.
-        let theta_geo = if p.law.mode == Mode::Proposed && !self.surface.is_empty() {
+        // The potential contact point is computed only when the estimator will use it.
+        let theta_geo = if p.law.mode == Mode::Proposed
+            && !self.surface.is_empty()
+            && self.estimator.uses_geometry(&p.estimator, input.t, dt)
+        {
             let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
             self.surface
                 .potential_contact(&o_c_p, &input.o_r_e, p.estimator.surface_k, p.probe.span)

@@ -104,6 +104,20 @@ impl Estimator {
         }
     }
 
+    /// True when [`Estimator::update`] at time `t` will use the geometric estimate (the image
+    /// weight will be below 1), so the caller can skip computing it otherwise.
+    #[must_use]
+    pub fn uses_geometry(&self, params: &EstimatorParams, t: f64, dt: f64) -> bool {
+        let step = if params.blend > 0.0 { dt / params.blend } else { 1.0 };
+        !(self.image_on(params, t) && self.weight + step >= 1.0)
+    }
+
+    fn image_on(&self, params: &EstimatorParams, t: f64) -> bool {
+        let age = t - self.last_t;
+        let stale = age.is_nan() || age > params.stale_after;
+        !stale && self.contact && self.has_img
+    }
+
     /// Advances by `dt` seconds at loop time `t`. `theta_geo` is the geometric potential
     /// point (S1–S2) when available; `half_span` bounds theta.
     pub fn update(
@@ -116,7 +130,7 @@ impl Estimator {
     ) -> ThetaEstimate {
         let age = t - self.last_t;
         let stale = age.is_nan() || age > params.stale_after;
-        let image_on = !stale && self.contact && self.has_img;
+        let image_on = self.image_on(params, t);
         let step = if params.blend > 0.0 { dt / params.blend } else { 1.0 };
         self.weight = if image_on { (self.weight + step).min(1.0) } else { (self.weight - step).max(0.0) };
         let geo = theta_geo.filter(|g| g.is_finite()).unwrap_or(self.theta);
