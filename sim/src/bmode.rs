@@ -357,7 +357,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "needs the core's parabola fit (L4), a stub at HEAD while it is being written; run with --ignored"]
     fn fitted_contact_angle_is_centred_at_zero_roll() {
         // The coupled lines form a flat top about +-20 deg wide; speckle (column sums vary by
         // a few per cent) moves the fixed-width parabola's vertex by up to about a degree
