@@ -15,7 +15,8 @@
 //!
 //! A callback that wants to stop must first bring its torques to zero within the torque-rate
 //! limit ([`StopRamp`] does that) and only then return [`Command::Finish`]; the arm never
-//! steps the torque itself. Nothing an implementation does inside the cycle may allocate,
+//! steps the torque itself. [`LoopDriver`] is such a callback body around the core's
+//! controller (stop ramp, fault handling), shared by every arm. Nothing an implementation does inside the cycle may allocate,
 //! lock, block or log; the callback is held to the same rule by the host.
 //!
 //! Frames and units follow `contactus-core`: O base, E the probe mount (also the FCI
@@ -23,8 +24,10 @@
 //! [`contactus_core::RobotInput`] (and why the pose comes from the model, not `O_T_EE`).
 #![forbid(unsafe_code)]
 
+pub mod cycle;
 pub mod fr3;
 
+pub use cycle::{CycleOut, LoopDriver};
 pub use fr3::{CollisionThresholds, Fr3, Fr3Config, Realtime, robot_input};
 
 use contactus_core::RobotInput;

@@ -42,7 +42,7 @@ use contactus_core::config::Mode;
 use contactus_core::controller::{MeasurementQueue, RobotInput};
 use contactus_core::geometry::contact_pose;
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement, Reference, Telemetry};
-use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, StopRamp, TorqueArm};
+use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, LoopDriver, Realtime, RunSummary, TorqueArm};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
 
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
@@ -393,7 +393,7 @@ fn session<'s, 'e>(
     match r {
         Ok(sum) => {
             let line = summary_line(&sum, wall_s, &counts);
-            if let Some(f) = lp.fault {
+            if let Some(f) = lp.driver.fault() {
                 Err(RunError::Failed(format!("core safety fault {f:?}; torques ramped to zero; {line}")))
             } else {
                 Ok(line)
@@ -444,30 +444,16 @@ fn check_limits(cfg: &RunConfig, start: &RobotInput, r: &Reference, speed: f64) 
     Ok(())
 }
 
-/// The per-cycle state of the torque loop. Everything here is fixed-size.
+/// The per-cycle state of the torque loop: the bridge's [`LoopDriver`] (stop ramp, fault
+/// handling) plus telemetry decimation. Everything here is fixed-size.
 struct LoopState {
+    driver: LoopDriver,
     decimation: u64,
-    duration: Option<f64>,
-    dtau_max: f64,
-    t_start: f64,
-    cycle: u64,
-    last_tau: [f64; 7],
-    ramp: Option<StopRamp>,
-    fault: Option<contactus_core::safety::Fault>,
 }
 
 impl LoopState {
     fn new(p: &contactus_core::Params, decimation: u32, duration: Option<f64>) -> Self {
-        Self {
-            decimation: u64::from(decimation.max(1)),
-            duration,
-            dtau_max: p.safety.dtau_max,
-            t_start: f64::NAN,
-            cycle: 0,
-            last_tau: [0.0; 7],
-            ramp: None,
-            fault: None,
-        }
+        Self { driver: LoopDriver::new(p, duration), decimation: u64::from(decimation.max(1)) }
     }
 
     /// One 1 kHz cycle. No allocation, no lock, no I/O.
@@ -484,47 +470,26 @@ impl LoopState {
         shared: &WriterShared,
     ) -> Command {
         let now = Instant::now();
-        let t = a.input.t;
-        if self.t_start.is_nan() {
-            self.t_start = t;
-        }
-        store_f64(&status.clock_offset, t - wall.secs(now));
-        let out = ctrl.step_draining(m_rx, &a.input, reference);
-        let mut tau: [f64; 7] = out.tau.into();
-        let elapsed = t - self.t_start;
-        let stop = STOP.load(Ordering::Relaxed) || self.duration.is_some_and(|d| elapsed >= d);
-        let mut finish = false;
-        if let Some(f) = out.diag.fault {
-            // The core ramps to zero itself in a fault; finish once it got there.
-            self.fault.get_or_insert(f);
-            finish = tau.iter().all(|x| *x == 0.0);
-        } else if stop || self.ramp.is_some() {
-            let ramp = self.ramp.get_or_insert_with(|| StopRamp::new(self.last_tau, self.dtau_max));
-            tau = ramp.next_torques();
-            finish = ramp.done();
-        }
-        self.last_tau = tau;
-        self.cycle += 1;
-        if self.cycle.is_multiple_of(self.decimation) || finish {
-            let mut tel = Telemetry::from(&out);
-            tel.tau = tau;
-            let rec = CycleRecord {
-                cycle: self.cycle,
-                success_rate: a.success_rate,
-                wall_ns: wall.at_ns(now),
-                tel,
-            };
+        store_f64(&status.clock_offset, a.input.t - wall.secs(now));
+        let c = self.driver.cycle(a, ctrl, reference, m_rx, STOP.load(Ordering::Relaxed));
+        let finish = c.command == Command::Finish;
+        if c.cycle.is_multiple_of(self.decimation) || finish {
+            let mut tel = Telemetry::from(&c.output);
+            tel.tau = c.tau;
+            let rec =
+                CycleRecord { cycle: c.cycle, success_rate: a.success_rate, wall_ns: wall.at_ns(now), tel };
             if cycle_tx.enqueue(rec).is_err() {
                 shared.dropped.fetch_add(1, Ordering::Relaxed);
             }
         }
-        status.cycles.store(self.cycle, Ordering::Relaxed);
-        store_f64(&status.theta, out.diag.theta);
-        store_f64(&status.force, out.diag.o_f_tared.fixed_rows::<3>(0).norm());
+        let d = &c.output.diag;
+        status.cycles.store(c.cycle, Ordering::Relaxed);
+        store_f64(&status.theta, d.theta);
+        store_f64(&status.force, d.o_f_tared.fixed_rows::<3>(0).norm());
         store_f64(&status.success, a.success_rate);
-        status.contact.store(out.diag.estimate.contact, Ordering::Relaxed);
-        status.stale.store(out.diag.estimate.stale, Ordering::Relaxed);
-        if finish { Command::Finish } else { Command::Torques(tau) }
+        status.contact.store(d.estimate.contact, Ordering::Relaxed);
+        status.stale.store(d.estimate.stale, Ordering::Relaxed);
+        c.command
     }
 }
 
@@ -783,22 +748,5 @@ mod tests {
         assert!(parse_probe("http://x").is_err());
         assert!(parse_probe("igtl://:5").is_err());
         assert!(parse_probe("igtl://h:99999").is_err());
-    }
-
-    #[test]
-    fn the_stop_ramp_keeps_the_rate_and_then_finishes() {
-        let p = contactus_core::Params::paper();
-        let mut lp = LoopState::new(&p, 1, Some(0.0));
-        lp.last_tau = [3.0, -2.0, 0.5, 0.0, 0.0, 0.0, 0.0];
-        let mut r = StopRamp::new(lp.last_tau, p.safety.dtau_max);
-        let mut n = 0;
-        while !r.done() {
-            let before = r;
-            let t = r.next_torques();
-            let _ = before;
-            assert!(t.iter().all(|x| x.abs() <= 3.0));
-            n += 1;
-        }
-        assert_eq!(n, 3);
     }
 }

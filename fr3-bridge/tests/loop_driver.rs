@@ -1,0 +1,168 @@
+//! The callback contract of `LoopDriver`: a stop ramps to zero within the rate limit and then
+//! finishes; a core fault finishes once the core has ramped to zero; nothing allocates.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use contactus_core::controller::{MeasurementQueue, Reference};
+use contactus_core::geometry::contact_pose;
+use contactus_core::record::Measurement;
+use contactus_core::{Controller, Params};
+use contactus_fr3::fr3::IDENTITY_16;
+use contactus_fr3::{ArmState, Command, LoopDriver, robot_input};
+use franka::{Model, RobotState};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; it only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if ARMED.with(Cell::get) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if ARMED.with(Cell::get) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn model() -> Model {
+    Model::from_urdf(include_str!("../../robot/fr3.urdf")).expect("the committed URDF parses")
+}
+
+fn state(k: u64) -> RobotState {
+    let mut s = RobotState {
+        q: contactus_core::config::FR3_Q_READY,
+        time: franka::Duration::from_millis(1000 + k),
+        ..RobotState::default()
+    };
+    s.dq[0] = 0.01 * ((k as f64) * 0.01).sin();
+    s.O_F_ext_hat_K[2] = -5.0;
+    s
+}
+
+/// A reference 2 cm away from the start, so the law commands sizeable torques.
+fn offset_reference(p: &Params, a: &ArmState) -> Reference {
+    let (c, _) = contact_pose(&p.probe, &a.input.o_p_e, &a.input.o_r_e, 0.0);
+    Reference::hold(c + contactus_core::types::Vec3::new(0.02, 0.0, -0.02), a.input.o_r_e)
+}
+
+#[test]
+fn a_stop_ramps_the_torques_to_zero_within_the_rate_limit_and_then_finishes() {
+    let (m, p) = (model(), Params::paper());
+    let mut ctrl: Box<Controller<64>> = Box::new(Controller::new(&p).unwrap());
+    let mut q: MeasurementQueue = MeasurementQueue::new();
+    let (_tx, mut rx) = q.split();
+    let mut d = LoopDriver::new(&p, Some(0.5));
+    let first = ArmState { input: robot_input(&m, &state(0), &IDENTITY_16), success_rate: 1.0 };
+    let reference = offset_reference(&p, &first);
+    let mut prev = [0.0; 7];
+    let mut peak: f64 = 0.0;
+    for k in 0..5000u64 {
+        let a = ArmState { input: robot_input(&m, &state(k), &IDENTITY_16), success_rate: 1.0 };
+        let c = d.cycle(&a, &mut ctrl, &reference, &mut rx, false);
+        for (t, p0) in c.tau.iter().zip(&prev) {
+            assert!((t - p0).abs() <= p.safety.dtau_max + 1e-12, "cycle {k}: step {p0} -> {t}");
+        }
+        peak = peak.max(c.tau.iter().fold(0.0, |m: f64, t| m.max(t.abs())));
+        prev = c.tau;
+        if c.command == Command::Finish {
+            assert!(c.tau.iter().all(|t| *t == 0.0));
+            assert!(c.elapsed >= 0.5, "finished after the duration");
+            assert!(peak > 2.0, "the law did command torque ({peak} N m) before the ramp");
+            assert!(d.fault().is_none());
+            return;
+        }
+    }
+    panic!("no Finish within 5 s after a 0.5 s duration");
+}
+
+#[test]
+fn a_core_fault_finishes_once_the_core_has_ramped_to_zero_and_is_reported() {
+    let (m, p) = (model(), Params::paper());
+    let mut ctrl: Box<Controller<64>> = Box::new(Controller::new(&p).unwrap());
+    let mut q: MeasurementQueue = MeasurementQueue::new();
+    let (_tx, mut rx) = q.split();
+    let mut d = LoopDriver::new(&p, None);
+    let first = ArmState { input: robot_input(&m, &state(0), &IDENTITY_16), success_rate: 1.0 };
+    let reference = offset_reference(&p, &first);
+    for k in 0..300 {
+        let a = ArmState { input: robot_input(&m, &state(k), &IDENTITY_16), success_rate: 1.0 };
+        assert!(matches!(d.cycle(&a, &mut ctrl, &reference, &mut rx, false).command, Command::Torques(_)));
+    }
+    let mut bad = ArmState { input: robot_input(&m, &state(300), &IDENTITY_16), success_rate: 1.0 };
+    bad.input.dq[3] = f64::NAN;
+    let mut n = 0;
+    loop {
+        let c = d.cycle(&bad, &mut ctrl, &reference, &mut rx, false);
+        n += 1;
+        if c.command == Command::Finish {
+            break;
+        }
+        assert!(n < 200, "no Finish after a fault");
+    }
+    assert_eq!(d.fault(), Some(contactus_core::safety::Fault::NonFiniteInput));
+}
+
+#[test]
+fn conversion_driver_and_core_step_allocate_nothing_over_ten_thousand_cycles() {
+    let (m, p) = (model(), Params::paper());
+    let mut ctrl: Box<Controller<64>> = Box::new(Controller::new(&p).unwrap());
+    for i in 0..50 {
+        ctrl.surface_mut().push([0.4 + 0.01 * f64::from(i % 10), 0.01 * f64::from(i / 10), 0.45]).unwrap();
+    }
+    let mut q: MeasurementQueue = MeasurementQueue::new();
+    let (mut tx, mut rx) = q.split();
+    let mut d = LoopDriver::new(&p, Some(8.0));
+    let states: Vec<RobotState> = (0..10_000).map(state).collect();
+    let first = ArmState { input: robot_input(&m, &states[0], &IDENTITY_16), success_rate: 1.0 };
+    let reference = offset_reference(&p, &first);
+    ARMED.with(|a| a.set(true));
+    let before = ALLOCS.load(Ordering::Relaxed);
+    let mut finished = false;
+    for (k, s) in states.iter().enumerate() {
+        if k % 111 == 0 {
+            let contact = k % 2 == 0;
+            let _ = tx.enqueue(Measurement {
+                t: s.time.as_secs_f64(),
+                seq: k as u32,
+                peak: 3000.0,
+                contact,
+                loc: None,
+            });
+        }
+        let a = ArmState { input: robot_input(&m, s, &IDENTITY_16), success_rate: 1.0 };
+        finished |= d.cycle(&a, &mut ctrl, &reference, &mut rx, false).command == Command::Finish;
+    }
+    let n = ALLOCS.load(Ordering::Relaxed) - before;
+    ARMED.with(|a| a.set(false));
+    assert_eq!(n, 0, "heap allocations in the callback body");
+    assert!(finished, "the 8 s duration ended inside the 10 s of cycles");
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    ARMED.with(|a| a.set(true));
+    let before = ALLOCS.load(Ordering::Relaxed);
+    let v = std::hint::black_box(vec![1u8; 10]);
+    let n = ALLOCS.load(Ordering::Relaxed) - before;
+    ARMED.with(|a| a.set(false));
+    drop(v);
+    assert!(n >= 1);
+}
