@@ -13,6 +13,9 @@ pub enum Localizer {
     /// (L1–L4).
     #[default]
     Parabola,
+    /// The visible edges of the coupled region and its learned half-width (`edges` module);
+    /// stays accurate when the image edge cuts the coupled region. Not in the paper.
+    Edges,
 }
 
 /// Which control point the law regulates (method.md §5).
@@ -42,6 +45,13 @@ pub struct ImageParams {
     pub direction: f64,
     /// Estimator of the contact centre.
     pub localizer: Localizer,
+    /// `Localizer::Edges`: edge threshold as a fraction of the peak.
+    pub edge_fraction: f64,
+    /// `Localizer::Edges`: nominal coupled half-angle before one is learned, rad (default:
+    /// a rigid flat surface 3 mm deep on the paper's arc, `acos(1 - 3/50)`).
+    pub edge_half_width: f64,
+    /// `Localizer::Edges`: learning rate of the half-width from frames with both edges.
+    pub edge_learn_rate: f64,
 }
 
 /// Probe geometry (G1–G3), in the end-effector frame E.
@@ -167,6 +177,9 @@ impl Params {
                 width_divisor: 1.25,
                 direction: 1.0,
                 localizer: Localizer::Parabola,
+                edge_fraction: 0.5,
+                edge_half_width: 0.348_201_5,
+                edge_learn_rate: 0.3,
             },
             probe: ProbeParams { radius: 0.050, span: 48.0 * PI / 180.0, e_c_p: [0.0, 0.0, 0.0] },
             law: LawParams {
@@ -295,6 +308,9 @@ param_table! {
     ImageValidFraction, "image.valid_fraction", "1", 0.0, 0.99, "fraction of the peak a column must exceed to enter the fit", |p| Values::one(p.image.valid_fraction);
     ImageWidthDivisor, "image.width_divisor", "1", 0.1, 100.0, "parabola width W = N / width_divisor", |p| Values::one(p.image.width_divisor);
     ImageDirection, "image.direction", "1", -1.0, 1.0, "+1: column N-1 at positive theta; -1: column 0", |p| Values::one(p.image.direction);
+    ImageEdgeFraction, "image.edge_fraction", "1", 0.01, 0.99, "edge threshold as a fraction of the peak (Edges localizer)", |p| Values::one(p.image.edge_fraction);
+    ImageEdgeHalfWidth, "image.edge_half_width", "rad", 0.0, 3.2, "nominal coupled half-angle (Edges localizer)", |p| Values::one(p.image.edge_half_width);
+    ImageEdgeLearnRate, "image.edge_learn_rate", "1", 0.001, 1.0, "half-width learning rate (Edges localizer)", |p| Values::one(p.image.edge_learn_rate);
     ProbeRadius, "probe.radius", "m", 1e-3, 1.0, "arc radius r_p", |p| Values::one(p.probe.radius);
     ProbeSpan, "probe.span", "rad", 1e-3, 3.0, "arc span Psi_p", |p| Values::one(p.probe.span);
     ProbeCentre, "probe.e_c_p", "m", -1.0, 1.0, "centre of curvature c_p in E", |p| Values::many(&p.probe.e_c_p);

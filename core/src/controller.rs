@@ -25,6 +25,7 @@
 use crate::angle::column_to_angle;
 use crate::config::{Localizer, Mode, Params};
 use crate::contact::ContactDetector;
+use crate::edges::{EdgeTracker, find_edges};
 use crate::error::Error;
 use crate::estimator::{Estimator, ThetaEstimate};
 use crate::fit::{FitParams, fit_parabola};
@@ -43,6 +44,7 @@ use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
 pub struct FrameProcessor {
     params: Params,
     detector: ContactDetector,
+    edges: EdgeTracker,
     seq: u32,
 }
 
@@ -50,7 +52,7 @@ impl FrameProcessor {
     /// A processor for the given (validated) parameters, starting out of contact.
     #[must_use]
     pub fn new(params: &Params) -> Self {
-        Self { params: *params, detector: ContactDetector::new(), seq: 0 }
+        Self { params: *params, detector: ContactDetector::new(), edges: EdgeTracker::new(), seq: 0 }
     }
 
     /// Processes one frame acquired at time `t` (loop clock, s).
@@ -80,24 +82,29 @@ impl FrameProcessor {
         Ok(m)
     }
 
-    fn localize(&self, profile: &ColumnProfile) -> Result<Localization, Error> {
+    fn localize(&mut self, profile: &ColumnProfile) -> Result<Localization, Error> {
         let image = &self.params.image;
-        match image.localizer {
-            Localizer::Parabola => {
-                let fit = fit_parabola(
-                    profile.sums(),
-                    FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor },
-                )?;
-                let theta = column_to_angle(fit.b, profile.len(), self.params.probe.span, image.direction);
-                Ok(Localization {
-                    a: fit.a,
-                    b: fit.b,
-                    residual: fit.residual,
-                    valid: u16::try_from(fit.valid).unwrap_or(u16::MAX),
-                    theta,
-                })
+        let n = profile.len();
+        let fit = fit_parabola(
+            profile.sums(),
+            FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor },
+        )?;
+        let b = match image.localizer {
+            Localizer::Parabola => fit.b,
+            Localizer::Edges => {
+                let edges = find_edges(profile.sums(), image.edge_fraction)?;
+                let half = (n as f64 - 1.0) / 2.0;
+                let nominal = image.edge_half_width / (0.5 * self.params.probe.span) * half;
+                self.edges.centre(&edges, n, nominal, image.edge_learn_rate, fit.b)
             }
-        }
+        };
+        Ok(Localization {
+            a: fit.a,
+            b,
+            residual: fit.residual,
+            valid: u16::try_from(fit.valid).unwrap_or(u16::MAX),
+            theta: column_to_angle(b, n, self.params.probe.span, image.direction),
+        })
     }
 
     /// Current contact state of the stream.

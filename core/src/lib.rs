@@ -37,6 +37,7 @@ pub mod angle;
 pub mod config;
 pub mod contact;
 pub mod controller;
+pub mod edges;
 pub mod error;
 pub mod estimator;
 pub mod fit;

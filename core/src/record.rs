@@ -6,11 +6,12 @@ use serde::{Deserialize, Serialize};
 /// Contact-centre estimate of one frame (L1–L5), present in contact.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Localization {
-    /// Parabola amplitude `a*` (normalised intensity).
+    /// Parabola amplitude `a*` (normalised intensity; the parabola is always fitted).
     pub a: f64,
-    /// Vertex column `b*`.
+    /// Contact-centre column: the parabola vertex `b*` (`Localizer::Parabola`) or the edge
+    /// estimate (`Localizer::Edges`).
     pub b: f64,
-    /// Fit residual.
+    /// Parabola fit residual.
     pub residual: f64,
     /// Valid columns `|V|`.
     pub valid: u16,

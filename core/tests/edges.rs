@@ -1,0 +1,98 @@
+//! The edge-based contact centre against profiles generated from the probe geometry, and its
+//! edge finder against profiles with known crossings.
+
+use contactus_core::FrameProcessor;
+use contactus_core::angle::{angle_to_column, column_to_angle};
+use contactus_core::config::{Localizer, Params};
+use contactus_core::edges::{EdgeTracker, find_edges};
+use contactus_core::fit::{FitParams, fit_parabola};
+use contactus_core::frame::ColumnProfile;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Column sums of a probe rolled so that its lowest arc point is at `theta_low`, pressing a
+/// rigid flat surface `delta` deep: coupled where the arc is below the surface, intensity
+/// proportional to the local penetration, plus background and noise.
+fn profile(theta_low: f64, delta: f64, noise: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let p = Params::paper().probe;
+    (0..128)
+        .map(|j| {
+            let th = column_to_angle(j as f64, 128, p.span, 1.0);
+            let pen = (p.radius * (th - theta_low).cos() - (p.radius - delta)).max(0.0);
+            900.0 + 4e6 * pen + noise * rng.random_range(-1.0..1.0)
+        })
+        .collect()
+}
+
+#[test]
+fn edges_are_found_at_the_interpolated_threshold_crossings() {
+    // A trapezoid: 0 up to column 10, ramps to 100 at column 20, flat, ramps down 80..90.
+    let sums: Vec<f64> = (0..128)
+        .map(|j| match j {
+            0..=10 => 0.0,
+            11..=19 => (j - 10) as f64 * 10.0,
+            20..=79 => 100.0,
+            80..=89 => (90 - j) as f64 * 10.0,
+            _ => 0.0,
+        })
+        .collect();
+    let e = find_edges(&sums, 0.45).unwrap();
+    assert!((e.left - 14.5).abs() < 1e-12, "{e:?}");
+    assert!((e.right - 85.5).abs() < 1e-12, "{e:?}");
+    assert!(!e.left_cut && !e.right_cut);
+    let mut cut = sums.clone();
+    cut[0] = 100.0;
+    for v in cut.iter_mut().take(20) {
+        *v = 100.0;
+    }
+    let e = find_edges(&cut, 0.45).unwrap();
+    assert!(e.left_cut && e.left == 0.0 && !e.right_cut);
+    assert!(find_edges(&[], 0.5).is_err());
+    assert!(find_edges(&[0.0, 0.0], 0.5).is_err());
+}
+
+#[test]
+fn the_edge_estimate_follows_the_lowest_point_when_the_image_edge_cuts_the_region() {
+    let span = Params::paper().probe.span;
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut tracker = EdgeTracker::new();
+    let mut worst_edges: f64 = 0.0;
+    let mut worst_parabola: f64 = 0.0;
+    // Roll slowly from 0 to 15 deg either way, as the localisation experiment does.
+    for k in 0..=300 {
+        let theta_low = (15f64 * (k as f64 / 300.0 * std::f64::consts::TAU).sin()).to_radians();
+        let sums = profile(theta_low, 0.003, 50.0, &mut rng);
+        let fit = fit_parabola(&sums, FitParams::PAPER).unwrap();
+        let e = find_edges(&sums, 0.5).unwrap();
+        let b = tracker.centre(&e, 128, 40.0, 0.3, fit.b);
+        let truth = angle_to_column(theta_low, 128, span, 1.0);
+        worst_edges = worst_edges.max((b - truth).abs());
+        worst_parabola = worst_parabola.max((fit.b - truth).abs());
+    }
+    // 1 column = 0.38 deg of arc = 0.33 mm on the 50 mm arc.
+    assert!(worst_edges < 1.0, "edge estimate off by {worst_edges} columns");
+    assert!(
+        worst_parabola > 5.0 * worst_edges,
+        "the case this estimator exists for: parabola {worst_parabola}"
+    );
+}
+
+#[test]
+fn the_frame_processor_uses_the_configured_localizer() {
+    let mut params = Params::paper();
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let theta_low = 14f64.to_radians();
+    let warm = profile(0.0, 0.003, 0.0, &mut rng);
+    let cut = profile(theta_low, 0.003, 0.0, &mut rng);
+    let mut paper = FrameProcessor::new(&params);
+    params.image.localizer = Localizer::Edges;
+    let mut edges = FrameProcessor::new(&params);
+    for fp in [&mut paper, &mut edges] {
+        fp.process_profile(&ColumnProfile::from_sums(&warm).unwrap(), 0.0).unwrap();
+    }
+    let p = paper.process_profile(&ColumnProfile::from_sums(&cut).unwrap(), 0.1).unwrap().loc.unwrap();
+    let e = edges.process_profile(&ColumnProfile::from_sums(&cut).unwrap(), 0.1).unwrap().loc.unwrap();
+    assert!((e.theta - theta_low).abs() < 0.5f64.to_radians(), "edges {}", e.theta.to_degrees());
+    assert!((p.theta - theta_low).abs() > 2f64.to_radians(), "parabola {}", p.theta.to_degrees());
+    assert_eq!(p.a, e.a, "the parabola is fitted either way");
+}
