@@ -7,6 +7,7 @@
 
 mod cmd;
 mod config;
+mod experiment;
 mod image_io;
 mod telemetry;
 
@@ -36,6 +37,12 @@ enum Command {
     /// Run logs (MCAP): export to CSV.
     #[command(long_about = cmd::log::LONG_ABOUT)]
     Log(cmd::log::LogArgs),
+    /// One of the paper's experiments (localize, static, scan) closed loop in the simulator.
+    #[command(long_about = cmd::experiment::LONG_ABOUT)]
+    Experiment(cmd::experiment::ExperimentArgs),
+    /// All three experiments in the simulator, the table beside the paper's, report and plots.
+    #[command(long_about = cmd::demo::LONG_ABOUT)]
+    Demo(cmd::demo::DemoArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,5 +52,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => cmd::bench::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Log(args) => cmd::log::run(&args),
+        Command::Experiment(args) => cmd::experiment::run(&args),
+        Command::Demo(args) => cmd::demo::run(&args),
     }
 }

@@ -130,6 +130,21 @@ pub struct Record {
     pub image_contact: bool,
     /// The controller's full diagnostics.
     pub diag: contactus_core::controller::Diagnostics,
+    /// The robot input handed to `Controller::step` this cycle (for replays and fixtures).
+    pub input: RobotInput,
+}
+
+/// A frame delivered to the core, kept when the frame tap is on ([`Sim::set_frame_tap`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TappedFrame {
+    /// Acquisition time (the timestamp given to the frame processor), s.
+    pub t_acq: f64,
+    /// Cycle time at which it was delivered and processed, s.
+    pub t_deliver: f64,
+    /// Pixels, scan-line-major, `ROWS` x `LINES`.
+    pub pixels: Vec<u8>,
+    /// What the controller's frame processor made of it (`None` if it rejected the frame).
+    pub measurement: Option<contactus_core::Measurement>,
 }
 
 /// The closed-loop simulation.
@@ -145,6 +160,7 @@ pub struct Sim {
     processor: FrameProcessor,
     k: u64,
     frames_processed: u64,
+    tap: Option<Vec<TappedFrame>>,
 }
 
 impl std::fmt::Debug for Sim {
@@ -197,6 +213,7 @@ impl Sim {
             processor,
             k: 0,
             frames_processed: 0,
+            tap: None,
         })
     }
 
@@ -236,6 +253,17 @@ impl Sim {
         self.stream.lost
     }
 
+    /// Turns the frame tap on or off: while on, every delivered frame is kept (pixels, times,
+    /// the controller's measurement) until [`Sim::take_frames`].
+    pub fn set_frame_tap(&mut self, on: bool) {
+        self.tap = if on { Some(self.tap.take().unwrap_or_default()) } else { None };
+    }
+
+    /// The frames kept by the tap since the last call (empty when the tap is off).
+    pub fn take_frames(&mut self) -> Vec<TappedFrame> {
+        self.tap.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
     /// The true lowest arc point at the current state, O.
     #[must_use]
     pub fn lowest_point(&self) -> Vec3 {
@@ -262,11 +290,16 @@ impl Sim {
             self.stream.acquired(t, px);
         }
         while let Some(frame) = self.stream.deliver(t) {
+            let mut measurement = None;
             if let Ok(view) = FrameView::new(&frame.pixels, ROWS, LINES, Layout::ScanLineMajor)
                 && let Ok(m) = self.processor.process(&view, frame.t_acq)
             {
                 self.controller.accept(&m);
                 self.frames_processed += 1;
+                measurement = Some(m);
+            }
+            if let Some(tap) = self.tap.as_mut() {
+                tap.push(TappedFrame { t_acq: frame.t_acq, t_deliver: t, pixels: frame.pixels, measurement });
             }
         }
         let q = self.arm.q();
@@ -296,6 +329,7 @@ impl Sim {
             plate: self.plate.last(),
             image_contact: diag.estimate.contact,
             diag,
+            input,
         };
         let phantom = &self.phantom;
         self.arm.step(&tau, |k| phantom.sample(k).wrench);

@@ -7,6 +7,8 @@
 //! own status for bad arguments, also used for out-of-range parameters).
 
 pub mod bench;
+pub mod demo;
+pub mod experiment;
 pub mod frame;
 pub mod log;
 pub mod run;

@@ -1,0 +1,228 @@
+//! `contactus experiment localize|static|scan`: one of the paper's experiments closed loop in
+//! the simulator; writes `DIR/metrics.json`, CSV time series and PNG plots.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use contactus_core::config::Mode;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use serde_json::json;
+
+use crate::experiment::analysis::{localizer_name, parse_localizer};
+use crate::experiment::{self, Axis, Options, Task, TrialOut};
+
+/// Long help of `contactus experiment`.
+pub const LONG_ABOUT: &str = "One of the paper's experiments, closed loop in the simulator \
+(contactus-sim: FR3 dynamics, agar phantom, FR3-like wrench sensing, force plate, B-mode stream).\n\n\
+localize: fixed desired point 3 mm deep, roll 15 deg sin(2 pi t / 10 s); image-derived contact Y \
+vs the lowest arc point, every estimator side by side, per 1-deg roll bin.\n\
+static:   the same rolling, proposed and/or baseline law: position and roll RMSE, peak plate force.\n\
+scan:     contact at -15 deg, 50 mm sweep at 2.75 mm/s, roll to 0, sweep, roll to +15, sweep; \
+along X and Y.\n\n\
+Writes DIR/metrics.json, DIR/*.csv (100 Hz series, per-frame localisation) and DIR/*.png.";
+
+/// Which experiment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Which {
+    /// Contact-point localisation while rolling.
+    Localize,
+    /// Static rolling, proposed vs baseline.
+    Static,
+    /// Scanning at -15/0/+15 deg roll.
+    Scan,
+}
+
+/// `--mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Contact-aware law.
+    Proposed,
+    /// Fixed tip point, no adaptive tare.
+    Baseline,
+    /// Both (static).
+    Both,
+}
+
+/// `--axis`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AxisArg {
+    /// Sweep along X.
+    X,
+    /// Sweep along Y.
+    Y,
+    /// Both.
+    Both,
+}
+
+/// `contactus experiment`.
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// The experiment.
+    #[arg(value_enum)]
+    pub which: Which,
+    /// Trials (seeds seed, seed+1, ...).
+    #[arg(long, default_value_t = 5)]
+    pub trials: usize,
+    /// Seed of the first trial.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "contactus-experiment")]
+    pub out: PathBuf,
+    /// Law: localize and scan default to proposed, static to both.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// The controller's contact-centre estimator: parabola (the paper's) or edges.
+    #[arg(long, default_value = "parabola")]
+    pub localizer: String,
+    /// Duration of the main phase, s: the roll (localize, static; default 20) or each sweep
+    /// (scan; default 50 mm / 2.75 mm/s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Scan direction(s).
+    #[arg(long, value_enum, default_value = "both")]
+    pub axis: AxisArg,
+    /// Worker threads (default: up to 2).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Progress bars, one per task, of `millis` simulated milliseconds each trial.
+pub fn bars(tasks: &[(Task, String)], o: &Options) -> (MultiProgress, Vec<(Task, ProgressBar)>) {
+    let multi = MultiProgress::new();
+    let style =
+        ProgressStyle::with_template("{prefix:>22} [{bar:32}] {percent:>3}% sim {pos}/{len} ms, {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
+    let out = tasks
+        .iter()
+        .map(|(t, label)| {
+            let pb = multi.add(ProgressBar::new(experiment::task_millis(*t, o) * o.trials as u64));
+            pb.set_style(style.clone());
+            pb.set_prefix(label.clone());
+            (*t, pb)
+        })
+        .collect();
+    (multi, out)
+}
+
+/// Runs tasks with progress bars.
+///
+/// # Errors
+/// When a run cannot be set up.
+pub fn run_with_bars(tasks: &[(Task, String)], o: &Options) -> anyhow::Result<Vec<TrialOut>> {
+    let (_multi, pbs) = bars(tasks, o);
+    let list: Vec<Task> = tasks.iter().map(|t| t.0).collect();
+    let lookup = |t: Task| pbs.iter().find(|p| p.0 == t).map(|p| p.1.clone());
+    let outs = experiment::run_tasks(&list, o, &lookup)?;
+    for (_, pb) in &pbs {
+        pb.finish();
+    }
+    Ok(outs)
+}
+
+/// Runs `contactus experiment`.
+pub fn run(args: &ExperimentArgs) -> ExitCode {
+    match execute(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(super::EXIT_FAILURE)
+        }
+    }
+}
+
+fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
+    let Some(localizer) = parse_localizer(&args.localizer) else {
+        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges)", args.localizer);
+    };
+    if args.trials == 0 {
+        anyhow::bail!("--trials must be at least 1");
+    }
+    let mut o = Options::paper(args.seed);
+    o.trials = args.trials;
+    o.localizer = localizer;
+    if let Some(t) = args.threads {
+        o.threads = t.max(1);
+    }
+    if let Some(d) = args.duration {
+        anyhow::ensure!(d.is_finite() && d > 0.0, "--duration must be positive");
+        match args.which {
+            Which::Scan => o.sweep_duration = d,
+            _ => o.roll_duration = d,
+        }
+    }
+    let modes = |default: ModeArg| match args.mode.unwrap_or(default) {
+        ModeArg::Proposed => vec![Mode::Proposed],
+        ModeArg::Baseline => vec![Mode::Baseline],
+        ModeArg::Both => vec![Mode::Proposed, Mode::Baseline],
+    };
+    let tasks: Vec<(Task, String)> = match args.which {
+        Which::Localize => modes(ModeArg::Proposed)
+            .into_iter()
+            .map(|m| {
+                (Task::Rolling { mode: m, localize: true }, format!("localize {}", experiment::mode_name(m)))
+            })
+            .collect(),
+        Which::Static => modes(ModeArg::Both)
+            .into_iter()
+            .map(|m| {
+                (Task::Rolling { mode: m, localize: false }, format!("static {}", experiment::mode_name(m)))
+            })
+            .collect(),
+        Which::Scan => {
+            let axes = match args.axis {
+                AxisArg::X => vec![Axis::X],
+                AxisArg::Y => vec![Axis::Y],
+                AxisArg::Both => vec![Axis::Y, Axis::X],
+            };
+            axes.into_iter().map(|a| (Task::Scan(a), format!("scan {}", a.name()))).collect()
+        }
+    };
+    std::fs::create_dir_all(&args.out)?;
+    let start = Instant::now();
+    let outs = run_with_bars(&tasks, &o)?;
+    let wall = start.elapsed().as_secs_f64();
+    let refs: Vec<&TrialOut> = outs.iter().collect();
+    let mut metrics = match args.which {
+        Which::Localize => experiment::localize_summary(&refs, localizer),
+        Which::Static => experiment::static_summary(&refs),
+        Which::Scan => experiment::scan_summary(&refs),
+    };
+    let faults: Vec<String> = outs.iter().filter_map(|t| t.fault.clone()).collect();
+    metrics["run"] = json!({
+        "experiment": format!("{:?}", args.which).to_lowercase(),
+        "trials": o.trials, "seed": o.seed, "localizer": localizer_name(localizer),
+        "roll_duration_s": o.roll_duration, "sweep_duration_s": o.sweep_duration,
+        "realtime_factor": experiment::realtime_factor(&outs), "wall_seconds": wall,
+        "frames_processed": outs.iter().map(|t| t.frames.0).sum::<u64>(),
+        "frames_lost": outs.iter().map(|t| t.frames.1).sum::<u64>(),
+        "faults": faults,
+    });
+    experiment::write_json(&args.out.join("metrics.json"), &metrics)?;
+    experiment::write_csvs(&args.out, &outs)?;
+    let plots = experiment::write_plots(&args.out, &outs)?;
+    println!("{}", serde_json::to_string_pretty(&strip(&metrics))?);
+    println!(
+        "wrote {}/metrics.json, CSV series and {} plot(s) in {wall:.1} s",
+        args.out.display(),
+        plots.len()
+    );
+    Ok(())
+}
+
+/// The metrics without the long per-trial and per-bin lists (for the terminal).
+#[must_use]
+pub fn strip(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => serde_json::Value::Object(
+            m.iter()
+                .filter(|(k, _)| *k != "per_trial" && *k != "bins")
+                .map(|(k, v)| (k.clone(), strip(v)))
+                .collect(),
+        ),
+        other => other.clone(),
+    }
+}

@@ -1,0 +1,784 @@
+//! The paper's three experiments (method.md §8): protocols ([`protocol`], independent of the
+//! executor), the simulator runner ([`runner`]), metrics ([`analysis`]), outputs (CSV, JSON,
+//! PNG plots) and the comparison table with the paper's numbers. Used by
+//! `contactus experiment` and `contactus demo`.
+
+pub mod analysis;
+pub mod plot;
+pub mod protocol;
+pub mod runner;
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+use anyhow::Context as _;
+use contactus_core::config::{Localizer, Mode};
+use contactus_core::types::Vec3;
+use indicatif::ProgressBar;
+use serde_json::{Value, json};
+
+use analysis::{LOCALIZERS, LocalizeTrial, ScanTrial, Stat, StaticTrial, localizer_name};
+use plot::{COLORS, Panel, Series};
+use protocol::{Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
+use runner::{Cycle, RunConfig};
+
+/// Scan direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Axis {
+    /// Along S's x.
+    X,
+    /// Along S's y.
+    Y,
+}
+
+impl Axis {
+    /// `x` / `y`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::X => "x",
+            Axis::Y => "y",
+        }
+    }
+    /// Unit vector in S.
+    #[must_use]
+    pub fn unit(self) -> Vec3 {
+        match self {
+            Axis::X => Vec3::x(),
+            Axis::Y => Vec3::y(),
+        }
+    }
+}
+
+/// Name of a mode.
+#[must_use]
+pub fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Proposed => "proposed",
+        Mode::Baseline => "baseline",
+    }
+}
+
+/// One kind of run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Task {
+    /// The rolling protocol; `localize` taps the frames for the localisation analysis.
+    Rolling {
+        /// Law.
+        mode: Mode,
+        /// Analyse localisation too.
+        localize: bool,
+    },
+    /// The scan along an axis (proposed law).
+    Scan(Axis),
+}
+
+/// Options shared by the experiments.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// Trials per task.
+    pub trials: usize,
+    /// Seed of the first trial (trial i uses seed + i, the same across modes and axes).
+    pub seed: u64,
+    /// The controller's estimator.
+    pub localizer: Localizer,
+    /// Duration of the rolling phase, s.
+    pub roll_duration: f64,
+    /// Duration of each scan sweep, s (at 2.75 mm/s).
+    pub sweep_duration: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+impl Options {
+    /// The paper's protocols, 5 trials.
+    #[must_use]
+    pub fn paper(seed: u64) -> Self {
+        Options {
+            trials: 5,
+            seed,
+            localizer: Localizer::Parabola,
+            roll_duration: protocol::ROLL_DURATION,
+            sweep_duration: SWEEP_LENGTH / SWEEP_SPEED,
+            threads: runner::default_threads(),
+        }
+    }
+}
+
+/// A task's protocol.
+#[must_use]
+pub fn task_protocol(task: Task, o: &Options) -> Protocol {
+    match task {
+        Task::Rolling { mode, .. } => Protocol::rolling(mode_name(mode), o.roll_duration),
+        Task::Scan(a) => Protocol::scan(&format!("scan-{}", a.name()), a.unit(), o.sweep_duration),
+    }
+}
+
+/// One finished trial.
+#[derive(Clone, Debug)]
+pub struct TrialOut {
+    /// Task.
+    pub task: Task,
+    /// Trial index.
+    pub trial: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Localisation analysis.
+    pub localize: Option<LocalizeTrial>,
+    /// Static analysis.
+    pub statics: Option<StaticTrial>,
+    /// Scan analysis.
+    pub scan: Option<ScanTrial>,
+    /// Every 10th cycle (100 Hz), for CSV and plots.
+    pub series: Vec<Cycle>,
+    /// Protocol intervals of the roll transitions (start, end), s.
+    pub transitions: Vec<(f64, f64)>,
+    /// Simulated time, s.
+    pub sim_seconds: f64,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// Frames processed, lost.
+    pub frames: (u64, u64),
+    /// Latched fault.
+    pub fault: Option<String>,
+}
+
+fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow::Result<TrialOut> {
+    let seed = o.seed.wrapping_add(i as u64);
+    let (mode, tap) = match task {
+        Task::Rolling { mode, localize } => (mode, localize),
+        Task::Scan(_) => (Mode::Proposed, false),
+    };
+    let proto = task_protocol(task, o);
+    let cfg = RunConfig { seed, mode, localizer: o.localizer, tap_frames: tap };
+    let run = runner::run(&proto, &cfg, pb)?;
+    let mut transitions = Vec::new();
+    for k in 0..2 {
+        let iv = proto.intervals(Phase::Transition(k));
+        if let (Some(a), Some(b)) = (iv.first(), iv.last()) {
+            transitions.push((a.0, b.0 + b.1));
+        }
+    }
+    Ok(TrialOut {
+        task,
+        trial: i,
+        seed,
+        localize: tap.then(|| analysis::localize(&run, &LOCALIZERS)),
+        statics: matches!(task, Task::Rolling { .. }).then(|| analysis::static_roll(&run)),
+        scan: match task {
+            Task::Scan(a) => Some(analysis::scan(&run, &a.unit())),
+            Task::Rolling { .. } => None,
+        },
+        series: run.cycles.iter().step_by(10).copied().collect(),
+        transitions,
+        sim_seconds: run.sim_seconds,
+        wall_seconds: run.wall_seconds,
+        frames: (run.frames_processed, run.frames_lost),
+        fault: run.fault,
+    })
+}
+
+/// Simulated milliseconds of one trial of a task (progress totals).
+#[must_use]
+pub fn task_millis(task: Task, o: &Options) -> u64 {
+    (task_protocol(task, o).duration() * 1000.0).round() as u64
+}
+
+/// Runs `o.trials` trials of every task on `o.threads` threads; `bar` gives the progress bar
+/// of a task. Results are grouped by task, in trial order.
+///
+/// # Errors
+/// When a run cannot be set up.
+pub fn run_tasks(
+    tasks: &[Task],
+    o: &Options,
+    bar: &(dyn Fn(Task) -> Option<ProgressBar> + Sync),
+) -> anyhow::Result<Vec<TrialOut>> {
+    let mut order: Vec<(Task, usize)> =
+        tasks.iter().flat_map(|&t| (0..o.trials).map(move |i| (t, i))).collect();
+    // Longest first for balance; the results are put back in task/trial order below.
+    order.sort_by_key(|&(t, _)| std::cmp::Reverse(task_millis(t, o)));
+    let jobs: Vec<runner::Job<'_, anyhow::Result<TrialOut>>> = order
+        .iter()
+        .map(|&(t, i)| {
+            let job: runner::Job<'_, anyhow::Result<TrialOut>> = Box::new(move || {
+                let pb = bar(t);
+                trial(t, i, o, pb.as_ref())
+            });
+            job
+        })
+        .collect();
+    let mut outs = runner::run_parallel(jobs, o.threads).into_iter().collect::<anyhow::Result<Vec<_>>>()?;
+    outs.sort_by_key(|t| (tasks.iter().position(|x| *x == t.task), t.trial));
+    Ok(outs)
+}
+
+fn stat_json(v: &[f64]) -> (f64, f64) {
+    let s = Stat::of(v);
+    (s.mean, s.sd)
+}
+
+/// The localisation summary: the controller's estimator at the top, every estimator under
+/// `estimators`.
+#[must_use]
+pub fn localize_summary(outs: &[&TrialOut], controller: Localizer) -> Value {
+    let trials: Vec<&LocalizeTrial> = outs.iter().filter_map(|t| t.localize.as_ref()).collect();
+    let mut estimators = serde_json::Map::new();
+    let mut best: Option<(&str, f64)> = None;
+    for (k, &l) in LOCALIZERS.iter().enumerate() {
+        let per: Vec<&analysis::EstimatorTrial> =
+            trials.iter().filter_map(|t| t.estimators.get(k).map(|e| &e.1)).collect();
+        let (rmse, rmse_sd) = stat_json(&per.iter().map(|e| e.rmse_mm).collect::<Vec<_>>());
+        let (ms, ms_sd) = stat_json(&per.iter().map(|e| e.mean_signed_mm).collect::<Vec<_>>());
+        let bins: Vec<Value> = (0..analysis::BINS)
+            .map(|b| {
+                let (s, n) = per.iter().fold((0.0, 0usize), |(s, n), e| (s + e.bins[b].0, n + e.bins[b].1));
+                json!({"roll_deg_from": analysis::BIN_MIN_DEG + b as f64, "mean_error_mm": if n > 0 { s / n as f64 } else { f64::NAN }, "frames": n})
+            })
+            .collect();
+        if best.is_none_or(|(_, r)| rmse < r) {
+            best = Some((localizer_name(l), rmse));
+        }
+        estimators.insert(
+            localizer_name(l).into(),
+            json!({"rmse_mm": rmse, "rmse_sd_mm": rmse_sd, "mean_signed_mm": ms, "mean_signed_sd_mm": ms_sd,
+                   "per_trial": per, "bins": bins}),
+        );
+    }
+    let own = estimators.get(localizer_name(controller)).cloned().unwrap_or(Value::Null);
+    json!({
+        "rmse_mm": own["rmse_mm"], "rmse_sd_mm": own["rmse_sd_mm"],
+        "mean_signed_mm": own["mean_signed_mm"], "mean_signed_sd_mm": own["mean_signed_sd_mm"],
+        "localizer": localizer_name(controller),
+        "best_estimator": best.map(|b| b.0),
+        "trials": trials.len(),
+        "estimators": estimators,
+        "paper": {"rmse_mm": 1.464, "rmse_sd_mm": 0.143, "mean_signed_mm": 1.036, "mean_signed_sd_mm": 0.130},
+    })
+}
+
+/// The static-rolling summary of each mode present, and the peak-force ratio.
+#[must_use]
+pub fn static_summary(outs: &[&TrialOut]) -> Value {
+    let mut m = serde_json::Map::new();
+    for mode in [Mode::Proposed, Mode::Baseline] {
+        let per: Vec<StaticTrial> = outs
+            .iter()
+            .filter(|t| matches!(t.task, Task::Rolling { mode: x, .. } if x == mode))
+            .filter_map(|t| t.statics)
+            .collect();
+        if per.is_empty() {
+            continue;
+        }
+        let f = |g: fn(&StaticTrial) -> f64| stat_json(&per.iter().map(g).collect::<Vec<_>>());
+        let (pos, pos_sd) = f(|s| s.position_rmse_mm);
+        let (low, low_sd) = f(|s| s.lowest_point_rmse_mm);
+        let (roll, roll_sd) = f(|s| s.roll_rmse_deg);
+        let (peak, peak_sd) = f(|s| s.peak_force_n);
+        let (exc, exc_sd) = f(|s| s.peak_excess_n);
+        let (settled, _) = f(|s| s.settled_force_n);
+        let (depth, _) = f(|s| s.max_depth_mm);
+        m.insert(
+            mode_name(mode).into(),
+            json!({"position_rmse_mm": pos, "position_rmse_sd_mm": pos_sd,
+                   "lowest_point_rmse_mm": low, "lowest_point_rmse_sd_mm": low_sd,
+                   "roll_rmse_deg": roll, "roll_rmse_sd_deg": roll_sd,
+                   "peak_force_n": peak, "peak_force_sd_n": peak_sd,
+                   "peak_excess_n": exc, "peak_excess_sd_n": exc_sd,
+                   "settled_force_n": settled, "max_depth_mm": depth, "per_trial": per}),
+        );
+    }
+    let ratio = match (m.get("proposed"), m.get("baseline")) {
+        (Some(p), Some(b)) => json!(
+            p["peak_force_n"].as_f64().unwrap_or(f64::NAN) / b["peak_force_n"].as_f64().unwrap_or(f64::NAN)
+        ),
+        _ => Value::Null,
+    };
+    m.insert("peak_force_ratio".into(), ratio);
+    m.insert(
+        "paper".into(),
+        json!({"proposed": {"position_rmse_mm": 1.115, "roll_rmse_deg": 0.360, "peak_force_n": 20.09, "peak_excess_n": 5.09},
+               "baseline": {"position_rmse_mm": 1.210, "roll_rmse_deg": 0.369, "peak_force_n": 31.56, "peak_excess_n": 16.56},
+               "peak_force_ratio": 20.09 / 31.56}),
+    );
+    Value::Object(m)
+}
+
+fn errors_json(per: &[analysis::SweepErrors]) -> Value {
+    let (a, a_sd) = stat_json(&per.iter().map(|e| e.along_rmse_mm).collect::<Vec<_>>());
+    let (o, o_sd) = stat_json(&per.iter().map(|e| e.orth_rmse_mm).collect::<Vec<_>>());
+    let (n, n_sd) = stat_json(&per.iter().map(|e| e.normal_rmse_mm).collect::<Vec<_>>());
+    json!({"along_rmse_mm": a, "along_rmse_sd_mm": a_sd, "orth_rmse_mm": o, "orth_rmse_sd_mm": o_sd,
+           "normal_rmse_mm": n, "normal_rmse_sd_mm": n_sd})
+}
+
+/// The scan summary of each axis present (the controller's contact point at the top, the
+/// true lowest point under `lowest_point`).
+#[must_use]
+pub fn scan_summary(outs: &[&TrialOut]) -> Value {
+    let mut m = serde_json::Map::new();
+    for axis in [Axis::Y, Axis::X] {
+        let per: Vec<ScanTrial> =
+            outs.iter().filter(|t| t.task == Task::Scan(axis)).filter_map(|t| t.scan).collect();
+        if per.is_empty() {
+            continue;
+        }
+        let mut v = errors_json(&per.iter().map(|s| s.contact_point).collect::<Vec<_>>());
+        let max3 = |g: fn(&ScanTrial) -> [f64; 3]| {
+            let mut out = [0.0f64; 3];
+            for s in &per {
+                for (o, x) in out.iter_mut().zip(g(s)) {
+                    *o = o.max(x);
+                }
+            }
+            out
+        };
+        v["lowest_point"] = errors_json(&per.iter().map(|s| s.lowest_point).collect::<Vec<_>>());
+        v["transition_max_mm"] = json!(max3(|s| s.transition_max_mm));
+        v["transition_max_lowest_point_mm"] = json!(max3(|s| s.transition_max_lowest_mm));
+        v["peak_force_n"] = json!(Stat::of(&per.iter().map(|s| s.peak_force_n).collect::<Vec<_>>()).mean);
+        v["per_trial"] = json!(per);
+        m.insert(axis.name().into(), v);
+    }
+    m.insert(
+        "paper".into(),
+        json!({"y": {"along_rmse_mm": 0.93, "orth_rmse_mm": 1.76, "normal_rmse_mm": 0.40, "transition_max_mm": [3.12, 2.43, 2.03]},
+               "x": {"along_rmse_mm": 1.60, "orth_rmse_mm": 0.25, "normal_rmse_mm": 0.47, "transition_max_mm": [2.95, 2.63, 0.87]}}),
+    );
+    Value::Object(m)
+}
+
+/// Simulated seconds per wall second of one thread, over the trials.
+#[must_use]
+pub fn realtime_factor(outs: &[TrialOut]) -> f64 {
+    let sim: f64 = outs.iter().map(|t| t.sim_seconds).sum();
+    let wall: f64 = outs.iter().map(|t| t.wall_seconds).sum();
+    sim / wall.max(1e-9)
+}
+
+/// The phantom's static force with the lowest arc point 3 mm deep at zero roll, N.
+///
+/// # Errors
+/// When the simulator cannot be set up.
+pub fn phantom_force_at_3mm() -> anyhow::Result<f64> {
+    use contactus_sim::phantom::{CALIBRATION_DEPTH, Phantom};
+    let sim = contactus_sim::sim::Sim::new(runner::sim_config(&RunConfig {
+        seed: 0,
+        mode: Mode::Proposed,
+        localizer: Localizer::Parabola,
+        tap_frames: false,
+    }))
+    .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    let mut kin = sim.arm().kinematics();
+    kin.o_p_e.z -= sim.lowest_point().z - (sim.surface_z() - CALIBRATION_DEPTH);
+    Ok(Phantom::new(sim.config().phantom, sim.config().arm.mount).sample(&kin).normal_force)
+}
+
+fn task_file(t: &TrialOut) -> String {
+    match t.task {
+        Task::Rolling { mode, localize: true } => format!("rolling_{}_trial{}", mode_name(mode), t.trial),
+        Task::Rolling { mode, localize: false } => format!("static_{}_trial{}", mode_name(mode), t.trial),
+        Task::Scan(a) => format!("scan_{}_trial{}", a.name(), t.trial),
+    }
+}
+
+/// Writes `DIR/<task>_trialN.csv` (100 Hz series) for every trial and
+/// `DIR/localize_frames_trialN.csv` for the localisation trials.
+///
+/// # Errors
+/// When a file cannot be written.
+pub fn write_csvs(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<()> {
+    for t in outs {
+        let path = dir.join(format!("{}.csv", task_file(t)));
+        let mut s = format!(
+            "# 100 Hz series, seed {}; S = surface frame (origin on the surface under the start contact point, z up), mm, deg, N\n\
+             t_s,phase,pd_x_mm,pd_y_mm,pd_z_mm,pc_x_mm,pc_y_mm,pc_z_mm,plow_x_mm,plow_y_mm,plow_z_mm,xp_norm_mm,roll_d_deg,roll_deg,theta_deg,plate_n,normal_n,image_contact\n",
+            t.seed
+        );
+        for c in &t.series {
+            let _ = writeln!(
+                s,
+                "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{}",
+                c.t,
+                c.phase.name(),
+                c.p_d.x * 1e3,
+                c.p_d.y * 1e3,
+                c.p_d.z * 1e3,
+                c.p_c.x * 1e3,
+                c.p_c.y * 1e3,
+                c.p_c.z * 1e3,
+                c.p_low.x * 1e3,
+                c.p_low.y * 1e3,
+                c.p_low.z * 1e3,
+                c.x_p.norm() * 1e3,
+                c.roll_d.to_degrees(),
+                c.roll.to_degrees(),
+                c.theta.to_degrees(),
+                c.plate,
+                c.normal_force,
+                u8::from(c.image_contact)
+            );
+        }
+        std::fs::write(&path, s).with_context(|| format!("writing {}", path.display()))?;
+        if let Some(loc) = &t.localize {
+            let path = dir.join(format!("localize_frames_trial{}.csv", t.trial));
+            let mut s = String::from(
+                "# one row per frame acquired during the roll; Y in S, mm; empty = no estimate\nt_acq_s,roll_deg,lowest_y_mm",
+            );
+            for (l, _) in &loc.estimators {
+                let _ = write!(s, ",{}_y_mm,{}_error_mm", localizer_name(*l), localizer_name(*l));
+            }
+            s.push('\n');
+            for r in &loc.rows {
+                let _ = write!(s, "{:.4},{:.4},{:.4}", r.t_acq, r.roll.to_degrees(), r.low_y * 1e3);
+                for y in &r.est_y {
+                    match y {
+                        Some(y) => {
+                            let _ = write!(s, ",{:.4},{:.4}", y * 1e3, (y - r.low_y) * 1e3);
+                        }
+                        None => s.push_str(",,"),
+                    }
+                }
+                s.push('\n');
+            }
+            std::fs::write(&path, s).with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes the plots of whatever `outs` holds; returns the file names written.
+///
+/// # Errors
+/// When a plot cannot be written.
+pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>> {
+    let mut written = Vec::new();
+    let loc: Vec<&LocalizeTrial> = outs.iter().filter_map(|t| t.localize.as_ref()).collect();
+    if !loc.is_empty() {
+        let series = LOCALIZERS
+            .iter()
+            .enumerate()
+            .map(|(k, &l)| {
+                let pts = (0..analysis::BINS)
+                    .filter_map(|b| {
+                        let (s, n) = loc.iter().fold((0.0, 0usize), |(s, n), t| {
+                            let e = &t.estimators[k].1.bins[b];
+                            (s + e.0, n + e.1)
+                        });
+                        (n > 0).then(|| (analysis::BIN_MIN_DEG + b as f64 + 0.5, s / n as f64))
+                    })
+                    .collect();
+                let mut s = Series::line(localizer_name(l), COLORS[k], pts);
+                s.markers = false;
+                s
+            })
+            .collect();
+        let name = "localize_error_by_roll.png";
+        plot::draw(
+            &dir.join(name),
+            &[Panel {
+                title: "Contact-point Y error vs lowest arc point, mean per 1-deg roll bin".into(),
+                x_label: "roll (deg)".into(),
+                y_label: "error (mm)".into(),
+                series,
+                shade: vec![],
+            }],
+            900,
+            450,
+        )?;
+        written.push(name.into());
+    }
+    let rolling: Vec<&TrialOut> =
+        outs.iter().filter(|t| t.trial == 0 && matches!(t.task, Task::Rolling { .. })).collect();
+    if !rolling.is_empty() {
+        let mut force = Vec::new();
+        let mut roll = Vec::new();
+        let mut roll_d_done = false;
+        for (k, t) in rolling.iter().enumerate() {
+            let Task::Rolling { mode, .. } = t.task else { continue };
+            let c = COLORS[if mode == Mode::Proposed { 2 } else { 1 }];
+            let _ = k;
+            let pts =
+                |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
+            force.push(Series::line(&format!("plate force, {}", mode_name(mode)), c, pts(|c| c.plate)));
+            if !roll_d_done {
+                roll.push(Series::line("desired", COLORS[5], pts(|c| c.roll_d.to_degrees())));
+                roll_d_done = true;
+            }
+            roll.push(Series::line(
+                &format!("measured, {}", mode_name(mode)),
+                c,
+                pts(|c| c.roll.to_degrees()),
+            ));
+        }
+        force.push(Series::line(
+            "nominal 15 N",
+            COLORS[5],
+            vec![(1.0, 15.0), (rolling[0].series.last().map_or(1.0, |c| c.t), 15.0)],
+        ));
+        let name = "static_force.png";
+        plot::draw(
+            &dir.join(name),
+            &[
+                Panel {
+                    title: "Static rolling: force on the plate (trial 0)".into(),
+                    x_label: "t (s)".into(),
+                    y_label: "force (N)".into(),
+                    series: force,
+                    shade: vec![],
+                },
+                Panel {
+                    title: "Roll, desired and measured".into(),
+                    x_label: "t (s)".into(),
+                    y_label: "roll (deg)".into(),
+                    series: roll,
+                    shade: vec![],
+                },
+            ],
+            900,
+            380,
+        )?;
+        written.push(name.into());
+    }
+    for axis in [Axis::Y, Axis::X] {
+        let Some(t) = outs.iter().find(|t| t.trial == 0 && t.task == Task::Scan(axis)) else { continue };
+        let u = axis.unit();
+        let w = Vec3::z().cross(&u);
+        let from = 3.5;
+        let pts = |f: &dyn Fn(&Cycle) -> f64| -> Vec<(f64, f64)> {
+            t.series.iter().filter(|c| c.t >= from).map(|c| (c.t, f(c))).collect()
+        };
+        let an = axis.name().to_uppercase();
+        let on = if axis == Axis::X { "Y" } else { "X" };
+        let panels = [
+            Panel {
+                title: format!("Scan along {an}: desired vs measured contact point (trial 0)"),
+                x_label: "t (s)".into(),
+                y_label: format!("{an} (mm)"),
+                series: vec![
+                    Series::line("desired", COLORS[5], pts(&|c| c.p_d.dot(&u) * 1e3)),
+                    Series::line("controller p_C", COLORS[0], pts(&|c| c.p_c.dot(&u) * 1e3)),
+                    Series::line("lowest arc point", COLORS[3], pts(&|c| c.p_low.dot(&u) * 1e3)),
+                ],
+                shade: t.transitions.clone(),
+            },
+            Panel {
+                title: format!("Orthogonal ({on}) and normal (Z) error of p_C"),
+                x_label: "t (s)".into(),
+                y_label: "error (mm)".into(),
+                series: vec![
+                    Series::line(&format!("{on} error"), COLORS[1], pts(&|c| (c.p_c - c.p_d).dot(&w) * 1e3)),
+                    Series::line("Z error", COLORS[2], pts(&|c| (c.p_c - c.p_d).z * 1e3)),
+                ],
+                shade: t.transitions.clone(),
+            },
+            Panel {
+                title: "Roll: desired, measured, and theta_C".into(),
+                x_label: "t (s)".into(),
+                y_label: "deg".into(),
+                series: vec![
+                    Series::line("desired roll", COLORS[5], pts(&|c| c.roll_d.to_degrees())),
+                    Series::line("measured roll", COLORS[0], pts(&|c| c.roll.to_degrees())),
+                    Series::line("theta_C", COLORS[4], pts(&|c| c.theta.to_degrees())),
+                ],
+                shade: t.transitions.clone(),
+            },
+        ];
+        let name = format!("scan_{}.png", axis.name());
+        plot::draw(&dir.join(&name), &panels, 1000, 330)?;
+        written.push(name);
+    }
+    Ok(written)
+}
+
+/// Writes pretty JSON.
+///
+/// # Errors
+/// When the file cannot be written.
+pub fn write_json(path: &Path, v: &Value) -> anyhow::Result<()> {
+    let mut f = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    serde_json::to_writer_pretty(&mut f, v)?;
+    f.write_all(b"\n")?;
+    Ok(())
+}
+
+/// One row of the comparison table.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// Metric.
+    pub metric: String,
+    /// Ours.
+    pub ours: f64,
+    /// The paper's (NaN if none).
+    pub paper: f64,
+    /// The target in words.
+    pub target: String,
+    /// Met (None: no target).
+    pub met: Option<bool>,
+}
+
+fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+/// The table of our numbers beside the paper's and the targets, from a demo's metrics.
+#[must_use]
+pub fn table(m: &Value) -> Vec<Row> {
+    let mut rows = Vec::new();
+    let mut row = |metric: &str, ours: f64, paper: f64, target: &str, met: Option<bool>| {
+        rows.push(Row { metric: metric.into(), ours, paper, target: target.into(), met });
+    };
+    let f3 = num(&m["phantom"]["force_at_3mm_n"]);
+    row("phantom force at 3 mm (N)", f3, 15.0, "15 +- 0.5", Some((f3 - 15.0).abs() <= 0.5));
+    let l = &m["localize"];
+    let ctl = l["localizer"].as_str().unwrap_or("?").to_string();
+    let mut best = f64::INFINITY;
+    for name in LOCALIZERS.iter().map(|&x| localizer_name(x)) {
+        let e = &l["estimators"][name];
+        let r = num(&e["rmse_mm"]);
+        best = best.min(r);
+        let tag = if name == ctl { " (controller)" } else { "" };
+        row(&format!("localize RMSE, {name}{tag} (mm)"), r, 1.464, "best <= 1.0", None);
+        row(&format!("localize mean signed, {name} (mm)"), num(&e["mean_signed_mm"]), 1.036, "", None);
+    }
+    row("localize RMSE, best estimator (mm)", best, 1.464, "<= 1.0", Some(best <= 1.0));
+    let s = &m["static"];
+    for mode in ["proposed", "baseline"] {
+        let x = &s[mode];
+        let pp = &s["paper"][mode];
+        let pos = num(&x["position_rmse_mm"]);
+        let target = if mode == "proposed" { "<= 1.0" } else { "" };
+        row(
+            &format!("static {mode}: position RMSE (mm)"),
+            pos,
+            num(&pp["position_rmse_mm"]),
+            target,
+            (mode == "proposed").then_some(pos <= 1.0),
+        );
+        row(
+            &format!("static {mode}: lowest point vs desired RMSE (mm)"),
+            num(&x["lowest_point_rmse_mm"]),
+            f64::NAN,
+            "",
+            None,
+        );
+        row(
+            &format!("static {mode}: roll RMSE (deg)"),
+            num(&x["roll_rmse_deg"]),
+            num(&pp["roll_rmse_deg"]),
+            "",
+            None,
+        );
+        row(
+            &format!("static {mode}: peak force (N)"),
+            num(&x["peak_force_n"]),
+            num(&pp["peak_force_n"]),
+            "",
+            None,
+        );
+        let exc = num(&x["peak_excess_n"]);
+        let target = if mode == "proposed" { "<= 3" } else { "" };
+        row(
+            &format!("static {mode}: peak excess over 15 N (N)"),
+            exc,
+            num(&pp["peak_excess_n"]),
+            target,
+            (mode == "proposed").then_some(exc <= 3.0),
+        );
+    }
+    let ratio = num(&s["peak_force_ratio"]);
+    row("static: peak force proposed / baseline", ratio, 20.09 / 31.56, "<= 0.7", Some(ratio <= 0.7));
+    for axis in ["y", "x"] {
+        let x = &m["scan"][axis];
+        let p = &m["scan"]["paper"][axis];
+        let a = num(&x["along_rmse_mm"]);
+        let up = axis.to_uppercase();
+        row(
+            &format!("scan {up}: along-sweep RMSE (mm)"),
+            a,
+            num(&p["along_rmse_mm"]),
+            "<= 1.0",
+            Some(a <= 1.0),
+        );
+        row(
+            &format!("scan {up}: orthogonal RMSE (mm)"),
+            num(&x["orth_rmse_mm"]),
+            num(&p["orth_rmse_mm"]),
+            "",
+            None,
+        );
+        row(
+            &format!("scan {up}: normal RMSE (mm)"),
+            num(&x["normal_rmse_mm"]),
+            num(&p["normal_rmse_mm"]),
+            "",
+            None,
+        );
+        for (k, c) in ["X", "Y", "Z"].iter().enumerate() {
+            row(
+                &format!("scan {up}: max transition excursion {c} (mm)"),
+                num(&x["transition_max_mm"][k]),
+                num(&p["transition_max_mm"][k]),
+                "",
+                None,
+            );
+        }
+    }
+    row(
+        "real-time factor (one thread)",
+        num(&m["realtime_factor"]),
+        f64::NAN,
+        ">= 20",
+        Some(num(&m["realtime_factor"]) >= 20.0),
+    );
+    rows
+}
+
+fn cell(v: f64) -> String {
+    if v.is_finite() { format!("{v:.3}") } else { "-".into() }
+}
+
+/// The table as plain text for the terminal.
+#[must_use]
+pub fn table_text(rows: &[Row]) -> String {
+    let w = rows.iter().map(|r| r.metric.len()).max().unwrap_or(10);
+    let mut s =
+        format!("{:<w$}  {:>9}  {:>9}  {:<12} {}\n", "metric", "ours", "paper", "target", "met", w = w);
+    for r in rows {
+        let met = match r.met {
+            Some(true) => "yes",
+            Some(false) => "NO",
+            None => "",
+        };
+        let _ = writeln!(
+            s,
+            "{:<w$}  {:>9}  {:>9}  {:<12} {}",
+            r.metric,
+            cell(r.ours),
+            cell(r.paper),
+            r.target,
+            met,
+            w = w
+        );
+    }
+    s
+}
+
+/// The table as Markdown.
+#[must_use]
+pub fn table_markdown(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| metric | ours (sim) | paper (FR3) | target | met |\n| --- | ---: | ---: | --- | --- |\n",
+    );
+    for r in rows {
+        let met = match r.met {
+            Some(true) => "yes",
+            Some(false) => "**no**",
+            None => "",
+        };
+        let _ =
+            writeln!(s, "| {} | {} | {} | {} | {} |", r.metric, cell(r.ours), cell(r.paper), r.target, met);
+    }
+    s
+}

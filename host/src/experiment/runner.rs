@@ -1,0 +1,214 @@
+//! Executes a [`Protocol`] closed loop in the simulator (`contactus-sim`) and records every
+//! cycle; a parallel job pool that keeps results in job order (deterministic whatever the
+//! thread count).
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use contactus_core::config::{Localizer, Mode};
+use contactus_core::types::{Mat3, Vec3};
+use contactus_sim::sim::{Sim, SimConfig, TappedFrame};
+use indicatif::ProgressBar;
+
+use super::protocol::{Phase, Protocol, SurfaceFrame};
+
+/// Controller configuration of one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunConfig {
+    /// Seed of every random source of the simulator.
+    pub seed: u64,
+    /// Proposed or baseline law.
+    pub mode: Mode,
+    /// The controller's contact-centre estimator.
+    pub localizer: Localizer,
+    /// Keep every delivered frame (localisation analysis, fixtures).
+    pub tap_frames: bool,
+}
+
+/// One 1 kHz cycle of a run. Positions in the surface frame S, m; angles rad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cycle {
+    /// Robot time since the protocol started, s.
+    pub t: f64,
+    /// Protocol phase.
+    pub phase: Phase,
+    /// Desired contact point, S.
+    pub p_d: Vec3,
+    /// The controller's contact point `p_C`, S.
+    pub p_c: Vec3,
+    /// True lowest arc point (geometric reference), S.
+    pub p_low: Vec3,
+    /// Controller position error `x_p` (controlled point vs desired), O, m.
+    pub x_p: Vec3,
+    /// Desired roll, rad.
+    pub roll_d: f64,
+    /// Measured roll of E about the zero-roll x axis, rad.
+    pub roll: f64,
+    /// The controller's `theta_C`, rad.
+    pub theta: f64,
+    /// Latest force-plate sample (compressive positive), N.
+    pub plate: f64,
+    /// True normal force, N.
+    pub normal_force: f64,
+    /// Image contact state seen by the estimator.
+    pub image_contact: bool,
+    /// Flange position, O, m.
+    pub o_p_e: Vec3,
+    /// Flange orientation, O.
+    pub o_r_e: Mat3,
+}
+
+/// A finished run.
+#[derive(Debug)]
+pub struct RunOutput {
+    /// The surface frame of the run.
+    pub frame: SurfaceFrame,
+    /// Every cycle.
+    pub cycles: Vec<Cycle>,
+    /// Delivered frames (when tapped).
+    pub frames: Vec<TappedFrame>,
+    /// The simulator's configuration (core parameters included).
+    pub sim: SimConfig,
+    /// Simulated time, s.
+    pub sim_seconds: f64,
+    /// Wall time of the run, s.
+    pub wall_seconds: f64,
+    /// Frames processed by the core.
+    pub frames_processed: u64,
+    /// Frames lost by the stream.
+    pub frames_lost: u64,
+    /// A fault latched by the safety layer, if any.
+    pub fault: Option<String>,
+}
+
+impl RunOutput {
+    /// Index of the cycle at time `t` (clamped).
+    #[must_use]
+    pub fn cycle_at(&self, t: f64) -> &Cycle {
+        let dt = self.sim.arm.dt;
+        let k = ((t / dt).round().max(0.0) as usize).min(self.cycles.len().saturating_sub(1));
+        &self.cycles[k]
+    }
+}
+
+/// The simulator's configuration for a run: the paper's setup with the run's mode and
+/// estimator.
+#[must_use]
+pub fn sim_config(run: &RunConfig) -> SimConfig {
+    let mut cfg = SimConfig::paper(run.seed);
+    cfg.core.law.mode = run.mode;
+    cfg.core.image.localizer = run.localizer;
+    cfg.initial_gap = super::protocol::HOVER_HEIGHT;
+    cfg
+}
+
+/// Runs `protocol` from its start to its end, ticking `progress` by simulated milliseconds.
+///
+/// # Errors
+/// When the simulator cannot be set up.
+pub fn run(
+    protocol: &Protocol,
+    run: &RunConfig,
+    progress: Option<&ProgressBar>,
+) -> anyhow::Result<RunOutput> {
+    let cfg = sim_config(run);
+    let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    sim.set_frame_tap(run.tap_frames);
+    let low = sim.lowest_point();
+    let frame = SurfaceFrame {
+        o_origin: Vec3::new(low.x, low.y, sim.surface_z()),
+        o_r_s: Mat3::identity(),
+        o_r_e0: sim.orientation(),
+    };
+    let dt = cfg.arm.dt;
+    let n = (protocol.duration() / dt).round() as usize;
+    let mut cycles = Vec::with_capacity(n);
+    let start = Instant::now();
+    let mut fault = None;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let sp = protocol.setpoint(t);
+        let reference = frame.reference(&sp);
+        let r = sim.step(&reference);
+        if fault.is_none()
+            && let Some(f) = r.diag.fault
+        {
+            fault = Some(format!("{f:?} at t = {t:.3} s"));
+        }
+        cycles.push(Cycle {
+            t,
+            phase: sp.phase,
+            p_d: sp.s_p_d,
+            p_c: frame.to_s(&r.o_p_c),
+            p_low: frame.to_s(&r.o_p_low),
+            x_p: r.diag.x_p,
+            roll_d: sp.roll,
+            roll: frame.roll_of(&r.input.o_r_e),
+            theta: r.theta,
+            plate: r.plate.force,
+            normal_force: r.normal_force,
+            image_contact: r.image_contact,
+            o_p_e: r.o_p_e,
+            o_r_e: r.input.o_r_e,
+        });
+        if k % 1000 == 999
+            && let Some(pb) = progress
+        {
+            pb.inc(1000);
+        }
+    }
+    if let Some(pb) = progress {
+        pb.inc((n % 1000) as u64);
+    }
+    let wall_seconds = start.elapsed().as_secs_f64();
+    let frames = sim.take_frames();
+    Ok(RunOutput {
+        frame,
+        cycles,
+        frames,
+        sim: *sim.config(),
+        sim_seconds: n as f64 * dt,
+        wall_seconds,
+        frames_processed: sim.frames_processed(),
+        frames_lost: sim.frames_lost(),
+        fault,
+    })
+}
+
+/// A job of the pool.
+pub type Job<'a, T> = Box<dyn FnOnce() -> T + Send + 'a>;
+
+/// Runs `jobs` on `threads` threads; the results come back in job order.
+pub fn run_parallel<'a, T: Send>(jobs: Vec<Job<'a, T>>, threads: usize) -> Vec<T> {
+    let n = jobs.len();
+    let queue: Mutex<Vec<Option<Job<'a, T>>>> = Mutex::new(jobs.into_iter().map(Some).collect());
+    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
+    let next = AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..threads.clamp(1, n.max(1)) {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= n {
+                        break;
+                    }
+                    let job = queue.lock().map(|mut q| q[i].take()).ok().flatten();
+                    if let Some(job) = job {
+                        let out = job();
+                        if let Ok(mut r) = results.lock() {
+                            r[i] = Some(out);
+                        }
+                    }
+                }
+            });
+        }
+    });
+    results.into_inner().unwrap_or_default().into_iter().flatten().collect()
+}
+
+/// Threads to use: the machine's parallelism, at most 2 by default (a shared machine).
+#[must_use]
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get()).min(2)
+}
