@@ -43,6 +43,9 @@ enum Command {
     /// All three experiments in the simulator, the table beside the paper's, report and plots.
     #[command(long_about = cmd::demo::LONG_ABOUT)]
     Demo(cmd::demo::DemoArgs),
+    /// Regenerate fixtures/sim-rolling/ (frames, robot inputs, core outputs) from the simulator.
+    #[command(long_about = cmd::fixtures::LONG_ABOUT)]
+    Fixtures(cmd::fixtures::FixturesArgs),
 }
 
 fn main() -> ExitCode {
@@ -54,5 +57,6 @@ fn main() -> ExitCode {
         Command::Log(args) => cmd::log::run(&args),
         Command::Experiment(args) => cmd::experiment::run(&args),
         Command::Demo(args) => cmd::demo::run(&args),
+        Command::Fixtures(args) => cmd::fixtures::run(&args),
     }
 }

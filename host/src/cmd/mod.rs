@@ -9,6 +9,7 @@
 pub mod bench;
 pub mod demo;
 pub mod experiment;
+pub mod fixtures;
 pub mod frame;
 pub mod log;
 pub mod run;

@@ -1,0 +1,346 @@
+//! `contactus fixtures [--out fixtures/]`: regenerates `fixtures/sim-rolling/` from the
+//! simulator — 20 B-mode frames of a rolling probe (PGM), the robot state at each frame, the
+//! core's frame-processing outputs for every estimator, and a 200-cycle window of 1 kHz robot
+//! inputs with the core's step outputs. `fixtures/sim-rolling/README.md` (written here too)
+//! documents every column. Floats are written with Rust's shortest round-trip formatting
+//! (`{:?}`), so parsing them back gives the same bits.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::Args;
+use contactus_core::config::{Localizer, Mode};
+use contactus_core::types::Vec3;
+use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement};
+use contactus_sim::bmode::ROWS;
+use contactus_sim::phantom::{LINES, lowest_point_theta};
+use contactus_sim::sim::{SURFACE_CAPACITY, SURFACE_GRID, Sim};
+
+use crate::experiment::analysis::{LOCALIZERS, localizer_name};
+use crate::experiment::protocol::{HOVER_HEIGHT, INDENTATION, Phase, Protocol, Segment, Shape, SurfaceFrame};
+use crate::experiment::runner::{RunConfig, sim_config};
+
+/// Long help of `contactus fixtures`.
+pub const LONG_ABOUT: &str = "Regenerates DIR/sim-rolling/ (default DIR: fixtures/) from the \
+simulator, seed 7: 20 PGM frames of a probe rolling +-15 deg 3 mm deep on the agar phantom, \
+frames.csv (robot state at each frame and the core's outputs for every estimator), steps.csv \
+(200 cycles of 1 kHz robot inputs, references and the core's step outputs), params.json, \
+surface.csv and README.md. Deterministic: running it again changes nothing.";
+
+/// Seed of the fixture run.
+pub const SEED: u64 = 7;
+/// Frames kept.
+pub const FRAMES: usize = 20;
+/// Cycles in the step window.
+pub const STEP_CYCLES: usize = 200;
+/// Frame (index in frames.csv) whose delivery cycle starts the step window.
+pub const STEP_START_FRAME: usize = 2;
+
+/// `contactus fixtures`.
+#[derive(Debug, Args)]
+pub struct FixturesArgs {
+    /// Fixture directory; `sim-rolling/` is written inside it.
+    #[arg(long, default_value = "fixtures")]
+    pub out: PathBuf,
+}
+
+/// Runs `contactus fixtures`.
+pub fn run(args: &FixturesArgs) -> ExitCode {
+    match generate(&args.out.join("sim-rolling")) {
+        Ok(n) => {
+            println!("wrote {} files to {}", n, args.out.join("sim-rolling").display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(super::EXIT_FAILURE)
+        }
+    }
+}
+
+/// The fixture protocol: hover 1 s at 5 mm (the tare's samples), descend in 0.5 s to 3 mm,
+/// settle 0.5 s, then roll `15 deg sin(2 pi t / 2.2 s)` for 2.6 s.
+#[must_use]
+pub fn protocol() -> Protocol {
+    let up = Vec3::new(0.0, 0.0, HOVER_HEIGHT);
+    let down = Vec3::new(0.0, 0.0, -INDENTATION);
+    let seg = |phase, duration, p: [Vec3; 2], shape| Segment { phase, duration, p, roll: [0.0; 2], shape };
+    Protocol {
+        name: "fixture-rolling".into(),
+        segments: vec![
+            seg(Phase::Hover, 1.0, [up, up], Shape::Linear),
+            seg(Phase::Descent, 0.5, [up, down], Shape::Smooth),
+            seg(Phase::Settle, 0.5, [down, down], Shape::Linear),
+            seg(
+                Phase::Roll,
+                2.6,
+                [down, down],
+                Shape::SineRoll { amplitude: 15f64.to_radians(), period: 2.2 },
+            ),
+        ],
+    }
+}
+
+fn f(v: f64) -> String {
+    format!("{v:?}")
+}
+
+fn join(v: impl IntoIterator<Item = f64>) -> String {
+    v.into_iter().map(f).collect::<Vec<_>>().join(",")
+}
+
+fn measurement_cols(m: Option<&Measurement>) -> String {
+    match m {
+        None => ",,,,,,,".into(),
+        Some(m) => match m.loc {
+            Some(l) => format!(
+                "{},{},{},{},{},{},{}",
+                f(m.peak),
+                u8::from(m.contact),
+                f(l.a),
+                f(l.b),
+                f(l.residual),
+                l.valid,
+                f(l.theta)
+            ),
+            None => format!("{},{},,,,,", f(m.peak), u8::from(m.contact)),
+        },
+    }
+}
+
+/// A PGM (P5, 8 bit) of a scan-line-major frame as an image of `LINES` columns and `ROWS`
+/// rows (row = depth sample, column = scan line).
+#[must_use]
+pub fn pgm(scan_line_major: &[u8]) -> Vec<u8> {
+    let mut out = format!("P5\n{LINES} {ROWS}\n255\n").into_bytes();
+    for i in 0..ROWS {
+        for j in 0..LINES {
+            out.push(scan_line_major[j * ROWS + i]);
+        }
+    }
+    out
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8], n: &mut usize) -> anyhow::Result<()> {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
+    *n += 1;
+    Ok(())
+}
+
+/// Generates the fixture into `dir`; returns the number of files written.
+///
+/// # Errors
+/// When the simulator cannot be set up or a file cannot be written.
+pub fn generate(dir: &Path) -> anyhow::Result<usize> {
+    std::fs::create_dir_all(dir.join("frames"))?;
+    let proto = protocol();
+    let run =
+        RunConfig { seed: SEED, mode: Mode::Proposed, localizer: Localizer::Parabola, tap_frames: true };
+    let cfg = sim_config(&run);
+    let params = cfg.core;
+    let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    sim.set_frame_tap(true);
+    let low = sim.lowest_point();
+    let frame = SurfaceFrame {
+        o_origin: Vec3::new(low.x, low.y, sim.surface_z()),
+        o_r_s: contactus_core::types::Mat3::identity(),
+        o_r_e0: sim.orientation(),
+    };
+    let roll_start = proto.intervals(Phase::Roll).first().map_or(0.0, |iv| iv.0);
+    let dt = cfg.arm.dt;
+    let n = (proto.duration() / dt).round() as usize;
+    // Per cycle: the robot input, the reference and the frames delivered.
+    let mut cycles = Vec::with_capacity(n);
+    let mut frames = Vec::new();
+    let mut window_start = None;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let reference = frame.reference(&proto.setpoint(t));
+        let rec = sim.step(&reference);
+        let mut delivered = Vec::new();
+        for fr in sim.take_frames() {
+            if fr.t_acq >= roll_start && frames.len() < FRAMES {
+                delivered.push(frames.len());
+                frames.push(fr);
+            }
+        }
+        if window_start.is_none() && delivered.contains(&STEP_START_FRAME) {
+            window_start = Some(k);
+        }
+        cycles.push((rec, reference, delivered));
+        // Stop once every frame is in and the step window is covered.
+        if frames.len() >= FRAMES && window_start.is_some_and(|s| k + 1 >= s + STEP_CYCLES) {
+            break;
+        }
+    }
+    anyhow::ensure!(frames.len() == FRAMES, "only {} frames delivered during the roll", frames.len());
+    let mut files = 0;
+    // Frames and the core's outputs for each estimator (a fresh processor per estimator,
+    // frames in order).
+    let mut procs: Vec<FrameProcessor> = LOCALIZERS
+        .iter()
+        .map(|&l| {
+            let mut p = params;
+            p.image.localizer = l;
+            FrameProcessor::new(&p)
+        })
+        .collect();
+    let mut csv =
+        String::from("index,file,t_acq_s,t_deliver_s,o_p_e_x_m,o_p_e_y_m,o_p_e_z_m,roll_rad,theta_low_rad");
+    for &l in &LOCALIZERS {
+        let n = localizer_name(l);
+        let _ = write!(csv, ",{n}_peak,{n}_contact,{n}_a,{n}_b,{n}_residual,{n}_valid,{n}_theta_rad");
+    }
+    csv.push('\n');
+    let mut parabola = Vec::new();
+    for (i, fr) in frames.iter().enumerate() {
+        let name = format!("frame_{i:03}.pgm");
+        write(&dir.join("frames"), &name, &pgm(&fr.pixels), &mut files)?;
+        let k = (fr.t_acq / dt).round() as usize;
+        let acq = &cycles[k.min(cycles.len() - 1)].0;
+        let _ = write!(
+            csv,
+            "{i},frames/{name},{},{},{},{},{},{},{}",
+            f(fr.t_acq),
+            f(fr.t_deliver),
+            f(acq.o_p_e.x),
+            f(acq.o_p_e.y),
+            f(acq.o_p_e.z),
+            f(frame.roll_of(&acq.input.o_r_e)),
+            f(lowest_point_theta(&acq.input.o_r_e))
+        );
+        let view = FrameView::new(&fr.pixels, ROWS, LINES, Layout::ScanLineMajor)?;
+        for (j, p) in procs.iter_mut().enumerate() {
+            let m = p.process(&view, fr.t_acq).ok();
+            if j == 0 {
+                parabola.push(m);
+            }
+            let _ = write!(csv, ",{}", measurement_cols(m.as_ref()));
+        }
+        csv.push('\n');
+    }
+    write(dir, "frames.csv", csv.as_bytes(), &mut files)?;
+    // The step window: a fresh controller (the paper's parabola estimator) fed from the
+    // delivery cycle of frame STEP_START_FRAME.
+    let start = window_start.context("step window start")?;
+    let mut ctl = Controller::<SURFACE_CAPACITY>::new(&params).map_err(|e| anyhow::anyhow!("core: {e:?}"))?;
+    let mut surface = String::from("x_m,y_m,z_m\n");
+    let (g, h) = SURFACE_GRID;
+    let half = (g as f64 - 1.0) / 2.0;
+    for i in 0..g {
+        for j in 0..g {
+            let p = [low.x + (i as f64 - half) * h, low.y + (j as f64 - half) * h, sim.surface_z()];
+            let _ = ctl.surface_mut().push(p);
+            let _ = writeln!(surface, "{}", join(p));
+        }
+    }
+    write(dir, "surface.csv", surface.as_bytes(), &mut files)?;
+    let mut steps = String::from("k,frames");
+    let cols = |s: &mut String, name: &str, n: usize| {
+        for i in 0..n {
+            let _ = write!(s, ",{name}{i}");
+        }
+    };
+    steps.push_str(",t");
+    for (name, n) in [
+        ("q", 7),
+        ("dq", 7),
+        ("o_p_e", 3),
+        ("o_r_e", 9),
+        ("j_e", 42),
+        ("o_f_ext", 6),
+        ("coriolis", 7),
+        ("o_p_d", 3),
+        ("o_r_d", 9),
+        ("o_twist_d", 6),
+        ("tau", 7),
+        ("o_p_c", 3),
+    ] {
+        cols(&mut steps, name, n);
+    }
+    steps.push_str(",theta,theta_dot,weight,contact,fault\n");
+    for (k, (rec, reference, delivered)) in cycles.iter().enumerate().skip(start).take(STEP_CYCLES) {
+        for &i in delivered {
+            if let Some(m) = parabola[i] {
+                ctl.accept(&m);
+            }
+        }
+        let out = ctl.step(&rec.input, reference);
+        let inp = &rec.input;
+        let ids = delivered.iter().map(usize::to_string).collect::<Vec<_>>().join(" ");
+        let _ = writeln!(
+            steps,
+            "{k},{ids},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            f(inp.t),
+            join(inp.q.iter().copied()),
+            join(inp.dq.iter().copied()),
+            join(inp.o_p_e.iter().copied()),
+            join(inp.o_r_e.iter().copied()),
+            join(inp.j_e.iter().copied()),
+            join(inp.o_f_ext.iter().copied()),
+            join(inp.coriolis.iter().copied()),
+            join(reference.o_p_d.iter().copied()),
+            join(reference.o_r_d.iter().copied()),
+            join(reference.o_twist_d.iter().copied()),
+            join(out.tau.iter().copied()),
+            join(out.diag.o_p_c.iter().copied()),
+            f(out.diag.theta),
+            f(out.diag.theta_dot),
+            f(out.diag.estimate.weight),
+            u8::from(out.diag.estimate.contact),
+            out.diag.fault.map(|x| format!("{x:?}")).unwrap_or_default()
+        );
+    }
+    write(dir, "steps.csv", steps.as_bytes(), &mut files)?;
+    let json = serde_json::to_string_pretty(&params)? + "\n";
+    write(dir, "params.json", json.as_bytes(), &mut files)?;
+    write(dir, "README.md", readme(start).as_bytes(), &mut files)?;
+    Ok(files)
+}
+
+fn readme(start: usize) -> String {
+    format!(
+        "# sim-rolling: frames and core outputs from the simulator\n\n\
+Generated by `contactus fixtures` (`host/src/cmd/fixtures.rs`) from `contactus-sim` with seed {SEED}: \
+the paper's setup (FR3 at the ready pose, 4 % agar calibrated to 15 N at 3 mm, FR3-like wrench \
+sensing, B-mode synthesis, 9 Hz stream) closed loop under the core's proposed law with the \
+paper's parabola estimator. Protocol: hover 1 s at 5 mm, descend in 0.5 s to 3 mm below the \
+surface, settle 0.5 s, then roll `15 deg sin(2 pi t / 2.2 s)` about the flange x axis. Do not \
+edit by hand: `cargo run --release -- fixtures` regenerates it and \
+`host/tests/fixtures_regenerate.rs` checks that regenerating changes nothing; \
+`host/tests/fixtures_replay.rs` replays it through `contactus-core` and requires bit-identical \
+outputs.\n\n\
+Floats are written with Rust's shortest round-trip formatting (`{{:?}}`): parsing gives the \
+same bits. Frames: base frame O of the FR3, E = flange/end-effector (K = E); units SI \
+(m, rad, N, N m, s); matrices column-major (nalgebra storage order).\n\n\
+## Files\n\n\
+- `frames/frame_NNN.pgm`: {FRAMES} binary PGM (P5, maxval 255) frames, {LINES} columns (scan \
+lines, column 0 at negative theta_C with `image.direction = +1`) x {ROWS} rows (depth \
+samples, row 0 at the face), as delivered during the roll. Process them row-major.\n\
+- `frames.csv`: one row per frame: `index`, `file`, `t_acq_s` (acquisition time on the loop \
+clock = the timestamp given to `FrameProcessor::process`), `t_deliver_s` (cycle at which it \
+reached the loop), the robot state at acquisition (`o_p_e_*_m` flange position in O, \
+`roll_rad` roll about the start pose's x axis, `theta_low_rad` the true lowest arc point's \
+theta), then for each estimator (`parabola`, `edges`: a fresh `FrameProcessor` with \
+`params.json` and that `image.localizer`, fed the frames in order) the `Measurement`: `peak` \
+(A_c, pixel sum), `contact` (0/1), and in contact the `Localization`: `a`, `b` (centre column), \
+`residual`, `valid` (|V|), `theta_rad` (theta_C). Empty = absent.\n\
+- `steps.csv`: {STEP_CYCLES} consecutive 1 kHz cycles from cycle {start} (the delivery cycle \
+of frame {STEP_START_FRAME}): `k` (cycle), `frames` (indices into frames.csv delivered this \
+cycle, space-separated; their parabola measurements are passed to `Controller::accept` before \
+`step`), the `RobotInput` (`t` s, `q0..6` rad, `dq0..6` rad/s, `o_p_e0..2` m, `o_r_e0..8`, \
+`j_e0..41` (6x7 zero Jacobian of E, linear rows first), `o_f_ext0..5` (O_F_ext_hat_K: N, N m, \
+about the E origin, in O), `coriolis0..6` N m), the `Reference` (`o_p_d0..2` m, `o_r_d0..8`, \
+`o_twist_d0..5` m/s, rad/s), and the core's `StepOutput`: `tau0..6` N m, `o_p_c0..2` m, \
+`theta`, `theta_dot`, `weight`, `contact`, `fault`. The outputs are those of a **fresh** \
+`Controller` (with `params.json` and the points of `surface.csv`) fed these rows from the \
+window's first cycle; the simulated arm itself was driven by the run's own controller, running \
+since t = 0, so these torques were not applied (the fixture pins the core's arithmetic, not the \
+physics).\n\
+- `surface.csv`: the phantom surface points registered with the controller (O, m), in order.\n\
+- `params.json`: the core `Params` of the run (serde JSON).\n"
+    )
+}
