@@ -143,7 +143,7 @@ pub fn localize(run: &RunOutput, localizers: &[Localizer]) -> LocalizeTrial {
                 let m = p.process(&view, f.t_acq).ok()?;
                 let loc = m.loc?;
                 let o = c.o_p_e + c.o_r_e * arc_point_e(&probe, loc.theta);
-                Some(run.frame.to_s(&o).y)
+                Some(run.frame.s_from_o(&o).y)
             })
             .collect();
         if c.phase == Phase::Roll {

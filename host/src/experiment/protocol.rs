@@ -327,13 +327,13 @@ pub struct SurfaceFrame {
 impl SurfaceFrame {
     /// A point of S in O.
     #[must_use]
-    pub fn to_o(&self, s_p: &Vec3) -> Vec3 {
+    pub fn o_from_s(&self, s_p: &Vec3) -> Vec3 {
         self.o_origin + self.o_r_s * s_p
     }
 
     /// A point of O in S.
     #[must_use]
-    pub fn to_s(&self, o_p: &Vec3) -> Vec3 {
+    pub fn s_from_o(&self, o_p: &Vec3) -> Vec3 {
         self.o_r_s.transpose() * (o_p - self.o_origin)
     }
 
@@ -350,7 +350,7 @@ impl SurfaceFrame {
         let v = self.o_r_s * sp.s_v_d;
         let axis = self.o_r_e0.column(0).into_owned() * sp.roll_rate;
         Reference {
-            o_p_d: self.to_o(&sp.s_p_d),
+            o_p_d: self.o_from_s(&sp.s_p_d),
             o_r_d: self.o_r_e0 * rot_x(sp.roll),
             o_twist_d: Vec6::new(v.x, v.y, v.z, axis.x, axis.y, axis.z),
         }
