@@ -88,7 +88,10 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let rolling: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.statics.is_some()).collect();
     let scans: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.scan.is_some()).collect();
     let sim_seconds: f64 = outs.iter().map(|t| t.sim_seconds).sum();
-    let rtf = experiment::realtime_factor(&outs);
+    let rtf_pool = experiment::realtime_factor(&outs);
+    // Measured alone after the pool, on one thread (the pool's own figure shares the cores
+    // with the other worker and whatever else runs on the machine).
+    let rtf = experiment::measure_realtime(if args.quick { 5.0 } else { 14.0 })?;
     let faults: Vec<String> = outs.iter().filter_map(|t| t.fault.clone()).collect();
     let mut metrics = json!({
         "localize": experiment::localize_summary(&proposed, localizer),
@@ -106,6 +109,7 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
             "roll_duration_s": o.roll_duration, "sweep_duration_s": o.sweep_duration,
             "sim_seconds": sim_seconds, "simulation_wall_seconds": sim_wall,
             "realtime_factor_all_threads": sim_seconds / sim_wall.max(1e-9),
+            "realtime_factor_per_pool_thread": rtf_pool,
             "frames_processed": outs.iter().map(|t| t.frames.0).sum::<u64>(),
             "frames_lost": outs.iter().map(|t| t.frames.1).sum::<u64>(),
             "faults": faults,
@@ -120,14 +124,16 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let text = experiment::table_text(&rows);
     println!("\n{text}");
     println!(
-        "{:.0} s simulated in {wall:.1} s wall ({} threads; {rtf:.1}x real time per thread)",
+        "{:.0} s simulated in {wall:.1} s wall ({} threads, {rtf_pool:.1}x real time per pool thread); \
+         one thread alone: {rtf:.1}x real time",
         sim_seconds, o.threads
     );
     let mut report = String::from("# contactus demo: the paper's experiments in the simulator\n\n");
     let _ = writeln!(
         report,
         "`contactus demo{}` — {} trial(s) per experiment, seeds {}..{}, controller estimator `{}`; \
-         {:.0} s simulated in {:.1} s wall on {} thread(s) ({:.1}x real time per thread).\n",
+         {:.0} s simulated in {:.1} s wall on {} thread(s); the closed loop alone on one thread \
+         runs {:.1}x faster than real time.\n",
         if args.quick { " --quick" } else { "" },
         o.trials,
         o.seed,

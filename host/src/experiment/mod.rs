@@ -357,6 +357,18 @@ pub fn realtime_factor(outs: &[TrialOut]) -> f64 {
     sim / wall.max(1e-9)
 }
 
+/// The closed loop's real-time factor on one thread, measured alone: `seconds` of the
+/// rolling protocol (proposed law, the paper's estimator) per wall second.
+///
+/// # Errors
+/// When the simulator cannot be set up.
+pub fn measure_realtime(seconds: f64) -> anyhow::Result<f64> {
+    let proto = Protocol::rolling("realtime", (seconds - 4.0).max(0.0));
+    let cfg = RunConfig { seed: 1, mode: Mode::Proposed, localizer: Localizer::Parabola, tap_frames: false };
+    let run = runner::run(&proto, &cfg, None)?;
+    Ok(run.sim_seconds / run.wall_seconds.max(1e-9))
+}
+
 /// The phantom's static force with the lowest arc point 3 mm deep at zero roll, N.
 ///
 /// # Errors
