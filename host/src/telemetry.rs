@@ -312,6 +312,9 @@ pub struct LogContents {
 pub fn read_log(path: &Path) -> Result<LogContents, String> {
     let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let mut out = LogContents::default();
+    if !buf.starts_with(b"\x89MCAP0\r\n") {
+        return Err(format!("{}: not a readable MCAP file: no MCAP magic", path.display()));
+    }
     let stream = mcap::MessageStream::new(&buf)
         .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))?;
     for m in stream {
@@ -327,7 +330,7 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
         }
     }
     if let Ok(records) = mcap::read::LinearReader::new(&buf) {
-        for r in records.flatten() {
+        for r in records.map_while(Result::ok) {
             if let mcap::records::Record::Metadata(md) = r
                 && md.name == "contactus.run"
             {
