@@ -144,11 +144,7 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
     let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     sim.set_frame_tap(true);
     let low = sim.lowest_point();
-    let frame = SurfaceFrame {
-        o_origin: Vec3::new(low.x, low.y, sim.surface_z()),
-        o_r_s: contactus_core::types::Mat3::identity(),
-        o_r_e0: sim.orientation(),
-    };
+    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
     let roll_start = proto.intervals(Phase::Roll).first().map_or(0.0, |iv| iv.0);
     let dt = cfg.arm.dt;
     let n = (proto.duration() / dt).round() as usize;

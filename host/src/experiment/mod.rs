@@ -714,6 +714,13 @@ pub fn table(m: &Value) -> Vec<Row> {
             Some(a <= 1.0),
         );
         row(
+            &format!("scan {up}: along-sweep RMSE, lowest arc point (mm)"),
+            num(&x["lowest_point"]["along_rmse_mm"]),
+            f64::NAN,
+            "",
+            None,
+        );
+        row(
             &format!("scan {up}: orthogonal RMSE (mm)"),
             num(&x["orth_rmse_mm"]),
             num(&p["orth_rmse_mm"]),

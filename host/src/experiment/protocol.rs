@@ -8,7 +8,10 @@
 //! [`Setpoint`] into the core's [`Reference`] in the base frame O.
 //!
 //! Surface frame S: origin on the phantom surface under the probe's lowest arc point at the
-//! start pose, z along the outward surface normal, x and y along O's x and y (a flat phantom).
+//! start pose, z along the outward surface normal, x along the probe's roll axis and y the
+//! direction in which the contact moves along the arc when the probe rolls (the paper's
+//! contact "Y"); see [`SurfaceFrame::aligned`]. On the FR3 at its ready pose the flange is
+//! turned 45 deg about the vertical, so S is turned 45 deg from O.
 
 use contactus_core::Reference;
 use contactus_core::geometry::rot_x;
@@ -325,6 +328,19 @@ pub struct SurfaceFrame {
 }
 
 impl SurfaceFrame {
+    /// The frame of a flat, horizontal surface aligned with the probe: origin `o_origin`, x
+    /// along the roll axis (E's x at zero roll, made horizontal), y = z x x (the direction the
+    /// contact moves along the arc when the probe rolls: the paper's contact "Y"), z up.
+    #[must_use]
+    pub fn aligned(o_origin: Vec3, o_r_e0: Mat3) -> Self {
+        let z = Vec3::z();
+        let ex = o_r_e0.column(0).into_owned();
+        let h = ex - z * ex.dot(&z);
+        let x = if h.norm() > 1e-9 { h.normalize() } else { Vec3::x() };
+        let y = z.cross(&x);
+        SurfaceFrame { o_origin, o_r_s: Mat3::from_columns(&[x, y, z]), o_r_e0 }
+    }
+
     /// A point of S in O.
     #[must_use]
     pub fn o_from_s(&self, s_p: &Vec3) -> Vec3 {

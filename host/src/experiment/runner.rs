@@ -116,11 +116,7 @@ pub fn run(
     let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     sim.set_frame_tap(run.tap_frames);
     let low = sim.lowest_point();
-    let frame = SurfaceFrame {
-        o_origin: Vec3::new(low.x, low.y, sim.surface_z()),
-        o_r_s: Mat3::identity(),
-        o_r_e0: sim.orientation(),
-    };
+    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
     let dt = cfg.arm.dt;
     let n = (protocol.duration() / dt).round() as usize;
     let mut cycles = Vec::with_capacity(n);
