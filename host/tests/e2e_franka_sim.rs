@@ -8,7 +8,8 @@
 //! franka-sim runs in wall-clock time at about 0.85x real time on a loaded 2-core machine, so
 //! the assertions are the ones that must hold whatever the load: the run completes, faults are
 //! detected and handled, limits are never exceeded, the log is complete and readable. Rate
-//! thresholds are wide. Every process a test starts is stopped by its id in a `Drop` guard,
+//! thresholds are wide. franka-sim runs with `--enforce-motion-limits`, so a command outside the
+//! FCI's torque range or rate would abort the motion as on a real FR3. Every process a test starts is stopped by its id in a `Drop` guard,
 //! also when the test fails. Scenarios run one at a time (a lock), each with its own ports.
 
 use std::collections::HashMap;
@@ -149,6 +150,9 @@ fn start(probe_args: &[&str]) -> Option<Peers> {
         .arg("--default-signal=INT")
         .arg(&server)
         .arg("--no-gripper")
+        // Abort on commands that break the FCI limits (torque range, 1000 N m/s), like the real
+        // robot; packet-loss enforcement stays off (it depends on the machine's load).
+        .arg("--enforce-motion-limits")
         .arg("--port")
         .arg(robot_port.to_string());
     cmd.env("FR3_MJCF", root().join("fixtures/franka-sim/fr3_probe_scene.xml")).current_dir(root());
@@ -335,7 +339,10 @@ fn a_hold_run_logs_every_cycle_and_follows_the_contact_states_of_the_frames() {
     let cycles = summary_value(&out, "cycles");
     let rate = summary_value(&out, "loop rate");
     let success = summary_value(&out, "last");
-    eprintln!("hold: {cycles} cycles, loop rate {rate} Hz, control_command_success_rate last {success}");
+    let min_success = summary_value(&out, "min");
+    eprintln!(
+        "hold: {cycles} cycles, loop rate {rate} Hz, control_command_success_rate min {min_success} last {success}"
+    );
     // The duration is robot time; a cycle whose command came late advances it by 2 ms or more.
     assert!(summary_value(&out, "robot time") >= 4.0, "{out}");
     assert!(cycles >= 3000.0, "a 4 s (robot time) run has about 4000 cycles, got {cycles}");
@@ -359,6 +366,17 @@ fn a_hold_run_logs_every_cycle_and_follows_the_contact_states_of_the_frames() {
         log.cycle.bools("stale").iter().skip(1000).all(|s| !s),
         "a steady 9 Hz stream is never stale after 1 s"
     );
+    // Closed loop through franka-sim's MuJoCo arm: the contact point stays at the start pose
+    // (the arc angle moves it by a few mm, the law moves E to compensate), which needs the
+    // model pose, the Jacobian and the mount to agree with the simulated arm.
+    let norm = |prefix: &str| -> Vec<f64> {
+        let c: Vec<Vec<f64>> = (0..3).map(|i| log.cycle.f64s(&format!("{prefix}_{i}"))).collect();
+        (0..c[0].len()).map(|k| (c[0][k].powi(2) + c[1][k].powi(2) + c[2][k].powi(2)).sqrt()).collect()
+    };
+    let (xp, xr) = (norm("x_p"), norm("x_r"));
+    let worst = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    assert!(worst(&xp) < 0.010, "position error of the contact point up to {} m", worst(&xp));
+    assert!(worst(&xr) < 0.05, "orientation error up to {} rad", worst(&xr));
     assert!(log.events().contains("run ended"), "events:\n{}", log.events());
     assert!(p.robot.text().contains("Robot state initialized"));
 }
