@@ -416,6 +416,30 @@ mod tests {
     }
 
     #[test]
+    fn the_frame_tap_keeps_every_delivered_frame_with_the_controllers_measurement() {
+        // GIVEN the tap on, WHEN the loop runs 1.5 s (hover, then pressing), THEN every frame
+        // the core processed is kept, in delivery order, and pressing shows in the images.
+        let mut sim = Sim::new(SimConfig::paper(5)).expect("paper setup");
+        sim.set_frame_tap(true);
+        let low = sim.lowest_point();
+        let press = Reference::hold(Vec3::new(low.x, low.y, sim.surface_z() - 0.003), sim.orientation());
+        let hover = Reference::hold(low, sim.orientation());
+        let mut frames = Vec::new();
+        for k in 0..1500 {
+            sim.step(if k < 1000 { &hover } else { &press });
+            frames.extend(sim.take_frames());
+        }
+        assert_eq!(frames.iter().filter(|f| f.measurement.is_some()).count() as u64, sim.frames_processed());
+        assert!(frames.windows(2).all(|w| w[0].t_deliver <= w[1].t_deliver && w[0].t_acq < w[1].t_acq));
+        assert!(frames.iter().all(|f| f.pixels.len() == PIXELS && f.t_deliver > f.t_acq));
+        assert!(frames.first().and_then(|f| f.measurement).is_some_and(|m| !m.contact));
+        assert!(frames.last().and_then(|f| f.measurement).is_some_and(|m| m.contact));
+        sim.set_frame_tap(false);
+        sim.step(&press);
+        assert!(sim.take_frames().is_empty());
+    }
+
+    #[test]
     fn the_same_seed_gives_bit_identical_telemetry() {
         let bits = |rec: &[Record]| -> Vec<u64> {
             rec.iter()
