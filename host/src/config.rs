@@ -44,7 +44,7 @@ use std::path::{Path, PathBuf};
 use contactus_core::Params;
 use contactus_core::config::{Mode, PARAMS};
 use contactus_fr3::CollisionThresholds;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
 /// Largest surface point set (the controller's capacity).
@@ -79,7 +79,7 @@ fn err(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
 }
 
 /// Workspace and speed limits checked before any motion.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Limits {
     /// Lower corner of the workspace box in O, m.
@@ -105,7 +105,7 @@ impl Limits {
 }
 
 /// Probe mount in the flange frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Mount {
     /// Origin of E in the flange frame, m.
@@ -134,7 +134,7 @@ impl Mount {
 }
 
 /// Robot options.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotSection {
     /// Run the robot's automatic error recovery after a reflex.
@@ -182,7 +182,7 @@ impl RobotSection {
 }
 
 /// Telemetry options.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TelemetrySection {
     /// Write one cycle record every `decimation` cycles (1 = every cycle).
@@ -196,7 +196,7 @@ impl Default for TelemetrySection {
 }
 
 /// Which clock stamps a probe frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Timestamps {
     /// Arrival time at this host (always usable; includes the network latency).
@@ -207,7 +207,7 @@ pub enum Timestamps {
 }
 
 /// Probe stream options.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StreamSection {
     /// Frame time source.
@@ -353,19 +353,16 @@ fn coerce(key: &str, preset: &Value, v: Value) -> Result<Value, ConfigError> {
         }
         (Value::Boolean(_), Value::Boolean(b)) => Ok(Value::Boolean(b)),
         (Value::String(_), Value::String(s)) => {
-            // Enums: `proposed` or `Proposed`.
+            // Enums: `proposed` or `Proposed`; checked here so that the error names the key.
             let mut c = s.chars();
             let s = c.next().map(|f| f.to_uppercase().chain(c).collect::<String>()).unwrap_or_default();
-            let allowed: &[&str] = match key {
-                "law.mode" => &["Proposed", "Baseline"],
-                "image.localizer" => &["Parabola"],
-                _ => &[],
+            let v = Value::String(s);
+            let check = match key {
+                "law.mode" => v.clone().try_into::<Mode>().map(drop),
+                "image.localizer" => v.clone().try_into::<contactus_core::config::Localizer>().map(drop),
+                _ => Ok(()),
             };
-            if allowed.contains(&s.as_str()) {
-                Ok(Value::String(s))
-            } else {
-                Err(err(key, format!("expected one of {}", allowed.join(", ").to_lowercase())))
-            }
+            check.map(|()| v).map_err(|e: toml::de::Error| err(key, e.message().to_lowercase()))
         }
         (Value::Array(p), Value::Array(a)) => {
             if p.len() != a.len() {
@@ -462,6 +459,84 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, ConfigError> {
     Ok(out)
 }
 
+/// The default configuration as a commented TOML file: every key, its unit, range and
+/// meaning (from the core's parameter table for the core sections). Parses back to
+/// [`RunConfig::default`].
+#[must_use]
+pub fn defaults_toml() -> String {
+    use std::fmt::Write as _;
+    let mut out = String::from(
+        "# contactus run configuration. Every key is optional; these are the defaults (the paper\n\
+         # preset for the core). Units SI; O is the robot base frame, E the probe mount.\n",
+    );
+    let preset = Value::try_from(Params::paper()).unwrap_or(Value::Table(Table::new()));
+    for section in CORE_SECTIONS {
+        let _ = writeln!(out, "\n[{section}]");
+        if let Some(Value::Table(t)) = preset.get(section) {
+            for (k, v) in t {
+                let name = format!("{section}.{k}");
+                let comment = match PARAMS.iter().find(|p| p.name == name) {
+                    Some(p) => format!("{} ({}, {} ..= {})", p.doc, p.unit, p.min, p.max),
+                    None => match name.as_str() {
+                        "law.mode" => {
+                            "\"proposed\" (contact-aware) or \"baseline\" (fixed tip, no adaptive tare)"
+                                .into()
+                        }
+                        "image.localizer" => "\"parabola\" (the paper's, L1-L4) or \"edges\"".into(),
+                        "law.wrench_feedforward" => "feed the tared wrench forward (C6-C7)".into(),
+                        _ => String::new(),
+                    },
+                };
+                let v = match v {
+                    Value::String(s) => Value::String(s.to_lowercase()),
+                    other => other.clone(),
+                };
+                let _ = writeln!(out, "# {comment}\n{k} = {v}");
+            }
+        }
+    }
+    let d = RunConfig::default();
+    let extra = [
+        (
+            "mount",
+            "pose of E in the flange frame: translation (m) and roll, pitch, yaw (rad)",
+            toml::to_string(&d.mount),
+        ),
+        (
+            "surface",
+            "points = \"FILE\": surface for the potential contact point, `x y z` per line, O, m \
+         (relative to this file); none by default",
+            Ok(String::new()),
+        ),
+        (
+            "limits",
+            "workspace box in O (m) that E and the task targets must stay in; largest task speed (m/s)",
+            toml::to_string(&d.limits),
+        ),
+        (
+            "robot",
+            "FCI options: automatic error recovery after a reflex, franka-rs torque filter and rate \
+         limiter, collision thresholds (N m; N and N m)",
+            toml::to_string(&d.robot),
+        ),
+        ("telemetry", "one cycle record every `decimation` cycles", toml::to_string(&d.telemetry)),
+        (
+            "stream",
+            "frame time source: \"arrival\" or \"message\" (sender clock synchronised)",
+            toml::to_string(&d.stream),
+        ),
+    ];
+    for (name, comment, body) in extra {
+        let _ = writeln!(out, "\n# {comment}");
+        if name == "surface" {
+            let _ = writeln!(out, "# [surface]\n# points = \"surface.xyz\"");
+        } else {
+            let _ = write!(out, "[{name}]\n{}", body.unwrap_or_default());
+        }
+    }
+    out
+}
+
 /// Overrides the mode from the command line.
 pub fn set_mode(cfg: &mut RunConfig, mode: Mode) {
     cfg.params.law.mode = mode;
@@ -510,7 +585,13 @@ mod tests {
         assert!(e.message.contains("out of range"), "{e}");
         assert_eq!(p("[law]\nstiffness = [1, 2]\n").unwrap_err().key, "law.stiffness");
         assert_eq!(p("[tare]\nwindow = 10.5\n").unwrap_err().key, "tare.window");
-        assert_eq!(p("[law]\nmode = \"fast\"\n").unwrap_err().key, "law.mode");
+        let e = p("[law]\nmode = \"fast\"\n").unwrap_err();
+        assert_eq!(e.key, "law.mode");
+        assert!(e.message.contains("proposed") && e.message.contains("baseline"), "{e}");
+        assert_eq!(
+            p("[image]\nlocalizer = \"edges\"\n").unwrap().params.image.localizer,
+            contactus_core::config::Localizer::Edges
+        );
         assert_eq!(p("[safety]\ndtau_max = 5.0\n").unwrap_err().key, "safety.dtau_max");
         assert_eq!(p("[limits]\nmax_speed = -1.0\n").unwrap_err().key, "limits.max_speed");
         assert_eq!(p("[telemetry]\ndecimation = 0\n").unwrap_err().key, "telemetry.decimation");
@@ -523,6 +604,16 @@ mod tests {
         // x_E = y_F: first column (0, 1, 0).
         assert!((t[0]).abs() < 1e-12 && (t[1] - 1.0).abs() < 1e-12);
         assert_eq!(t[14], 0.1);
+    }
+
+    #[test]
+    fn the_printed_defaults_name_every_parameter_and_parse_back_to_the_defaults() {
+        let text = defaults_toml();
+        for p in PARAMS {
+            let key = p.name.rsplit('.').next().unwrap();
+            assert!(text.contains(&format!("\n{key} = ")), "{} missing", p.name);
+        }
+        assert_eq!(p(&text).unwrap(), RunConfig::default());
     }
 
     #[test]

@@ -110,3 +110,29 @@ fn a_truncated_log_exports_what_it_holds_and_says_where_reading_stopped() {
     assert!(stderr(&x).contains("reading stopped early"), "{}", stderr(&x));
     assert!(dir.path().join("out/event.csv").is_file());
 }
+
+#[test]
+fn the_printed_default_configuration_is_a_valid_configuration_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = contactus(&["run", "--print-config"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("[law]") && text.contains("stiffness = [1500.0"), "{text}");
+    std::fs::write(dir.path().join("d.toml"), &text).unwrap();
+    // It parses: the run gets as far as the task check.
+    let o = contactus(
+        &[
+            "run",
+            "--robot",
+            "127.0.0.1",
+            "--probe",
+            "igtl://127.0.0.1",
+            "--config",
+            "d.toml",
+            "--task",
+            "static",
+        ],
+        dir.path(),
+    );
+    assert!(stderr(&o).contains("task `static` is not yet available"), "{}", stderr(&o));
+}

@@ -56,7 +56,8 @@ pub const LONG_ABOUT: &str = "Run the contact-aware controller on a Franka Resea
 The robot keeps the pose it has at start (`--task hold`), regulating the probe's contact point \
 from the B-mode stream. Frames come over OpenIGTLink (`--probe igtl://HOST:PORT`, e.g. PLUS or \
 3D Slicer) or from PGM/PNG files replayed in name order (`--probe replay:DIR`, `--replay-hz`). \
-Parameters come from `--config FILE` (TOML; the paper preset by default). Ctrl-C ramps the \
+Parameters come from `--config FILE` (TOML; the paper preset by default; `--print-config` \
+prints every key with its unit and range). Ctrl-C ramps the \
 torques to zero and ends the motion. Every run writes an MCAP log (`--log`, default \
 contactus-run-<unix time>.mcap) that `contactus log export` turns into CSV.\n\n\
 A real robot needs a PREEMPT_RT kernel (`--realtime enforce`, the default); `--realtime ignore` \
@@ -101,11 +102,11 @@ pub enum ModeArg {
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// Robot address (FCI), e.g. 172.16.0.2, or 127.0.0.1 for franka-sim.
-    #[arg(long, value_name = "HOST")]
-    pub robot: String,
+    #[arg(long, value_name = "HOST", required_unless_present = "print_config")]
+    pub robot: Option<String>,
     /// Probe frames: igtl://HOST[:PORT] or replay:DIR.
-    #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe)]
-    pub probe: ProbeSpec,
+    #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe, required_unless_present = "print_config")]
+    pub probe: Option<ProbeSpec>,
     /// Configuration file (TOML).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -124,6 +125,9 @@ pub struct RunArgs {
     /// Control mode (overrides `law.mode` of the configuration).
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
+    /// Print the default configuration (every key, unit and range, as TOML) and exit.
+    #[arg(long)]
+    pub print_config: bool,
     /// Frame rate of `--probe replay:DIR`, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 9.0)]
     pub replay_hz: f64,
@@ -193,6 +197,13 @@ fn load_f64(a: &AtomicU64) -> f64 {
     f64::from_bits(a.load(Ordering::Relaxed))
 }
 
+/// Robot and probe of a run.
+#[derive(Clone, Copy)]
+struct Target<'a> {
+    robot: &'a String,
+    probe: &'a ProbeSpec,
+}
+
 /// The lock-free hand-offs of a run.
 struct Queues<'q> {
     cycle_tx: heapless::spsc::Producer<'q, CycleRecord>,
@@ -224,6 +235,13 @@ pub fn run(args: &RunArgs) -> ExitCode {
 }
 
 fn run_inner(args: &RunArgs) -> Result<(), RunError> {
+    if args.print_config {
+        print!("{}", config::defaults_toml());
+        return Ok(());
+    }
+    let (Some(robot), Some(probe)) = (&args.robot, &args.probe) else {
+        return Err(RunError::Usage("--robot and --probe are required".into()));
+    };
     // Everything that can be checked without the robot, before anything else.
     let mut cfg =
         config::load(args.config.as_deref()).map_err(|e| RunError::Usage(format!("config: {e}")))?;
@@ -245,7 +263,7 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     if !(args.replay_hz.is_finite() && args.replay_hz > 0.0 && args.replay_hz <= 1000.0) {
         return Err(RunError::Usage("--replay-hz must be in (0, 1000]".into()));
     }
-    let replay = match &args.probe {
+    let replay = match probe {
         ProbeSpec::Replay(dir) => Some(load_replay(dir).map_err(RunError::Usage)?),
         ProbeSpec::Igtl { .. } => None,
     };
@@ -276,7 +294,8 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         let shared_ref = &shared;
         let writer = s.spawn(move || run_writer(log, cycle_rx, &notes_rx, shared_ref));
         let queues = Queues { cycle_tx, m_tx, m_rx };
-        let r = session(s, args, &cfg, replay, &wall, &status, queues, &notes_tx, &shared);
+        let target = Target { robot, probe };
+        let r = session(s, args, target, &cfg, replay, &wall, &status, queues, &notes_tx, &shared);
         let level = if r.is_ok() { "info" } else { "error" };
         let message = match &r {
             Ok(line) => format!("run ended: {line}"),
@@ -310,6 +329,7 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
 fn session<'s, 'e>(
     s: &'s std::thread::Scope<'s, 'e>,
     args: &'e RunArgs,
+    target: Target<'e>,
     cfg: &'e RunConfig,
     replay: Option<Replay>,
     wall: &'e WallClock,
@@ -331,7 +351,7 @@ fn session<'s, 'e>(
     // Probe thread: starts now so the stream is connected by the time the motion starts.
     let Queues { mut cycle_tx, m_tx, mut m_rx } = queues;
     let processor = ctrl.frame_processor();
-    let probe = args.probe.clone();
+    let probe = target.probe.clone();
     let (replay_hz, stamps) = (args.replay_hz, cfg.stream.timestamps);
     let probe_thread = s.spawn(move || {
         let src = match replay {
@@ -343,9 +363,9 @@ fn session<'s, 'e>(
     let status_thread = s.spawn(move || status_loop(status));
 
     let outcome = (|| {
-        event("info", format!("connecting to {}", args.robot));
+        event("info", format!("connecting to {}", target.robot));
         let fr3 = Fr3Config {
-            address: args.robot.clone(),
+            address: target.robot.clone(),
             realtime: if args.realtime == RealtimeArg::Ignore { Realtime::Ignore } else { Realtime::Enforce },
             f_t_ee: cfg.mount.f_t_ee(),
             collision: cfg.robot.collision(),
