@@ -357,11 +357,15 @@ fn a_hold_run_logs_every_cycle_and_follows_the_contact_states_of_the_frames() {
     assert!(contact.len() >= 3, "contact-state sequence {contact:?}: expected false, true, false ...");
     let m = log.measurement.bools("contact");
     assert!(m.len() >= 25, "{} measurements in 4 s at 9 Hz", m.len());
-    // Frame n of the stream is f(n mod 18); the processor numbers the frames it saw.
-    let seq = log.measurement.f64s("seq");
-    for (i, (&c, s)) in m.iter().zip(&seq).enumerate() {
-        assert_eq!(c, (*s as u64) % 18 >= 6, "measurement {i} (seq {s})");
+    // Frame n of the stream is f(n mod 18); the processor numbers the frames it saw, so with
+    // no frame dropped by the client (`lost 0`) the numbers are the stream's.
+    if summary_value(&out, "lost") == 0.0 {
+        let seq = log.measurement.f64s("seq");
+        for (i, (&c, s)) in m.iter().zip(&seq).enumerate() {
+            assert_eq!(c, (*s as u64) % 18 >= 6, "measurement {i} (seq {s})");
+        }
     }
+    assert!(m.contains(&true) && m.contains(&false), "both kinds of frame were measured");
     assert!(
         log.cycle.bools("stale").iter().skip(1000).all(|s| !s),
         "a steady 9 Hz stream is never stale after 1 s"
@@ -437,6 +441,7 @@ fn the_robot_server_dying_ends_the_run_with_a_clean_error_within_2_s_and_an_inta
     std::thread::sleep(Duration::from_millis(100));
     let out = run.text();
     assert_eq!(status.code(), Some(1), "exit status 1:\n{out}");
+    eprintln!("robot died: contactus ended {took:?} later");
     assert!(took < Duration::from_secs(2), "ended {took:?} after the robot died");
     assert!(out.contains("error: robot communication"), "names the cause:\n{out}");
     let log = p.export();

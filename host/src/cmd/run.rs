@@ -348,7 +348,9 @@ fn session<'s, 'e>(
         ctrl.surface_mut().push(*p).map_err(|_| RunError::Usage("surface: too many points".into()))?;
     }
 
-    // Probe thread: starts now so the stream is connected by the time the motion starts.
+    // Probe and status threads start now, before `Fr3::connect`: the stream is connected by the
+    // time the motion starts, and they do not inherit the realtime priority franka-rs gives
+    // the connecting thread (the log writer was started before too).
     let Queues { mut cycle_tx, m_tx, mut m_rx } = queues;
     let processor = ctrl.frame_processor();
     let probe = target.probe.clone();
@@ -517,8 +519,14 @@ fn status_loop(status: &Status) {
     let tty = std::io::stderr().is_terminal();
     let period = Duration::from_millis(if tty { 250 } else { 1000 });
     let mut last = (Instant::now(), 0u64);
+    let mut next = Instant::now() + period;
     while !status.over.load(Ordering::Relaxed) {
-        std::thread::sleep(period);
+        // Short sleeps, so the end of the run is never waiting for this thread.
+        std::thread::sleep(Duration::from_millis(20));
+        if Instant::now() < next {
+            continue;
+        }
+        next += period;
         let cycles = status.cycles.load(Ordering::Relaxed);
         if cycles == 0 {
             continue;
