@@ -76,8 +76,18 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&args.out)?;
     let tasks = [
-        (Task::Rolling { mode: Mode::Proposed, localize: true }, "localize + static prop".to_string()),
-        (Task::Rolling { mode: Mode::Baseline, localize: false }, "static baseline".to_string()),
+        (
+            Task::Rolling { mode: Mode::Proposed, localize: true, static_tare: false },
+            "localize + static prop".to_string(),
+        ),
+        (
+            Task::Rolling { mode: Mode::Baseline, localize: false, static_tare: false },
+            "static baseline".to_string(),
+        ),
+        (
+            Task::Rolling { mode: Mode::Baseline, localize: false, static_tare: true },
+            "baseline static tare".to_string(),
+        ),
         (Task::Scan(Axis::Y), "scan y".to_string()),
         (Task::Scan(Axis::X), "scan x".to_string()),
     ];

@@ -163,15 +163,28 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         Which::Localize => modes(ModeArg::Proposed)
             .into_iter()
             .map(|m| {
-                (Task::Rolling { mode: m, localize: true }, format!("localize {}", experiment::mode_name(m)))
+                (
+                    Task::Rolling { mode: m, localize: true, static_tare: false },
+                    format!("localize {}", experiment::mode_name(m)),
+                )
             })
             .collect(),
-        Which::Static => modes(ModeArg::Both)
-            .into_iter()
-            .map(|m| {
-                (Task::Rolling { mode: m, localize: false }, format!("static {}", experiment::mode_name(m)))
-            })
-            .collect(),
+        Which::Static => {
+            let mut t: Vec<(Task, String)> = modes(ModeArg::Both)
+                .into_iter()
+                .map(|m| {
+                    let task = Task::Rolling { mode: m, localize: false, static_tare: false };
+                    (task, format!("static {}", experiment::mode_name(m)))
+                })
+                .collect();
+            if t.iter().any(|x| matches!(x.0, Task::Rolling { mode: Mode::Baseline, .. })) {
+                t.push((
+                    Task::Rolling { mode: Mode::Baseline, localize: false, static_tare: true },
+                    "static baseline, static tare".into(),
+                ));
+            }
+            t
+        }
         Which::Scan => {
             let axes = match args.axis {
                 AxisArg::X => vec![Axis::X],

@@ -137,8 +137,13 @@ fn write(dir: &Path, name: &str, bytes: &[u8], n: &mut usize) -> anyhow::Result<
 pub fn generate(dir: &Path) -> anyhow::Result<usize> {
     std::fs::create_dir_all(dir.join("frames"))?;
     let proto = protocol();
-    let run =
-        RunConfig { seed: SEED, mode: Mode::Proposed, localizer: Localizer::Parabola, tap_frames: true };
+    let run = RunConfig {
+        seed: SEED,
+        mode: Mode::Proposed,
+        localizer: Localizer::Parabola,
+        tap_frames: true,
+        static_tare: false,
+    };
     let cfg = sim_config(&run);
     let params = cfg.core;
     let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;

@@ -69,6 +69,9 @@ pub enum Task {
         mode: Mode,
         /// Analyse localisation too.
         localize: bool,
+        /// Baseline variant: tare once, out of contact before the run (the offset a user
+        /// would zero by hand), instead of no tare at all.
+        static_tare: bool,
     },
     /// The scan along an axis (proposed law).
     Scan(Axis),
@@ -147,11 +150,12 @@ pub struct TrialOut {
 fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow::Result<TrialOut> {
     let seed = o.seed.wrapping_add(i as u64);
     let (mode, tap) = match task {
-        Task::Rolling { mode, localize } => (mode, localize),
+        Task::Rolling { mode, localize, .. } => (mode, localize),
         Task::Scan(_) => (Mode::Proposed, false),
     };
+    let static_tare = matches!(task, Task::Rolling { static_tare: true, .. });
     let proto = task_protocol(task, o);
-    let cfg = RunConfig { seed, mode, localizer: o.localizer, tap_frames: tap };
+    let cfg = RunConfig { seed, mode, localizer: o.localizer, tap_frames: tap, static_tare };
     let run = runner::run(&proto, &cfg, pb)?;
     let mut transitions = Vec::new();
     for k in 0..2 {
@@ -262,10 +266,14 @@ pub fn localize_summary(outs: &[&TrialOut], controller: Localizer) -> Value {
 #[must_use]
 pub fn static_summary(outs: &[&TrialOut]) -> Value {
     let mut m = serde_json::Map::new();
-    for mode in [Mode::Proposed, Mode::Baseline] {
+    for (name, mode, tared) in [
+        ("proposed", Mode::Proposed, false),
+        ("baseline", Mode::Baseline, false),
+        ("baseline_static_tare", Mode::Baseline, true),
+    ] {
         let per: Vec<StaticTrial> = outs
             .iter()
-            .filter(|t| matches!(t.task, Task::Rolling { mode: x, .. } if x == mode))
+            .filter(|t| matches!(t.task, Task::Rolling { mode: x, static_tare: s, .. } if x == mode && s == tared))
             .filter_map(|t| t.statics)
             .collect();
         if per.is_empty() {
@@ -280,7 +288,7 @@ pub fn static_summary(outs: &[&TrialOut]) -> Value {
         let (settled, _) = f(|s| s.settled_force_n);
         let (depth, _) = f(|s| s.max_depth_mm);
         m.insert(
-            mode_name(mode).into(),
+            name.into(),
             json!({"position_rmse_mm": pos, "position_rmse_sd_mm": pos_sd,
                    "lowest_point_rmse_mm": low, "lowest_point_rmse_sd_mm": low_sd,
                    "roll_rmse_deg": roll, "roll_rmse_sd_deg": roll_sd,
@@ -364,7 +372,13 @@ pub fn realtime_factor(outs: &[TrialOut]) -> f64 {
 /// When the simulator cannot be set up.
 pub fn measure_realtime(seconds: f64) -> anyhow::Result<f64> {
     let proto = Protocol::rolling("realtime", (seconds - 4.0).max(0.0));
-    let cfg = RunConfig { seed: 1, mode: Mode::Proposed, localizer: Localizer::Parabola, tap_frames: false };
+    let cfg = RunConfig {
+        seed: 1,
+        mode: Mode::Proposed,
+        localizer: Localizer::Parabola,
+        tap_frames: false,
+        static_tare: false,
+    };
     let run = runner::run(&proto, &cfg, None)?;
     Ok(run.sim_seconds / run.wall_seconds.max(1e-9))
 }
@@ -380,6 +394,7 @@ pub fn phantom_force_at_3mm() -> anyhow::Result<f64> {
         mode: Mode::Proposed,
         localizer: Localizer::Parabola,
         tap_frames: false,
+        static_tare: false,
     }))
     .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     let mut kin = sim.arm().kinematics();
@@ -389,8 +404,9 @@ pub fn phantom_force_at_3mm() -> anyhow::Result<f64> {
 
 fn task_file(t: &TrialOut) -> String {
     match t.task {
-        Task::Rolling { mode, localize: true } => format!("rolling_{}_trial{}", mode_name(mode), t.trial),
-        Task::Rolling { mode, localize: false } => format!("static_{}_trial{}", mode_name(mode), t.trial),
+        Task::Rolling { mode, localize: true, .. } => format!("rolling_{}_trial{}", mode_name(mode), t.trial),
+        Task::Rolling { static_tare: true, .. } => format!("static_baseline_static_tare_trial{}", t.trial),
+        Task::Rolling { mode, .. } => format!("static_{}_trial{}", mode_name(mode), t.trial),
         Task::Scan(a) => format!("scan_{}_trial{}", a.name(), t.trial),
     }
 }
@@ -508,12 +524,19 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
         let mut roll = Vec::new();
         let mut roll_d_done = false;
         for (k, t) in rolling.iter().enumerate() {
-            let Task::Rolling { mode, .. } = t.task else { continue };
-            let c = COLORS[if mode == Mode::Proposed { 2 } else { 1 }];
+            let Task::Rolling { mode, static_tare, .. } = t.task else { continue };
+            let c = COLORS[if mode == Mode::Proposed {
+                2
+            } else if static_tare {
+                3
+            } else {
+                1
+            }];
+            let mode_label = if static_tare { "baseline, static tare" } else { mode_name(mode) };
             let _ = k;
             let pts =
                 |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
-            force.push(Series::line(&format!("plate force, {}", mode_name(mode)), c, pts(|c| c.plate)));
+            force.push(Series::line(&format!("plate force, {mode_label}"), c, pts(|c| c.plate)));
             if !roll_d_done {
                 roll.push(Series::line("desired", COLORS[5], pts(|c| c.roll_d.to_degrees())));
                 roll_d_done = true;
@@ -701,6 +724,26 @@ pub fn table(m: &Value) -> Vec<Row> {
     }
     let ratio = num(&s["peak_force_ratio"]);
     row("static: peak force proposed / baseline", ratio, 20.09 / 31.56, "<= 0.7", Some(ratio <= 0.7));
+    let st = &s["baseline_static_tare"];
+    if st.is_object() {
+        row(
+            "static baseline, static tare: position RMSE (mm)",
+            num(&st["position_rmse_mm"]),
+            f64::NAN,
+            "",
+            None,
+        );
+        row(
+            "static baseline, static tare: settled force (N)",
+            num(&st["settled_force_n"]),
+            f64::NAN,
+            "",
+            None,
+        );
+        row("static baseline, static tare: peak force (N)", num(&st["peak_force_n"]), f64::NAN, "", None);
+        let r = num(&s["proposed"]["peak_force_n"]) / num(&st["peak_force_n"]);
+        row("static: peak force proposed / baseline with static tare", r, f64::NAN, "", None);
+    }
     for axis in ["y", "x"] {
         let x = &m["scan"][axis];
         let p = &m["scan"]["paper"][axis];

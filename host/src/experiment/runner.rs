@@ -24,6 +24,9 @@ pub struct RunConfig {
     pub localizer: Localizer,
     /// Keep every delivered frame (localisation analysis, fixtures).
     pub tap_frames: bool,
+    /// Set the tare's initial offset to the mean raw wrench of the first protocol second
+    /// (out of contact), measured in a pre-run with the same seed: a one-off static tare.
+    pub static_tare: bool,
 }
 
 /// One 1 kHz cycle of a run. Positions in the surface frame S, m; angles rad.
@@ -112,7 +115,10 @@ pub fn run(
     run: &RunConfig,
     progress: Option<&ProgressBar>,
 ) -> anyhow::Result<RunOutput> {
-    let cfg = sim_config(run);
+    let mut cfg = sim_config(run);
+    if run.static_tare {
+        cfg.core.tare.initial = hover_offset(protocol, cfg)?;
+    }
     let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     sim.set_frame_tap(run.tap_frames);
     let low = sim.lowest_point();
@@ -170,6 +176,25 @@ pub fn run(
         frames_lost: sim.frames_lost(),
         fault,
     })
+}
+
+/// Mean raw `O_F_ext_hat_K` over the second half of the protocol's first second (hover, out of
+/// contact) in a run with `cfg`.
+fn hover_offset(protocol: &Protocol, cfg: SimConfig) -> anyhow::Result<[f64; 6]> {
+    let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    let low = sim.lowest_point();
+    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
+    let mut sum = [0.0; 6];
+    let n = (1.0 / cfg.arm.dt).round() as usize;
+    for k in 0..n {
+        let r = sim.step(&frame.reference(&protocol.setpoint(k as f64 * cfg.arm.dt)));
+        if k >= n / 2 {
+            for (s, v) in sum.iter_mut().zip(r.o_f_ext.iter()) {
+                *s += v;
+            }
+        }
+    }
+    Ok(sum.map(|s| s / (n - n / 2) as f64))
 }
 
 /// A job of the pool.
