@@ -180,10 +180,14 @@ impl Peers {
     }
 
     fn contactus(&self, duration: f64, probe: Option<&str>) -> Command {
+        self.contactus_with(duration, probe, &root().join("fixtures/franka-sim/e2e.toml"))
+    }
+
+    fn contactus_with(&self, duration: f64, probe: Option<&str>, config: &Path) -> Command {
         let mut c = Command::new(env!("CARGO_BIN_EXE_contactus"));
         let probe = probe.map_or(format!("igtl://127.0.0.1:{}", self.probe_port), str::to_string);
         c.args(["run", "--robot", &format!("127.0.0.1:{}", self.robot_port), "--probe", &probe]);
-        c.arg("--config").arg(root().join("fixtures/franka-sim/e2e.toml"));
+        c.arg("--config").arg(config);
         c.args(["--realtime", "ignore", "--duration", &duration.to_string()]);
         c.arg("--log").arg(self.log());
         c.current_dir(root());
@@ -488,4 +492,25 @@ fn the_committed_scene_is_what_its_generator_writes() {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
+}
+
+#[test]
+fn a_start_pose_outside_the_workspace_box_is_refused_before_any_motion() {
+    let Some(p) = start(&["--rate", "9"]) else { return };
+    let config = p.dir.path().join("narrow.toml");
+    let base = std::fs::read_to_string(root().join("fixtures/franka-sim/e2e.toml")).unwrap();
+    // franka-sim starts with E at x = 0.554 m.
+    std::fs::write(&config, format!("{base}\n[limits]\nworkspace_max = [0.5, 0.6, 1.0]\n")).unwrap();
+    let mut run = Proc::spawn("contactus", p.contactus_with(5.0, None, &config));
+    let status = run.wait_timeout(Duration::from_secs(30)).expect("contactus ends");
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run.text();
+    assert_eq!(status.code(), Some(1), "{out}");
+    assert!(
+        out.contains("limits: the start pose of E") && out.contains("outside the workspace box"),
+        "{out}"
+    );
+    let log = p.export();
+    assert!(log.cycle.rows.is_empty(), "no cycle ran");
+    assert!(log.events().contains("run failed: limits"), "events:\n{}", log.events());
 }

@@ -377,8 +377,10 @@ fn session<'s, 'e>(
         };
         let mut arm = Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?;
         let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
-        let reference = hold_reference(&params, &start.input);
-        check_limits(cfg, &start.input, &reference, 0.0).map_err(RunError::Failed)?;
+        let plan = HoldPlan::new(&params, &start.input);
+        let horizon = args.duration.unwrap_or(PLAN_CHECK_HORIZON);
+        check_plan(cfg, &start.input, &plan, horizon).map_err(RunError::Failed)?;
+        let reference = plan.at(0.0);
         event(
             "info",
             format!(
@@ -396,7 +398,7 @@ fn session<'s, 'e>(
         let t0 = Instant::now();
         let mut lp = LoopState::new(&params, cfg.telemetry.decimation, args.duration);
         let r = arm.run(&mut |a: &ArmState| {
-            lp.cycle(a, &mut ctrl, &reference, &mut m_rx, &mut cycle_tx, status, wall, shared)
+            lp.cycle(a, &mut ctrl, &plan, &mut m_rx, &mut cycle_tx, status, wall, shared)
         });
         let wall_s = t0.elapsed().as_secs_f64();
         Ok((r, lp, wall_s))
@@ -437,31 +439,71 @@ fn summary_line(sum: &RunSummary, wall_s: f64, counts: &str) -> String {
     )
 }
 
-/// The hold task: the contact point of the start pose at `theta_C = 0` and the start
-/// orientation, zero twist.
-fn hold_reference(p: &contactus_core::Params, start: &RobotInput) -> Reference {
-    let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
-    Reference::hold(o_p_c, start.o_r_e)
+/// A task as the loop sees it: the reference at each robot time since the start of the
+/// motion (s). It runs in the 1 kHz callback: no allocation, no lock, bounded work. The
+/// simulator's experiment protocols can run on the robot as plans relative to a configured
+/// surface frame.
+trait Plan {
+    /// The reference `elapsed` s after the first cycle.
+    fn at(&self, elapsed: f64) -> Reference;
 }
 
-/// Workspace and speed limits, before any motion.
-fn check_limits(cfg: &RunConfig, start: &RobotInput, r: &Reference, speed: f64) -> Result<(), String> {
+/// The hold task: the contact point of the start pose at `theta_C = 0` and the start
+/// orientation, zero twist.
+struct HoldPlan(Reference);
+
+impl HoldPlan {
+    fn new(p: &contactus_core::Params, start: &RobotInput) -> Self {
+        let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
+        Self(Reference::hold(o_p_c, start.o_r_e))
+    }
+}
+
+impl Plan for HoldPlan {
+    fn at(&self, _elapsed: f64) -> Reference {
+        self.0
+    }
+}
+
+/// Longest stretch of a plan checked before the motion when the run has no duration, s.
+const PLAN_CHECK_HORIZON: f64 = 3600.0;
+
+/// Workspace and speed limits, before any motion: the start pose of E and every target of
+/// the plan (sampled every 1 ms over `horizon` s) inside the box, every target speed (the
+/// commanded `v_d` and the finite difference of `p_d`) within `limits.max_speed`.
+fn check_plan(cfg: &RunConfig, start: &RobotInput, plan: &dyn Plan, horizon: f64) -> Result<(), String> {
     let l = &cfg.limits;
     let e: [f64; 3] = start.o_p_e.into();
-    let d: [f64; 3] = r.o_p_d.into();
     let fmt = |p: &[f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]);
     let bx = format!("{} .. {}", fmt(&l.workspace_min), fmt(&l.workspace_max));
     if !l.contains(&e) {
         return Err(format!("limits: the start pose of E {} is outside the workspace box {bx} m", fmt(&e)));
     }
-    if !l.contains(&d) {
-        return Err(format!("limits: the task target {} is outside the workspace box {bx} m", fmt(&d)));
-    }
-    if speed > l.max_speed {
-        return Err(format!(
-            "limits: the task speed {speed} m/s exceeds limits.max_speed {} m/s",
-            l.max_speed
-        ));
+    let dt = 1e-3;
+    let steps = (horizon.clamp(0.0, PLAN_CHECK_HORIZON) / dt).ceil() as u64;
+    let mut prev: Option<[f64; 3]> = None;
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let r = plan.at(t);
+        let d: [f64; 3] = r.o_p_d.into();
+        if !d.iter().all(|x| x.is_finite()) || !l.contains(&d) {
+            return Err(format!(
+                "limits: the task target {} at t = {t:.3} s is outside the workspace box {bx} m",
+                fmt(&d)
+            ));
+        }
+        let v_cmd = r.o_twist_d.fixed_rows::<3>(0).norm();
+        let v_fd = prev.map_or(0.0, |p| {
+            ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2) + (d[2] - p[2]).powi(2)).sqrt() / dt
+        });
+        let v = v_cmd.max(v_fd);
+        if v > l.max_speed * (1.0 + 1e-9) {
+            return Err(format!(
+                "limits: the task speed {v:.4} m/s at t = {t:.3} s exceeds limits.max_speed {} m/s",
+                l.max_speed
+            ));
+        }
+        prev = Some(d);
     }
     Ok(())
 }
@@ -471,11 +513,16 @@ fn check_limits(cfg: &RunConfig, start: &RobotInput, r: &Reference, speed: f64) 
 struct LoopState {
     driver: LoopDriver,
     decimation: u64,
+    t_start: f64,
 }
 
 impl LoopState {
     fn new(p: &contactus_core::Params, decimation: u32, duration: Option<f64>) -> Self {
-        Self { driver: LoopDriver::new(p, duration), decimation: u64::from(decimation.max(1)) }
+        Self {
+            driver: LoopDriver::new(p, duration),
+            decimation: u64::from(decimation.max(1)),
+            t_start: f64::NAN,
+        }
     }
 
     /// One 1 kHz cycle. No allocation, no lock, no I/O.
@@ -484,7 +531,7 @@ impl LoopState {
         &mut self,
         a: &ArmState,
         ctrl: &mut Controller<SURFACE_CAPACITY>,
-        reference: &Reference,
+        plan: &dyn Plan,
         m_rx: &mut heapless::spsc::Consumer<'_, Measurement>,
         cycle_tx: &mut heapless::spsc::Producer<'_, CycleRecord>,
         status: &Status,
@@ -493,7 +540,12 @@ impl LoopState {
     ) -> Command {
         let now = Instant::now();
         store_f64(&status.clock_offset, a.input.t - wall.secs(now));
-        let c = self.driver.cycle(a, ctrl, reference, m_rx, STOP.load(Ordering::Relaxed));
+        if self.t_start.is_nan() && a.input.t.is_finite() {
+            self.t_start = a.input.t;
+        }
+        let elapsed = if self.t_start.is_nan() { 0.0 } else { a.input.t - self.t_start };
+        let reference = plan.at(elapsed);
+        let c = self.driver.cycle(a, ctrl, &reference, m_rx, STOP.load(Ordering::Relaxed));
         let finish = c.command == Command::Finish;
         if c.cycle.is_multiple_of(self.decimation) || finish {
             let mut tel = Telemetry::from(&c.output);
@@ -776,5 +828,50 @@ mod tests {
         assert!(parse_probe("http://x").is_err());
         assert!(parse_probe("igtl://:5").is_err());
         assert!(parse_probe("igtl://h:99999").is_err());
+    }
+
+    /// A straight line from `p0` at `v` m/s along x.
+    struct Line(Reference, f64);
+    impl Plan for Line {
+        fn at(&self, t: f64) -> Reference {
+            let mut r = self.0;
+            r.o_p_d.x += self.1 * t;
+            r
+        }
+    }
+
+    fn start() -> RobotInput {
+        use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+        RobotInput {
+            t: 0.0,
+            q: Vec7::zeros(),
+            dq: Vec7::zeros(),
+            o_p_e: Vec3::new(0.5, 0.0, 0.4),
+            o_r_e: Mat3::identity(),
+            j_e: Jac::zeros(),
+            o_f_ext: Vec6::zeros(),
+            coriolis: Vec7::zeros(),
+        }
+    }
+
+    #[test]
+    fn a_plan_is_checked_against_the_workspace_box_and_the_speed_limit_before_motion() {
+        let cfg = RunConfig::default();
+        let s = start();
+        let hold = HoldPlan::new(&cfg.params, &s);
+        assert_eq!(check_plan(&cfg, &s, &hold, 10.0), Ok(()));
+        // 0.04 m/s for 5 s stays below 0.05 m/s and inside the box (x up to 0.7 m).
+        assert_eq!(check_plan(&cfg, &s, &Line(hold.0, 0.04), 5.0), Ok(()));
+        let fast = check_plan(&cfg, &s, &Line(hold.0, 0.08), 1.0).unwrap_err();
+        assert!(fast.contains("exceeds limits.max_speed"), "{fast}");
+        let far = check_plan(&cfg, &s, &Line(hold.0, 0.04), 20.0).unwrap_err();
+        assert!(far.contains("outside the workspace box") && far.contains("t = 8.75"), "{far}");
+        let mut out = s;
+        out.o_p_e.z = 1.5;
+        assert!(
+            check_plan(&cfg, &out, &HoldPlan::new(&cfg.params, &out), 1.0)
+                .unwrap_err()
+                .contains("start pose")
+        );
     }
 }
