@@ -197,6 +197,19 @@ fn load_f64(a: &AtomicU64) -> f64 {
     f64::from_bits(a.load(Ordering::Relaxed))
 }
 
+/// Tells every thread of a run that it is over, on drop.
+struct EndOfRun<'a> {
+    status: &'a Status,
+    shared: &'a WriterShared,
+}
+
+impl Drop for EndOfRun<'_> {
+    fn drop(&mut self) {
+        self.status.over.store(true, Ordering::SeqCst);
+        self.shared.done.store(true, Ordering::Release);
+    }
+}
+
 /// Robot and probe of a run.
 #[derive(Clone, Copy)]
 struct Target<'a> {
@@ -293,6 +306,9 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     let result = std::thread::scope(|s| {
         let shared_ref = &shared;
         let writer = s.spawn(move || run_writer(log, cycle_rx, &notes_rx, shared_ref));
+        // Ends the other threads also if the session unwinds, so the scope can join them and
+        // the log is finished on that path too.
+        let _end = EndOfRun { status: &status, shared: &shared };
         let queues = Queues { cycle_tx, m_tx, m_rx };
         let target = Target { robot, probe };
         let r = session(s, args, target, &cfg, replay, &wall, &status, queues, &notes_tx, &shared);
