@@ -159,7 +159,8 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
          agar (method.md §8). Position RMSE is the controller's own error |x_p| (controlled \
          point vs desired), as the robot reports it; the lowest-point row is the geometric \
          truth the simulator knows. Scan errors are of the controller's contact point p_C; \
-         `metrics.json` has the lowest-point versions under `lowest_point`.\n\n",
+         `metrics.json` has the lowest-point versions under `lowest_point`. The protocols, the \
+         metric definitions and why targets are missed: `docs/experiments.md` in the repository.\n\n",
     );
     report.push_str(&experiment::table_markdown(&rows));
     report.push_str("\n## Plots\n\n");

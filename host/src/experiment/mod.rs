@@ -502,6 +502,26 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                 s
             })
             .collect();
+        let mut csv = String::from(
+            "# mean contact-point Y error (estimate minus lowest arc point) per 1-deg roll bin, all trials, mm\nroll_from_deg",
+        );
+        for &l in &LOCALIZERS {
+            let _ = write!(csv, ",{0}_error_mm,{0}_frames", localizer_name(l));
+        }
+        csv.push('\n');
+        for b in 0..analysis::BINS {
+            let _ = write!(csv, "{}", analysis::BIN_MIN_DEG + b as f64);
+            for k in 0..LOCALIZERS.len() {
+                let (s, n) = loc.iter().fold((0.0, 0usize), |(s, n), t| {
+                    let e = &t.estimators[k].1.bins[b];
+                    (s + e.0, n + e.1)
+                });
+                let mean = if n > 0 { format!("{:.4}", s / n as f64) } else { String::new() };
+                let _ = write!(csv, ",{mean},{n}");
+            }
+            csv.push('\n');
+        }
+        std::fs::write(dir.join("localize_error_by_roll.csv"), csv)?;
         let name = "localize_error_by_roll.png";
         plot::draw(
             &dir.join(name),
