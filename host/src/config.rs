@@ -206,6 +206,15 @@ pub enum Timestamps {
     Message,
 }
 
+/// Where the experiment protocols (`--task approach|localize|static|scan`) run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskSection {
+    /// Origin of the surface frame S in O, m: the surface point under the probe's lowest arc
+    /// point. Unset: the probe starts 5 mm above a horizontal surface (the protocols' hover).
+    pub surface_origin: Option<[f64; 3]>,
+}
+
 /// Probe stream options.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -230,6 +239,8 @@ struct Extra {
     telemetry: TelemetrySection,
     #[serde(default)]
     stream: StreamSection,
+    #[serde(default)]
+    task: TaskSection,
 }
 
 #[derive(Debug, Deserialize)]
@@ -255,6 +266,8 @@ pub struct RunConfig {
     pub telemetry: TelemetrySection,
     /// Probe stream options.
     pub stream: StreamSection,
+    /// Where the experiment protocols run.
+    pub task: TaskSection,
 }
 
 impl Default for RunConfig {
@@ -267,6 +280,7 @@ impl Default for RunConfig {
             robot: RobotSection::default(),
             telemetry: TelemetrySection::default(),
             stream: StreamSection::default(),
+            task: TaskSection::default(),
         }
     }
 }
@@ -336,6 +350,7 @@ pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
         robot: extra.robot,
         telemetry: extra.telemetry,
         stream: extra.stream,
+        task: extra.task,
     })
 }
 
@@ -416,6 +431,9 @@ fn check_extra(x: &Extra) -> Result<(), ConfigError> {
         if lo.iter().chain(hi).any(|v| !v.is_finite() || *v < 0.0) || lo.iter().zip(hi).any(|(l, h)| l > h) {
             return Err(err(key, "thresholds must be finite, non-negative and upper >= lower"));
         }
+    }
+    if let Some(o) = &x.task.surface_origin {
+        finite("task.surface_origin", o)?;
     }
     if x.telemetry.decimation == 0 || x.telemetry.decimation > 1000 {
         return Err(err("telemetry.decimation", "value out of range (allowed 1 ..= 1000)"));
@@ -530,6 +548,8 @@ pub fn defaults_toml() -> String {
         let _ = writeln!(out, "\n# {comment}");
         if name == "surface" {
             let _ = writeln!(out, "# [surface]\n# points = \"surface.xyz\"");
+        } else if name == "task" {
+            let _ = writeln!(out, "# [task]\n# surface_origin = [0.55, 0.0, 0.52]");
         } else {
             let _ = write!(out, "[{name}]\n{}", body.unwrap_or_default());
         }

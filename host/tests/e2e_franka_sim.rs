@@ -514,3 +514,38 @@ fn a_start_pose_outside_the_workspace_box_is_refused_before_any_motion() {
     assert!(log.cycle.rows.is_empty(), "no cycle ran");
     assert!(log.events().contains("run failed: limits"), "events:\n{}", log.events());
 }
+
+#[test]
+fn the_approach_protocol_touches_down_on_the_phantom_and_the_box_stops_the_probe() {
+    let Some(p) = start(&["--rate", "9"]) else { return };
+    // The scene's phantom top is 5 mm below the probe at the start posture, which is where the
+    // protocols put the surface when `task.surface_origin` is unset.
+    let phantom_top = 0.4998 + 0.02;
+    let mut c = p.contactus(4.0, None);
+    c.args(["--task", "approach"]);
+    let mut run = Proc::spawn("contactus", c);
+    let status = run.wait_timeout(Duration::from_secs(30)).expect("contactus ends");
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run.text();
+    assert!(status.success(), "{out}");
+    let log = p.export();
+    log.assert_torques_within_limits_and_rate();
+    let z = log.cycle.f64s("o_p_c_2");
+    let xz = log.cycle.f64s("x_p_2");
+    let last = z.len() - 1;
+    eprintln!(
+        "approach: contact point z {:.4} -> {:.4} m (phantom top {phantom_top:.4}), x_p z {:.4} m",
+        z[0], z[last], xz[last]
+    );
+    assert!((z[0] - (phantom_top + 0.005)).abs() < 0.001, "starts 5 mm above the phantom: {}", z[0]);
+    assert!(
+        (z[last] - phantom_top).abs() < 0.0025,
+        "the contact point ends on the phantom top {phantom_top} m: {} m",
+        z[last]
+    );
+    assert!(
+        xz[last] < -0.001,
+        "the desired point is 3 mm into the rigid box, which holds the probe back: x_p z = {}",
+        xz[last]
+    );
+}

@@ -43,17 +43,6 @@ fn an_out_of_range_value_is_a_usage_error_naming_the_key_and_its_range() {
 }
 
 #[test]
-fn the_experiment_tasks_are_refused_with_a_clear_message_before_connecting() {
-    let dir = tempfile::tempdir().unwrap();
-    let o = contactus(
-        &["run", "--robot", "127.0.0.1", "--probe", "igtl://127.0.0.1", "--task", "scan"],
-        dir.path(),
-    );
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("task `scan` is not yet available"), "{}", stderr(&o));
-}
-
-#[test]
 fn a_bad_probe_or_an_empty_replay_directory_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let o = contactus(&["run", "--robot", "127.0.0.1", "--probe", "udp://x"], dir.path());
@@ -119,20 +108,20 @@ fn the_printed_default_configuration_is_a_valid_configuration_file() {
     let text = String::from_utf8(o.stdout).unwrap();
     assert!(text.contains("[law]") && text.contains("stiffness = [1500.0"), "{text}");
     std::fs::write(dir.path().join("d.toml"), &text).unwrap();
-    // It parses: the run gets as far as the task check.
-    let o = contactus(
-        &[
-            "run",
-            "--robot",
-            "127.0.0.1",
-            "--probe",
-            "igtl://127.0.0.1",
-            "--config",
-            "d.toml",
-            "--task",
-            "static",
-        ],
-        dir.path(),
-    );
-    assert!(stderr(&o).contains("task `static` is not yet available"), "{}", stderr(&o));
+    // It parses: the run gets as far as connecting to the (absent) robot.
+    let robot = format!("127.0.0.1:{}", closed_port());
+    let args = [
+        "run",
+        "--robot",
+        &robot,
+        "--probe",
+        "igtl://127.0.0.1",
+        "--config",
+        "d.toml",
+        "--realtime",
+        "ignore",
+    ];
+    let o = contactus(&args, dir.path());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("error: robot communication"), "{}", stderr(&o));
 }

@@ -41,11 +41,13 @@ use clap::{Args, ValueEnum};
 use contactus_core::config::Mode;
 use contactus_core::controller::{MeasurementQueue, RobotInput};
 use contactus_core::geometry::contact_pose;
+use contactus_core::types::Vec3;
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement, Reference, Telemetry};
 use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, LoopDriver, Realtime, RunSummary, TorqueArm};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
 
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
+use crate::experiment::protocol::{self, Protocol, SurfaceFrame};
 use crate::image_io;
 use crate::telemetry::{
     CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer,
@@ -53,8 +55,10 @@ use crate::telemetry::{
 
 /// Long help of `contactus run`.
 pub const LONG_ABOUT: &str = "Run the contact-aware controller on a Franka Research 3 (or franka-sim).\n\n\
-The robot keeps the pose it has at start (`--task hold`), regulating the probe's contact point \
-from the B-mode stream. Frames come over OpenIGTLink (`--probe igtl://HOST:PORT`, e.g. PLUS or \
+The robot keeps the pose it has at start (`--task hold`, the default), regulating the probe's \
+contact point from the B-mode stream; `--task approach|localize|static|scan` runs the paper's \
+experiment protocols (the code `contactus experiment` runs in simulation) in a surface frame: \
+`task.surface_origin` in the configuration, or 5 mm below the probe at start. Frames come over OpenIGTLink (`--probe igtl://HOST:PORT`, e.g. PLUS or \
 3D Slicer) or from PGM/PNG files replayed in name order (`--probe replay:DIR`, `--replay-hz`). \
 Parameters come from `--config FILE` (TOML; the paper preset by default; `--print-config` \
 prints every key with its unit and range). Ctrl-C ramps the \
@@ -70,13 +74,14 @@ Example: contactus run --robot 172.16.0.2 --probe igtl://192.168.0.10:18944 --co
 pub enum Task {
     /// Keep the start pose, contact-aware.
     Hold,
-    /// Approach a configured surface (simulator protocol; not yet on the robot).
+    /// Hover 5 mm above the surface, touch down to 3 mm indentation, settle, hold.
     Approach,
-    /// Localisation sweep (simulator protocol; not yet on the robot).
+    /// The localisation experiment: approach, then roll 15 deg sin(2 pi t / 10 s).
     Localize,
-    /// Static contact (simulator protocol; not yet on the robot).
+    /// The static experiment (the same rolling protocol).
     Static,
-    /// Scan along the surface (simulator protocol; not yet on the robot).
+    /// The scan: roll to -15 deg, touch down, sweep 50 mm at 2.75 mm/s along S's y, roll to 0
+    /// and +15 deg with a sweep after each.
     Scan,
 }
 
@@ -261,13 +266,6 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     if let Some(m) = args.mode {
         config::set_mode(&mut cfg, if m == ModeArg::Baseline { Mode::Baseline } else { Mode::Proposed });
     }
-    if args.task != Task::Hold {
-        return Err(RunError::Usage(format!(
-            "task `{}` is not yet available on the robot (it is one of the simulator's experiment \
-             protocols); use `--task hold`",
-            args.task.to_possible_value().map_or(String::new(), |v| v.get_name().to_string())
-        )));
-    }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {
@@ -393,15 +391,17 @@ fn session<'s, 'e>(
         };
         let mut arm = Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?;
         let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
-        let plan = HoldPlan::new(&params, &start.input);
-        let horizon = args.duration.unwrap_or(PLAN_CHECK_HORIZON);
-        check_plan(cfg, &start.input, &plan, horizon).map_err(RunError::Failed)?;
+        let (plan, duration) = make_plan(args.task, args.duration, &params, cfg, &start.input);
+        let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
+        check_plan(cfg, &start.input, plan.as_ref(), horizon).map_err(RunError::Failed)?;
         let reference = plan.at(0.0);
         event(
             "info",
             format!(
-                "{}: hold p_d = [{:.4}, {:.4}, {:.4}] m, mode {:?}",
+                "{}: task {:?} for {}, first p_d = [{:.4}, {:.4}, {:.4}] m, mode {:?}",
                 arm.name(),
+                args.task,
+                duration.map_or("until Ctrl-C".to_string(), |d| format!("{d:.1} s")),
                 reference.o_p_d.x,
                 reference.o_p_d.y,
                 reference.o_p_d.z,
@@ -412,9 +412,9 @@ fn session<'s, 'e>(
             return Err(RunError::Failed("interrupted before the motion started".into()));
         }
         let t0 = Instant::now();
-        let mut lp = LoopState::new(&params, cfg.telemetry.decimation, args.duration);
+        let mut lp = LoopState::new(&params, cfg.telemetry.decimation, duration);
         let r = arm.run(&mut |a: &ArmState| {
-            lp.cycle(a, &mut ctrl, &plan, &mut m_rx, &mut cycle_tx, status, wall, shared)
+            lp.cycle(a, &mut ctrl, plan.as_ref(), &mut m_rx, &mut cycle_tx, status, wall, shared)
         });
         let wall_s = t0.elapsed().as_secs_f64();
         Ok((r, lp, wall_s))
@@ -479,6 +479,48 @@ impl Plan for HoldPlan {
     fn at(&self, _elapsed: f64) -> Reference {
         self.0
     }
+}
+
+/// An experiment protocol (`host/src/experiment/protocol.rs`, the code the simulator runs)
+/// in a surface frame: evaluating it walks a fixed list of segments, no allocation.
+struct ProtocolPlan {
+    protocol: Protocol,
+    frame: SurfaceFrame,
+}
+
+impl Plan for ProtocolPlan {
+    fn at(&self, elapsed: f64) -> Reference {
+        self.frame.reference(&self.protocol.setpoint(elapsed))
+    }
+}
+
+/// The plan of a task and the motion's duration (the protocol's own unless `--duration`).
+/// The surface frame is `task.surface_origin`, or (unset) the surface 5 mm (the protocols'
+/// hover height) below the probe's arc point at `theta_C = 0`, aligned with the start pose.
+fn make_plan(
+    task: Task,
+    duration: Option<f64>,
+    p: &contactus_core::Params,
+    cfg: &RunConfig,
+    start: &RobotInput,
+) -> (Box<dyn Plan>, Option<f64>) {
+    let protocol = match task {
+        Task::Hold => return (Box::new(HoldPlan::new(p, start)), duration),
+        Task::Approach => Protocol::rolling("approach", 0.0),
+        Task::Localize => Protocol::rolling("localize", protocol::ROLL_DURATION),
+        Task::Static => Protocol::rolling("static", protocol::ROLL_DURATION),
+        Task::Scan => Protocol::scan("scan-y", Vec3::y(), protocol::SWEEP_LENGTH / protocol::SWEEP_SPEED),
+    };
+    let origin = cfg.task.surface_origin.map_or_else(
+        || {
+            let (c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
+            c - Vec3::z() * protocol::HOVER_HEIGHT
+        },
+        Vec3::from,
+    );
+    let frame = SurfaceFrame::aligned(origin, start.o_r_e);
+    let d = duration.unwrap_or_else(|| protocol.duration());
+    (Box::new(ProtocolPlan { protocol, frame }), Some(d))
 }
 
 /// Longest stretch of a plan checked before the motion when the run has no duration, s.
