@@ -25,7 +25,7 @@
 use crate::angle::column_to_angle;
 use crate::config::{Localizer, Mode, Params};
 use crate::contact::ContactDetector;
-use crate::edges::{EdgeTracker, find_edges};
+use crate::edges::{EdgeTracker, coupled_half_angle, find_edges};
 use crate::error::Error;
 use crate::estimator::{Estimator, ThetaEstimate};
 use crate::fit::{FitParams, fit_parabola};
@@ -45,6 +45,7 @@ pub struct FrameProcessor {
     params: Params,
     detector: ContactDetector,
     edges: EdgeTracker,
+    indentation: Option<f64>,
     seq: u32,
 }
 
@@ -52,7 +53,13 @@ impl FrameProcessor {
     /// A processor for the given (validated) parameters, starting out of contact.
     #[must_use]
     pub fn new(params: &Params) -> Self {
-        Self { params: *params, detector: ContactDetector::new(), edges: EdgeTracker::new(), seq: 0 }
+        Self {
+            params: *params,
+            detector: ContactDetector::new(),
+            edges: EdgeTracker::new(),
+            indentation: None,
+            seq: 0,
+        }
     }
 
     /// Processes one frame acquired at time `t` (loop clock, s).
@@ -94,8 +101,17 @@ impl FrameProcessor {
             Localizer::Edges => {
                 let edges = find_edges(profile.sums(), image.edge_fraction)?;
                 let half = (n as f64 - 1.0) / 2.0;
-                let nominal = image.edge_half_width / (0.5 * self.params.probe.span) * half;
-                self.edges.centre(&edges, n, nominal, image.edge_learn_rate, fit.b)
+                let to_cols = half / (0.5 * self.params.probe.span);
+                let geometric =
+                    self.indentation.map(|d| coupled_half_angle(d, self.params.probe.radius) * to_cols);
+                self.edges.centre(
+                    &edges,
+                    n,
+                    geometric,
+                    image.edge_half_width * to_cols,
+                    image.edge_learn_rate,
+                    fit.b,
+                )
             }
         };
         Ok(Localization {
@@ -105,6 +121,13 @@ impl FrameProcessor {
             valid: u16::try_from(fit.valid).unwrap_or(u16::MAX),
             theta: column_to_angle(b, n, self.params.probe.span, image.direction),
         })
+    }
+
+    /// Tells the frame side the current indentation of the arc into the surface model, m
+    /// ([`Diagnostics::indentation`] of the latest loop cycle), or `None`. Only the
+    /// `Edges` localizer uses it (see the `edges` module).
+    pub fn set_indentation(&mut self, delta: Option<f64>) {
+        self.indentation = delta.filter(|d| d.is_finite());
     }
 
     /// Current contact state of the stream.
@@ -193,7 +216,15 @@ pub struct Diagnostics {
     pub fault: Option<Fault>,
     /// Measurements accepted since start.
     pub measurements: u32,
+    /// Indentation of the arc into the surface model (`r_p` minus the distance from the arc
+    /// centre to the local plane, S1), m; positive when the arc is below the surface.
+    /// Refreshed at least every [`INDENTATION_EVERY`] cycles; `None` without a surface.
+    pub indentation: Option<f64>,
 }
+
+/// The potential contact point (and so the indentation) is evaluated at least this often,
+/// cycles, also while the estimator does not use it.
+pub const INDENTATION_EVERY: u32 = 10;
 
 /// Torques and diagnostics of one cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -218,6 +249,8 @@ pub struct Controller<const S: usize = 1024> {
     f_filtered: Vec6,
     t_prev: f64,
     measurements: u32,
+    indentation: Option<f64>,
+    cycle: u32,
 }
 
 impl<const S: usize> Controller<S> {
@@ -237,6 +270,8 @@ impl<const S: usize> Controller<S> {
             f_filtered: Vec6::zeros(),
             t_prev: f64::NAN,
             measurements: 0,
+            indentation: None,
+            cycle: 0,
         })
     }
 
@@ -315,18 +350,23 @@ impl<const S: usize> Controller<S> {
         let half_span = 0.5 * p.probe.span;
 
         // Estimator, with the potential contact point as the geometric target.
-        // The potential contact point is computed only when the estimator will use it.
-        let theta_geo = if p.law.mode == Mode::Proposed
+        // The potential contact point is computed when the estimator will use it, and at least
+        // every INDENTATION_EVERY cycles for the indentation.
+        self.cycle = self.cycle.wrapping_add(1);
+        let uses_geometry = self.estimator.uses_geometry(&p.estimator, input.t, dt);
+        let potential = if p.law.mode == Mode::Proposed
             && !self.surface.is_empty()
-            && self.estimator.uses_geometry(&p.estimator, input.t, dt)
+            && (uses_geometry || self.cycle.is_multiple_of(INDENTATION_EVERY))
         {
             let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
-            self.surface
-                .potential_contact(&o_c_p, &input.o_r_e, p.estimator.surface_k, p.probe.span)
-                .map(|pc| pc.theta)
+            self.surface.potential_contact(&o_c_p, &input.o_r_e, p.estimator.surface_k, p.probe.span)
         } else {
             None
         };
+        if let Some(pc) = potential {
+            self.indentation = Some(p.probe.radius - pc.distance);
+        }
+        let theta_geo = if uses_geometry { potential.map(|pc| pc.theta) } else { None };
         let estimate = self.estimator.update(&p.estimator, input.t, dt, theta_geo, half_span);
         let (theta, theta_dot) = match p.law.mode {
             Mode::Proposed => (estimate.theta, estimate.theta_dot),
@@ -393,6 +433,7 @@ impl<const S: usize> Controller<S> {
                 tare_phase: self.tare.phase(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
+                indentation: self.indentation,
             },
         }
     }
@@ -415,6 +456,7 @@ impl<const S: usize> Controller<S> {
                 tare_phase: self.tare.phase(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
+                indentation: self.indentation,
             },
         }
     }

@@ -14,8 +14,16 @@
 //! 2. with both edges visible, the centre is their midpoint, and the half-width
 //!    `(right - left) / 2` updates a running estimate (exponential average, rate
 //!    `edge_learn_rate`);
-//! 3. with one edge cut, the centre is the visible edge moved inwards by the running
-//!    half-width (the nominal `edge_half_width`, converted to columns, until one is learned);
+//! 3. with one edge cut, the centre is the visible edge moved inwards by the expected
+//!    half-width;
+//!
+//! The expected half-width: when the current indentation `delta` is known (the loop derives
+//! it from the surface model, [`crate::controller::Diagnostics::indentation`], and the frame
+//! side is told with [`crate::FrameProcessor::set_indentation`]), it is the geometric
+//! half-angle `acos(1 - delta / r_p)` in columns plus a learned offset (what the image's
+//! threshold crossing sits inside the geometric edge, learned in step 2), so it follows the
+//! indentation as it changes with roll. Without an indentation it is the learned half-width
+//! itself (the nominal `edge_half_width` until one is learned).
 //! 4. with both edges cut, the edges say nothing about the centre: the parabola's vertex is
 //!    used.
 //!
@@ -68,6 +76,24 @@ pub fn find_edges(sums: &[f64], fraction: f64) -> Result<Edges, Error> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EdgeTracker {
     half_width: Option<f64>,
+    offset: Option<f64>,
+}
+
+fn learn(old: Option<f64>, new: f64, rate: f64) -> Option<f64> {
+    Some(match old {
+        Some(h) => h + rate * (new - h),
+        None => new,
+    })
+}
+
+/// Geometric coupled half-angle of an arc of radius `radius` pressed `delta` into a flat
+/// surface, rad: `acos(1 - delta / radius)`, 0 for `delta <= 0`, pi for `delta >= 2 radius`.
+#[must_use]
+pub fn coupled_half_angle(delta: f64, radius: f64) -> f64 {
+    if !(delta > 0.0 && radius > 0.0) {
+        return 0.0;
+    }
+    libm::acos((1.0 - delta / radius).clamp(-1.0, 1.0))
 }
 
 impl Default for EdgeTracker {
@@ -80,7 +106,7 @@ impl EdgeTracker {
     /// No half-width learned yet.
     #[must_use]
     pub const fn new() -> Self {
-        Self { half_width: None }
+        Self { half_width: None, offset: None }
     }
 
     /// The learned half-width, columns.
@@ -89,23 +115,36 @@ impl EdgeTracker {
         self.half_width
     }
 
-    /// Centre column from `edges` of an `n`-column image. `nominal` is the half-width in
-    /// columns to use before one is learned; `rate` the learning rate in (0, 1];
-    /// `fallback` the centre to use when both edges are cut (the parabola's vertex).
-    /// The result is limited to `[0, n-1]`, the box of (L4).
-    pub fn centre(&mut self, edges: &Edges, n: usize, nominal: f64, rate: f64, fallback: f64) -> f64 {
+    /// Centre column from `edges` of an `n`-column image. `geometric` is the geometric
+    /// half-width in columns when the indentation is known; `nominal` the half-width to use
+    /// before one is learned; `rate` the learning rate in (0, 1]; `fallback` the centre to use
+    /// when both edges are cut (the parabola's vertex). The result is limited to `[0, n-1]`,
+    /// the box of (L4).
+    pub fn centre(
+        &mut self,
+        edges: &Edges,
+        n: usize,
+        geometric: Option<f64>,
+        nominal: f64,
+        rate: f64,
+        fallback: f64,
+    ) -> f64 {
         let hi = n.saturating_sub(1) as f64;
+        let expected = match geometric.filter(|g| g.is_finite()) {
+            Some(g) => g + self.offset.unwrap_or(0.0),
+            None => self.half_width.unwrap_or(nominal),
+        };
         let c = match (edges.left_cut, edges.right_cut) {
             (false, false) => {
                 let hw = 0.5 * (edges.right - edges.left);
-                self.half_width = Some(match self.half_width {
-                    Some(h) => h + rate * (hw - h),
-                    None => hw,
-                });
+                self.half_width = learn(self.half_width, hw, rate);
+                if let Some(g) = geometric.filter(|g| g.is_finite()) {
+                    self.offset = learn(self.offset, hw - g, rate);
+                }
                 0.5 * (edges.left + edges.right)
             }
-            (true, false) => edges.right - self.half_width.unwrap_or(nominal),
-            (false, true) => edges.left + self.half_width.unwrap_or(nominal),
+            (true, false) => edges.right - expected,
+            (false, true) => edges.left + expected,
             (true, true) => fallback,
         };
         if c.is_finite() { c.max(0.0).min(hi) } else { 0.5 * hi }

@@ -64,7 +64,7 @@ fn the_edge_estimate_follows_the_lowest_point_when_the_image_edge_cuts_the_regio
         let sums = profile(theta_low, 0.003, 50.0, &mut rng);
         let fit = fit_parabola(&sums, FitParams::PAPER).unwrap();
         let e = find_edges(&sums, 0.5).unwrap();
-        let b = tracker.centre(&e, 128, 40.0, 0.3, fit.b);
+        let b = tracker.centre(&e, 128, None, 40.0, 0.3, fit.b);
         let truth = angle_to_column(theta_low, 128, span, 1.0);
         worst_edges = worst_edges.max((b - truth).abs());
         worst_parabola = worst_parabola.max((fit.b - truth).abs());
@@ -95,4 +95,38 @@ fn the_frame_processor_uses_the_configured_localizer() {
     assert!((e.theta - theta_low).abs() < 0.5f64.to_radians(), "edges {}", e.theta.to_degrees());
     assert!((p.theta - theta_low).abs() > 2f64.to_radians(), "parabola {}", p.theta.to_degrees());
     assert_eq!(p.a, e.a, "the parabola is fitted either way");
+}
+
+/// Column sums with coupling that saturates within 0.2 mm of penetration.
+fn saturating_profile(theta_low: f64, delta: f64) -> Vec<f64> {
+    let p = Params::paper().probe;
+    (0..128)
+        .map(|j| {
+            let th = column_to_angle(j as f64, 128, p.span, 1.0);
+            let pen = (p.radius * (th - theta_low).cos() - (p.radius - delta)).max(0.0);
+            900.0 + 12_000.0 * (pen / 0.0002).min(1.0)
+        })
+        .collect()
+}
+
+#[test]
+fn a_known_indentation_keeps_the_estimate_right_when_the_depth_changes_under_a_cut() {
+    let mut params = Params::paper();
+    params.image.localizer = Localizer::Edges;
+    let learn = saturating_profile(0.0, 0.003);
+    let theta_low = 15f64.to_radians();
+    let deeper = saturating_profile(theta_low, 0.0036);
+    let mut with_hint = FrameProcessor::new(&params);
+    let mut without = FrameProcessor::new(&params);
+    with_hint.set_indentation(Some(0.003));
+    for fp in [&mut with_hint, &mut without] {
+        fp.process_profile(&ColumnProfile::from_sums(&learn).unwrap(), 0.0).unwrap();
+    }
+    with_hint.set_indentation(Some(0.0036));
+    let a = with_hint.process_profile(&ColumnProfile::from_sums(&deeper).unwrap(), 0.1).unwrap().loc.unwrap();
+    let b = without.process_profile(&ColumnProfile::from_sums(&deeper).unwrap(), 0.1).unwrap().loc.unwrap();
+    let err_hint = (a.theta - theta_low).abs().to_degrees();
+    let err_plain = (b.theta - theta_low).abs().to_degrees();
+    assert!(err_hint < 0.4, "with the indentation: {err_hint} deg");
+    assert!(err_plain > 1.0, "a half-width learned at 3 mm is stale at 3.6 mm: {err_plain} deg");
 }

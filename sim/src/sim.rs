@@ -161,6 +161,7 @@ pub struct Sim {
     k: u64,
     frames_processed: u64,
     tap: Option<Vec<TappedFrame>>,
+    indentation: Option<f64>,
 }
 
 impl std::fmt::Debug for Sim {
@@ -213,6 +214,7 @@ impl Sim {
             processor,
             k: 0,
             frames_processed: 0,
+            indentation: None,
             tap: None,
         })
     }
@@ -291,6 +293,8 @@ impl Sim {
         }
         while let Some(frame) = self.stream.deliver(t) {
             let mut measurement = None;
+            // The frame side learns the loop's latest indentation (the Edges localizer's hint).
+            self.processor.set_indentation(self.indentation);
             if let Ok(view) = FrameView::new(&frame.pixels, ROWS, LINES, Layout::ScanLineMajor)
                 && let Ok(m) = self.processor.process(&view, frame.t_acq)
             {
@@ -316,6 +320,7 @@ impl Sim {
             coriolis: self.arm.coriolis(),
         };
         let StepOutput { tau, diag } = self.controller.step(&input, reference);
+        self.indentation = diag.indentation;
         let record = Record {
             t,
             q,

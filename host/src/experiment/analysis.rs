@@ -140,6 +140,7 @@ pub fn localize(run: &RunOutput, localizers: &[Localizer]) -> LocalizeTrial {
         let est_y: Vec<Option<f64>> = processors
             .iter_mut()
             .map(|p| {
+                p.set_indentation(c.indentation);
                 let m = p.process(&view, f.t_acq).ok()?;
                 let loc = m.loc?;
                 let o = c.o_p_e + c.o_r_e * arc_point_e(&probe, loc.theta);

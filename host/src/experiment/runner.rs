@@ -60,6 +60,8 @@ pub struct Cycle {
     pub o_p_e: Vec3,
     /// Flange orientation, O.
     pub o_r_e: Mat3,
+    /// The controller's indentation into its surface model, m (the `Edges` localizer's hint).
+    pub indentation: Option<f64>,
 }
 
 /// A finished run.
@@ -153,6 +155,7 @@ pub fn run(
             image_contact: r.image_contact,
             o_p_e: r.o_p_e,
             o_r_e: r.input.o_r_e,
+            indentation: r.diag.indentation,
         });
         if k % 1000 == 999
             && let Some(pb) = progress
