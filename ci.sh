@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The project's one check script: what CI runs, and what a contributor runs locally.
-#   ./ci.sh            Python test peers, fmt, clippy, tests (incl. doctests), embedded build of the core
+#   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, tests (incl. doctests), embedded build of the core
 # Environment:
 #   CONTACTUS_SKIP_EMBEDDED=1   continue (loudly) when the thumbv7em target cannot be installed
 set -euo pipefail
@@ -29,10 +29,11 @@ if ! rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; t
   fi
 fi
 
-step "Python test peers (./.venv: pyigtl)"
-tools/igtl_venv.sh
-# With the venv in place, the tests that compare against pyigtl must run, not skip.
+step "Python test peers (./.venv: pyigtl, franka-sim)"
+tools/venv.sh
+# With the venv in place, the tests against pyigtl and franka-sim must run, not skip.
 export CONTACTUS_REQUIRE_PYIGTL=1
+export CONTACTUS_REQUIRE_FRANKA_SIM=1
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
