@@ -191,6 +191,9 @@ struct Status {
     handoff_full: AtomicU64,
     /// Robot time minus monotonic seconds since `WallClock` pairing, f64 bits; NaN before the loop.
     clock_offset: AtomicU64,
+    /// The loop's indentation into the surface model, m, f64 bits; NaN when unknown. The probe
+    /// thread hands it to the frame processor (the `Edges` localizer's hint).
+    indentation: AtomicU64,
     over: AtomicBool,
 }
 
@@ -299,6 +302,7 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     let shared = WriterShared::default();
     let status = Status::default();
     store_f64(&status.clock_offset, f64::NAN);
+    store_f64(&status.indentation, f64::NAN);
     let wall = WallClock::new();
 
     let result = std::thread::scope(|s| {
@@ -621,6 +625,7 @@ impl LoopState {
         store_f64(&status.success, a.success_rate);
         status.contact.store(d.estimate.contact, Ordering::Relaxed);
         status.stale.store(d.estimate.stale, Ordering::Relaxed);
+        store_f64(&status.indentation, d.indentation.unwrap_or(f64::NAN));
         c.command
     }
 }
@@ -716,6 +721,7 @@ fn probe_loop(
         let t_mono = wall.secs(at);
         let offset = load_f64(&status.clock_offset);
         let t = t_mono + if offset.is_nan() { 0.0 } else { offset };
+        processor.set_indentation(Some(load_f64(&status.indentation)).filter(|d| d.is_finite()));
         let r =
             match frame.pixels {
                 PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
