@@ -309,10 +309,14 @@ impl<const S: usize> Controller<S> {
         self.safety.reset();
     }
 
-    /// Hands one measurement to the estimator (when not using the queue).
+    /// Hands one measurement to the estimator (when not using the queue). Only measurements
+    /// the estimator keeps (not out of order, finite) count in [`Diagnostics::measurements`].
     pub fn accept(&mut self, m: &Measurement) {
+        let dropped = self.estimator.dropped();
         self.estimator.on_measurement(m);
-        self.measurements = self.measurements.wrapping_add(1);
+        if self.estimator.dropped() == dropped {
+            self.measurements = self.measurements.wrapping_add(1);
+        }
     }
 
     /// Drains the hand-off queue, then runs [`Controller::step`].

@@ -280,3 +280,20 @@ fn invalid_parameters_are_rejected_with_their_name() {
     assert!(p.validate().is_err());
     assert!(P::paper().validate().is_ok());
 }
+
+#[test]
+fn dropped_measurements_are_not_counted_as_accepted() {
+    use contactus_core::record::Measurement;
+    let mut ctrl: Controller<16> = Controller::new(&P::paper()).unwrap();
+    let m = |t: f64| Measurement { t, seq: 0, peak: 0.0, contact: false, loc: None };
+    ctrl.accept(&m(1.0));
+    ctrl.accept(&m(0.5)); // out of order: dropped
+    ctrl.accept(&m(f64::NAN)); // non-finite: dropped
+    ctrl.accept(&m(2.0));
+    assert_eq!(
+        ctrl.step(&input(2.0), &Reference::hold(Vec3::new(0.3, 0.0, 0.45), rot_x(std::f64::consts::PI)))
+            .diag
+            .measurements,
+        2
+    );
+}
