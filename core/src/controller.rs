@@ -251,6 +251,8 @@ pub struct Controller<const S: usize = 1024> {
     measurements: u32,
     indentation: Option<f64>,
     cycle: u32,
+    /// Set by a fault reset: the next cycle starts the wrench filter at the current sample.
+    reseed_filter: bool,
 }
 
 impl<const S: usize> Controller<S> {
@@ -272,6 +274,7 @@ impl<const S: usize> Controller<S> {
             measurements: 0,
             indentation: None,
             cycle: 0,
+            reseed_filter: false,
         })
     }
 
@@ -304,8 +307,13 @@ impl<const S: usize> Controller<S> {
         self.safety.fault()
     }
 
-    /// Clears a latched fault (the host decides when that is safe).
+    /// Clears a latched fault (the host decides when that is safe). The wrench filter was
+    /// frozen during the fault; the next cycle restarts it at the current tared sample, so the
+    /// watchdog and the feed-forward do not act on the wrench from before the fault.
     pub fn reset_fault(&mut self) {
+        if self.safety.fault().is_some() {
+            self.reseed_filter = true;
+        }
         self.safety.reset();
     }
 
@@ -390,7 +398,12 @@ impl<const S: usize> Controller<S> {
             let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
             dt / (dt + tc)
         };
-        self.f_filtered += (tared - self.f_filtered) * alpha;
+        if self.reseed_filter {
+            self.f_filtered = tared;
+            self.reseed_filter = false;
+        } else {
+            self.f_filtered += (tared - self.f_filtered) * alpha;
+        }
         if self.f_filtered.fixed_rows::<3>(0).norm() > p.safety.force_max {
             self.safety.trip(Fault::ForceLimit);
             return self.faulted(input.t);

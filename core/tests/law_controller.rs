@@ -297,3 +297,23 @@ fn dropped_measurements_are_not_counted_as_accepted() {
         2
     );
 }
+
+#[test]
+fn a_reset_after_a_force_spike_does_not_trip_again_on_the_stale_filter() {
+    // GIVEN a watchdog trip on a 1000 N spike
+    let mut ctrl: Controller<16> = Controller::new(&P::paper()).unwrap();
+    let reference = Reference::hold(Vec3::new(0.3, 0.0, 0.45), rot_x(std::f64::consts::PI));
+    ctrl.step(&input(0.0), &reference);
+    let mut spike = input(1e-3);
+    spike.o_f_ext = Vec6::new(0.0, 0.0, -1000.0, 0.0, 0.0, 0.0);
+    assert_eq!(ctrl.step(&spike, &reference).diag.fault, Some(Fault::ForceLimit));
+    // WHEN the force is back to zero and the host resets the fault
+    for i in 2..50 {
+        ctrl.step(&input(i as f64 * 1e-3), &reference);
+    }
+    ctrl.reset_fault();
+    let out = ctrl.step(&input(0.05), &reference);
+    // THEN the watchdog and the feed-forward see the current wrench, not the one of the spike
+    assert_eq!(out.diag.fault, None);
+    assert!(out.diag.o_f_tared.norm() < 1e-12, "filtered wrench {:?}", out.diag.o_f_tared);
+}
