@@ -283,15 +283,8 @@ impl Sim {
 
     /// One 1 kHz cycle under `reference`.
     pub fn step(&mut self, reference: &Reference) -> Record {
-        let t = self.time();
-        let kin = self.arm.kinematics();
-        let contact = self.phantom.sample(&kin);
-        if self.stream.acquisition_due(t) {
-            let mut px = vec![0u8; PIXELS];
-            self.synth.render(&contact.penetration, &mut px);
-            self.stream.acquired(t, px);
-        }
-        while let Some(frame) = self.stream.deliver(t) {
+        let sensed = self.sense();
+        for frame in sensed.frames {
             let mut measurement = None;
             // The frame side learns the loop's latest indentation (the Edges localizer's hint).
             self.processor.set_indentation(self.indentation);
@@ -303,8 +296,51 @@ impl Sim {
                 measurement = Some(m);
             }
             if let Some(tap) = self.tap.as_mut() {
-                tap.push(TappedFrame { t_acq: frame.t_acq, t_deliver: t, pixels: frame.pixels, measurement });
+                tap.push(TappedFrame {
+                    t_acq: frame.t_acq,
+                    t_deliver: sensed.t,
+                    pixels: frame.pixels,
+                    measurement,
+                });
             }
+        }
+        let input = sensed.input;
+        let StepOutput { tau, diag } = self.controller.step(&input, reference);
+        self.indentation = diag.indentation;
+        let record = Record {
+            t: sensed.t,
+            q: input.q,
+            tau,
+            o_p_e: input.o_p_e,
+            o_p_low: self.lowest_point(),
+            o_p_c: diag.o_p_c,
+            theta: diag.theta,
+            o_f_ext: input.o_f_ext,
+            normal_force: sensed.normal_force,
+            plate: self.plate.last(),
+            image_contact: diag.estimate.contact,
+            diag,
+            input,
+        };
+        self.actuate(&tau);
+        record
+    }
+
+    /// The sensing half of a cycle (steps 1–3 of the module docs): samples the phantom,
+    /// renders and delivers frames, emulates `O_F_ext_hat_K` and the plate, and returns the
+    /// robot input with the frames delivered this cycle. [`Sim::actuate`] ends the cycle.
+    pub(crate) fn sense(&mut self) -> Sensed {
+        let t = self.time();
+        let kin = self.arm.kinematics();
+        let contact = self.phantom.sample(&kin);
+        if self.stream.acquisition_due(t) {
+            let mut px = vec![0u8; PIXELS];
+            self.synth.render(&contact.penetration, &mut px);
+            self.stream.acquired(t, px);
+        }
+        let mut frames = Vec::new();
+        while let Some(frame) = self.stream.deliver(t) {
+            frames.push(frame);
         }
         let q = self.arm.q();
         let o_f_ext = self.sensor.sample(&q, &contact.wrench);
@@ -319,28 +355,29 @@ impl Sim {
             o_f_ext,
             coriolis: self.arm.coriolis(),
         };
-        let StepOutput { tau, diag } = self.controller.step(&input, reference);
-        self.indentation = diag.indentation;
-        let record = Record {
-            t,
-            q,
-            tau,
-            o_p_e: kin.o_p_e,
-            o_p_low: self.lowest_point(),
-            o_p_c: diag.o_p_c,
-            theta: diag.theta,
-            o_f_ext,
-            normal_force: contact.normal_force,
-            plate: self.plate.last(),
-            image_contact: diag.estimate.contact,
-            diag,
-            input,
-        };
-        let phantom = &self.phantom;
-        self.arm.step(&tau, |k| phantom.sample(k).wrench);
-        self.k += 1;
-        record
+        Sensed { t, input, frames, normal_force: contact.normal_force }
     }
+
+    /// The actuation half of a cycle (step 5): integrates one period under `tau`.
+    pub(crate) fn actuate(&mut self, tau: &Vec7) {
+        let phantom = &self.phantom;
+        self.arm.step(tau, |k| phantom.sample(k).wrench);
+        self.k += 1;
+    }
+
+    /// Latest force-plate sample.
+    #[must_use]
+    pub fn plate(&self) -> PlateSample {
+        self.plate.last()
+    }
+}
+
+/// What the sensing half of a cycle produced.
+pub(crate) struct Sensed {
+    pub(crate) t: f64,
+    pub(crate) input: RobotInput,
+    pub(crate) frames: Vec<crate::bmode::Frame>,
+    pub(crate) normal_force: f64,
 }
 
 #[cfg(test)]
