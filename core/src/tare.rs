@@ -112,10 +112,12 @@ impl Tare {
 
     fn onset(&mut self, params: &TareParams) {
         let window = params.window.clamp(1, TARE_CAPACITY);
-        if self.len > params.discard {
-            let keep = self.len - params.discard;
+        // Parameters come per call: never trust `len` or `head` beyond the current window.
+        let len = self.len.min(window);
+        if len > params.discard {
+            let keep = len - params.discard;
             // The oldest sample sits at head - len (mod window).
-            let start = (self.head + window - self.len) % window;
+            let start = (self.head % window + window - len) % window;
             let mut sum = [0.0f64; 6];
             for i in 0..keep {
                 if let Some(s) = self.buf.get((start + i) % window) {

@@ -249,3 +249,18 @@ fn a_fault_ramps_the_torque_to_zero_at_the_rate_limit() {
     }
     assert_eq!(cycles, 50);
 }
+
+#[test]
+fn a_window_shrunk_between_calls_never_panics_at_onset() {
+    // The tare takes its parameters per call; a smaller window than the buffered count must
+    // not underflow the ring arithmetic.
+    let p = Params::paper().tare;
+    let mut tare = Tare::new(&p);
+    for i in 0..1500 {
+        tare.update(&p, &sample(i), false, 0.0);
+    }
+    let small = TareParams { window: 10, discard: 4, ..p };
+    let off = tare.update(&small, &Vec6::zeros(), true, 1.0);
+    assert!(off.iter().all(|v| v.is_finite()));
+    assert_eq!(tare.phase(), TarePhase::InContact);
+}
