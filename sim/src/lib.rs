@@ -11,6 +11,8 @@
 //!   plate.
 //! - [`bmode`]: 512 x 128 u8 B-mode frames from the per-line coupling, and their ~9 Hz stream.
 //! - [`sim`]: the closed loop — the core's controller against all of the above at 1 kHz.
+//! - [`torque_arm`]: the simulated arm as a `contactus_fr3::TorqueArm`, so the callback body
+//!   that runs on the FR3 runs unchanged against the simulator.
 //!
 //! Frames and conventions follow `contactus-core` (O base, E end effector = probe mount,
 //! wrenches `[f; m]` in O with the moment about the origin of E, Jacobians 6x7 linear rows
@@ -23,3 +25,4 @@ pub mod bmode;
 pub mod phantom;
 pub mod sensing;
 pub mod sim;
+pub mod torque_arm;

@@ -365,6 +365,13 @@ impl Sim {
         self.k += 1;
     }
 
+    /// The phantom surface points registered with the controller (O, m): the same set a
+    /// controller driving [`crate::torque_arm::SimTorqueArm`] needs.
+    #[must_use]
+    pub fn surface_points(&self) -> &[[f64; 3]] {
+        self.controller.surface().points()
+    }
+
     /// Latest force-plate sample.
     #[must_use]
     pub fn plate(&self) -> PlateSample {

@@ -1,0 +1,107 @@
+//! The simulator as a [`TorqueArm`]: the arm, phantom, sensing and frame stream of [`Sim`]
+//! without its built-in controller, driven by a 1 kHz torque callback exactly like the FR3 in
+//! `contactus-fr3`. The callback body that runs on the robot ([`contactus_fr3::LoopDriver`]
+//! around a `contactus_core::Controller`) runs unchanged here.
+//!
+//! Each cycle: the sensing half of [`Sim`] runs (phantom, frames, `O_F_ext_hat_K`, plate);
+//! the frames delivered this cycle go to the frame sink given at construction (the stand-in
+//! for the probe thread; in a real setup frames arrive on another thread over the network);
+//! the callback gets an [`ArmState`] (success rate 1: there is no network) and returns a
+//! [`Command`]; torques are integrated for one period, `Finish` ends the motion.
+//!
+//! Contract checks a real FR3 also makes: a non-finite torque ends the motion with an error;
+//! so does a motion longer than the configured cycle budget (a callback that never finishes).
+
+use contactus_fr3::{ArmError, ArmState, Command, RunSummary, TorqueArm};
+
+use crate::bmode::Frame;
+use crate::sim::{Sim, SimConfig, SimError};
+
+/// The simulated arm behind the [`TorqueArm`] trait, with a frame sink `F`.
+pub struct SimTorqueArm<F: FnMut(Frame)> {
+    sim: Sim,
+    on_frame: F,
+    max_cycles: u64,
+}
+
+impl<F: FnMut(Frame)> std::fmt::Debug for SimTorqueArm<F> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SimTorqueArm").field("sim", &self.sim).field("max_cycles", &self.max_cycles).finish()
+    }
+}
+
+impl<F: FnMut(Frame)> SimTorqueArm<F> {
+    /// A simulated arm for `cfg`; `on_frame` receives every delivered B-mode frame
+    /// (scan-line-major `ROWS` x `LINES` u8, timestamped with its acquisition time); a motion
+    /// may last at most `max_cycles` cycles.
+    ///
+    /// # Errors
+    /// [`SimError`] if the arm or the core parameters are rejected.
+    pub fn new(cfg: SimConfig, on_frame: F, max_cycles: u64) -> Result<Self, SimError> {
+        Ok(Self { sim: Sim::new(cfg)?, on_frame, max_cycles })
+    }
+
+    /// The simulation (surface height, lowest point, plate, surface points for the
+    /// controller's potential contact point).
+    #[must_use]
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+}
+
+impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
+    fn name(&self) -> String {
+        format!("sim seed {}", self.sim.config().seed)
+    }
+
+    fn read_state(&mut self) -> Result<ArmState, ArmError> {
+        // Reading the state does not advance time; the frames of this instant stay queued.
+        let kin = self.sim.arm().kinematics();
+        let q = self.sim.arm().q();
+        let input = contactus_core::RobotInput {
+            t: self.sim.time(),
+            q,
+            dq: self.sim.arm().dq(),
+            o_p_e: kin.o_p_e,
+            o_r_e: kin.o_r_e,
+            j_e: kin.j_e,
+            o_f_ext: contactus_core::types::Vec6::zeros(),
+            coriolis: self.sim.arm().coriolis(),
+        };
+        Ok(ArmState { input, success_rate: 1.0 })
+    }
+
+    fn run(&mut self, cb: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, ArmError> {
+        let mut summary =
+            RunSummary { min_success_rate: 1.0, last_success_rate: 1.0, ..RunSummary::default() };
+        let t0 = self.sim.time();
+        loop {
+            if summary.cycles >= self.max_cycles {
+                return Err(ArmError::Control(format!(
+                    "the motion exceeded its budget of {} cycles without finishing",
+                    self.max_cycles
+                )));
+            }
+            let sensed = self.sim.sense();
+            for frame in sensed.frames {
+                (self.on_frame)(frame);
+            }
+            let state = ArmState { input: sensed.input, success_rate: 1.0 };
+            let command = cb(&state);
+            summary.cycles += 1;
+            summary.robot_time = sensed.t - t0;
+            match command {
+                Command::Torques(tau) => {
+                    if !tau.iter().all(|v| v.is_finite()) {
+                        return Err(ArmError::Control("non-finite torque command".into()));
+                    }
+                    self.sim.actuate(&contactus_core::types::Vec7::from(tau));
+                }
+                Command::Finish => {
+                    self.sim.actuate(&contactus_core::types::Vec7::zeros());
+                    return Ok(summary);
+                }
+            }
+        }
+    }
+}
