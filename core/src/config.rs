@@ -228,6 +228,11 @@ impl Params {
         if self.tare.discard >= self.tare.window {
             return Err(crate::Error::InvalidParameter(ParamId::TareDiscard));
         }
+        // The tracker is integrated at up to 10 periods per step (see `controller`); keep its
+        // discrete dynamics well inside the semi-implicit scheme's stability bound.
+        if self.estimator.omega * 10.0 * self.safety.period > 0.5 {
+            return Err(crate::Error::InvalidParameter(ParamId::EstimatorOmega));
+        }
         Ok(())
     }
 }
@@ -333,7 +338,7 @@ param_table! {
     EstimatorSurfaceK, "estimator.surface_k", "points", 3.0, 32.0, "surface points per local plane (k)", |p| Values::one(p.estimator.surface_k as f64);
     EstimatorBlend, "estimator.blend", "s", 0.0, 10.0, "cross-fade between image and geometric estimates", |p| Values::one(p.estimator.blend);
     SafetyTauMax, "safety.tau_max", "N m", 0.0, 87.0, "per-joint torque bound", |p| Values::many(&p.safety.tau_max);
-    SafetyDtauMax, "safety.dtau_max", "N m per cycle", 0.0, 1.0, "per-joint torque change bound per cycle", |p| Values::one(p.safety.dtau_max);
+    SafetyDtauMax, "safety.dtau_max", "N m per cycle", 1e-3, 1.0, "per-joint torque change bound per cycle", |p| Values::one(p.safety.dtau_max);
     SafetyForceMax, "safety.force_max", "N", 1.0, 1e3, "force watchdog on the tared force", |p| Values::one(p.safety.force_max);
     SafetyPeriod, "safety.period", "s", 1e-4, 0.1, "nominal loop period", |p| Values::one(p.safety.period);
 }

@@ -28,8 +28,8 @@ impl ContactDetector {
         self.state
     }
 
-    /// Feeds one frame's peak `A_c` and returns the new state. A non-finite peak counts as
-    /// "no contact evidence" (raw decision false).
+    /// Feeds one frame's peak `A_c` and returns the new state. A NaN peak counts as "no
+    /// contact evidence" (raw decision false); `+inf` exceeds any threshold.
     pub fn update(&mut self, peak: f64, params: &ImageParams) -> bool {
         let raw = if self.state { peak > params.mu_leave } else { peak > params.mu_c };
         if raw == self.state {

@@ -327,15 +327,20 @@ impl<const S: usize> Controller<S> {
         }
     }
 
-    /// Drains the hand-off queue, then runs [`Controller::step`].
+    /// Drains the hand-off queue (at most [`MEASUREMENT_QUEUE`] items per cycle), then runs
+    /// [`Controller::step`].
     pub fn step_draining(
         &mut self,
         queue: &mut MeasurementConsumer<'_>,
         input: &RobotInput,
         reference: &Reference,
     ) -> StepOutput {
-        while let Some(m) = queue.dequeue() {
-            self.accept(&m);
+        // Bounded: at most what the queue can hold, even if the producer keeps refilling it.
+        for _ in 0..MEASUREMENT_QUEUE {
+            match queue.dequeue() {
+                Some(m) => self.accept(&m),
+                None => break,
+            }
         }
         self.step(input, reference)
     }

@@ -18,7 +18,11 @@
 //!   hold); no extrapolation.
 //! - **Stale stream.** With no measurement for `stale_after` seconds (or none yet) the stream is
 //!   stale: the image is ignored (`w -> 0`, so the geometric estimate takes over smoothly), the
-//!   reported contact state is "unknown" and the tare freezes (see `controller`).
+//!   reported contact state is false and the tare freezes (see `controller`).
+//! - **Clock mismatch.** A measurement stamped more than `stale_after` in the loop's future
+//!   (a frame clock ahead of the robot's, or robot time jumping back) would otherwise keep the
+//!   stream "fresh" and make every later measurement look out of order; when the loop sees
+//!   one, it forgets it (the stream is stale until the next measurement, which is accepted).
 
 use crate::config::EstimatorParams;
 use crate::record::Measurement;
@@ -128,6 +132,11 @@ impl Estimator {
         theta_geo: Option<f64>,
         half_span: f64,
     ) -> ThetaEstimate {
+        if self.last_t - t > params.stale_after {
+            self.last_t = f64::NEG_INFINITY;
+            self.contact = false;
+            self.has_img = false;
+        }
         let age = t - self.last_t;
         let stale = age.is_nan() || age > params.stale_after;
         let image_on = self.image_on(params, t);

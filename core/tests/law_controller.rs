@@ -278,6 +278,13 @@ fn invalid_parameters_are_rejected_with_their_name() {
     let mut p = P::paper();
     p.estimator.omega = f64::NAN;
     assert!(p.validate().is_err());
+    // A tracker too fast for the loop period (unstable when integrated at 10 periods).
+    let mut p = P::paper();
+    p.estimator.omega = 100.0;
+    assert_eq!(p.validate().unwrap_err().to_string(), "parameter out of range: estimator.omega");
+    let mut p = P::paper();
+    p.safety.dtau_max = 0.0;
+    assert!(p.validate().is_err(), "a zero rate limit would output zero torque forever");
     assert!(P::paper().validate().is_ok());
 }
 

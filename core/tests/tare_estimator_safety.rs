@@ -264,3 +264,21 @@ fn a_window_shrunk_between_calls_never_panics_at_onset() {
     assert!(off.iter().all(|v| v.is_finite()));
     assert_eq!(tare.phase(), TarePhase::InContact);
 }
+
+#[test]
+fn a_measurement_from_the_future_does_not_freeze_the_stream() {
+    // GIVEN one frame stamped far ahead of the loop clock saying "contact", WHEN real frames
+    // saying "no contact" follow, THEN the loop forgets the future one and takes the real ones.
+    let p = Params::paper().estimator;
+    let mut e = Estimator::new();
+    e.on_measurement(&meas(100.0, true, 0.2));
+    let out = e.update(&p, 1.0, 1e-3, None, 0.5);
+    assert!(out.stale && !out.contact);
+    for k in 0..5 {
+        let t = 1.0 + 0.111 * f64::from(k);
+        e.on_measurement(&meas(t, false, 0.0));
+        let out = e.update(&p, t + 0.01, 1e-3, None, 0.5);
+        assert!(!out.stale && !out.contact, "frame {k}: {out:?}");
+    }
+    assert_eq!(e.dropped(), 0);
+}
