@@ -129,6 +129,9 @@ pub struct SafetyParams {
     pub dtau_max: f64,
     /// Force watchdog on the tared force magnitude, N.
     pub force_max: f64,
+    /// Force watchdog on the raw (untared) force magnitude, N: catches a tare taken under load,
+    /// which would blind the tared watchdog by its offset.
+    pub raw_force_max: f64,
     /// Nominal loop period, s (used when the robot time does not advance sanely).
     pub period: f64,
 }
@@ -203,7 +206,13 @@ impl Params {
                 blend: 0.2,
                 surface_k: 10,
             },
-            safety: SafetyParams { tau_max: FR3_TAU_MAX, dtau_max: 1.0, force_max: 60.0, period: 0.001 },
+            safety: SafetyParams {
+                tau_max: FR3_TAU_MAX,
+                dtau_max: 1.0,
+                force_max: 60.0,
+                raw_force_max: 80.0,
+                period: 0.001,
+            },
         }
     }
 
@@ -340,5 +349,6 @@ param_table! {
     SafetyTauMax, "safety.tau_max", "N m", 0.0, 87.0, "per-joint torque bound", |p| Values::many(&p.safety.tau_max);
     SafetyDtauMax, "safety.dtau_max", "N m per cycle", 1e-3, 1.0, "per-joint torque change bound per cycle", |p| Values::one(p.safety.dtau_max);
     SafetyForceMax, "safety.force_max", "N", 1.0, 1e3, "force watchdog on the tared force", |p| Values::one(p.safety.force_max);
+    SafetyRawForceMax, "safety.raw_force_max", "N", 1.0, 1e3, "force watchdog on the raw (untared) force", |p| Values::one(p.safety.raw_force_max);
     SafetyPeriod, "safety.period", "s", 1e-4, 0.1, "nominal loop period", |p| Values::one(p.safety.period);
 }

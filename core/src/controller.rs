@@ -413,6 +413,10 @@ impl<const S: usize> Controller<S> {
             self.safety.trip(Fault::ForceLimit);
             return self.faulted(input.t);
         }
+        if input.o_f_ext.fixed_rows::<3>(0).norm() > p.safety.raw_force_max {
+            self.safety.trip(Fault::RawForceLimit);
+            return self.faulted(input.t);
+        }
         let f_ff = if p.law.wrench_feedforward {
             bound_wrench(&self.f_filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
         } else {

@@ -3,7 +3,8 @@
 //! - Inputs are checked for NaN/infinity before any of them is used ([`Fault::NonFiniteInput`]).
 //! - The computed command is checked too ([`Fault::NonFiniteCommand`]).
 //! - The force watchdog trips when the tared force magnitude exceeds `force_max`
-//!   ([`Fault::ForceLimit`]).
+//!   ([`Fault::ForceLimit`]), or the raw force magnitude exceeds `raw_force_max`
+//!   ([`Fault::RawForceLimit`]: a tare taken under load must not blind the watchdog).
 //! - Each joint torque is clamped to `+-tau_max[i]` and may change by at most `dtau_max` per
 //!   cycle relative to the previous output (1 N m per 1 ms = the FR3's 1000 N m/s).
 //!
@@ -26,6 +27,9 @@ pub enum Fault {
     NonFiniteCommand,
     /// The tared contact force exceeded the watchdog bound.
     ForceLimit,
+    /// The raw (untared) force exceeded its watchdog bound (e.g. after a tare taken under
+    /// load).
+    RawForceLimit,
 }
 
 impl Fault {
@@ -37,6 +41,7 @@ impl Fault {
             Fault::NonFiniteReference => "non_finite_reference",
             Fault::NonFiniteCommand => "non_finite_command",
             Fault::ForceLimit => "force_limit",
+            Fault::RawForceLimit => "raw_force_limit",
         }
     }
 }

@@ -235,7 +235,10 @@ fn nan_in_robot_state_latches_a_fault_and_ramps_torque_to_zero() {
 
 #[test]
 fn an_excessive_tared_force_trips_the_watchdog() {
-    let mut ctrl: Controller<16> = Controller::new(&P::paper()).unwrap();
+    // The raw watchdog set out of the way, so that this exercises the tared one.
+    let mut params = P::paper();
+    params.safety.raw_force_max = 1000.0;
+    let mut ctrl: Controller<16> = Controller::new(&params).unwrap();
     let reference = Reference::hold(Vec3::new(0.3, 0.0, 0.45), rot_x(std::f64::consts::PI));
     let mut tripped = None;
     for i in 0..500 {
@@ -323,4 +326,21 @@ fn a_reset_after_a_force_spike_does_not_trip_again_on_the_stale_filter() {
     // THEN the watchdog and the feed-forward see the current wrench, not the one of the spike
     assert_eq!(out.diag.fault, None);
     assert!(out.diag.o_f_tared.norm() < 1e-12, "filtered wrench {:?}", out.diag.o_f_tared);
+}
+
+#[test]
+fn a_tare_taken_under_load_cannot_blind_the_force_watchdog() {
+    // GIVEN a tare offset of 50 N (as if taken while pressing), WHEN the raw force reaches
+    // 90 N (tared: 40 N, under the tared bound), THEN the raw watchdog trips.
+    let mut p = P::paper();
+    p.law.mode = Mode::Baseline;
+    p.tare.initial = [0.0, 0.0, -50.0, 0.0, 0.0, 0.0];
+    let mut ctrl: Controller<16> = Controller::new(&p).unwrap();
+    let reference = Reference::hold(Vec3::new(0.3, 0.0, 0.45), rot_x(std::f64::consts::PI));
+    let mut inp = input(0.0);
+    inp.o_f_ext = Vec6::new(0.0, 0.0, -70.0, 0.0, 0.0, 0.0);
+    assert!(ctrl.step(&inp, &reference).diag.fault.is_none(), "70 N raw, 20 N tared: fine");
+    inp.t = 0.001;
+    inp.o_f_ext = Vec6::new(0.0, 0.0, -90.0, 0.0, 0.0, 0.0);
+    assert_eq!(ctrl.step(&inp, &reference).diag.fault, Some(Fault::RawForceLimit));
 }
