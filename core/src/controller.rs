@@ -371,17 +371,18 @@ impl<const S: usize> Controller<S> {
         // every INDENTATION_EVERY cycles for the indentation.
         self.cycle = self.cycle.wrapping_add(1);
         let uses_geometry = self.estimator.uses_geometry(&p.estimator, input.t, dt);
-        let potential = if p.law.mode == Mode::Proposed
+        let evaluate = p.law.mode == Mode::Proposed
             && !self.surface.is_empty()
-            && (uses_geometry || self.cycle.is_multiple_of(INDENTATION_EVERY))
-        {
+            && (uses_geometry || self.cycle.is_multiple_of(INDENTATION_EVERY));
+        let potential = if evaluate {
             let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
             self.surface.potential_contact(&o_c_p, &input.o_r_e, p.estimator.surface_k, p.probe.span)
         } else {
             None
         };
-        if let Some(pc) = potential {
-            self.indentation = Some(p.probe.radius - pc.distance);
+        if evaluate {
+            // A degenerate surface answer clears the indentation rather than leaving a stale one.
+            self.indentation = potential.map(|pc| p.probe.radius - pc.distance);
         }
         let theta_geo = if uses_geometry { potential.map(|pc| pc.theta) } else { None };
         let estimate = self.estimator.update(&p.estimator, input.t, dt, theta_geo, half_span);

@@ -344,3 +344,35 @@ fn a_tare_taken_under_load_cannot_blind_the_force_watchdog() {
     inp.o_f_ext = Vec6::new(0.0, 0.0, -90.0, 0.0, 0.0, 0.0);
     assert_eq!(ctrl.step(&inp, &reference).diag.fault, Some(Fault::RawForceLimit));
 }
+
+#[test]
+fn the_indentation_follows_the_surface_model_and_clears_when_it_cannot_be_estimated() {
+    // GIVEN a flat surface 3 mm above the lowest arc point (probe pointing down), THEN the
+    // indentation reads 3 mm; WHEN the arc centre lies on the plane (no potential contact
+    // point), THEN it is cleared, not left stale.
+    let p = P::paper();
+    let mut ctrl: Controller<64> = Controller::new(&p).unwrap();
+    let inp = input(0.0);
+    let low = inp.o_p_e + inp.o_r_e * contactus_core::geometry::arc_point_e(&p.probe, 0.0);
+    for i in 0..5 {
+        for j in 0..5 {
+            let (x, y) = ((i as f64 - 2.0) * 0.01, (j as f64 - 2.0) * 0.01);
+            ctrl.surface_mut().push([low.x + x, low.y + y, low.z + 0.003]).unwrap();
+        }
+    }
+    let reference = Reference::hold(low, inp.o_r_e);
+    let mut last = None;
+    for k in 0..20 {
+        last = ctrl.step(&input(k as f64 * 1e-3), &reference).diag.indentation;
+    }
+    assert!((last.unwrap() - 0.003).abs() < 1e-9, "{last:?}");
+    // THEN the arc centre moves onto the plane: no estimate, so the indentation is cleared.
+    let c = inp.o_p_e + inp.o_r_e * Vec3::from(p.probe.e_c_p);
+    let lift = low.z + 0.003 - c.z;
+    for k in 20..40 {
+        let mut moved = input(k as f64 * 1e-3);
+        moved.o_p_e.z += lift;
+        last = ctrl.step(&moved, &reference).diag.indentation;
+    }
+    assert_eq!(last, None);
+}
