@@ -345,17 +345,22 @@ impl Sim {
         let q = self.arm.q();
         let o_f_ext = self.sensor.sample(&q, &contact.wrench);
         self.plate.offer(t, contact.normal_force);
-        let input = RobotInput {
-            t,
-            q,
+        let input = self.robot_input(&kin, o_f_ext);
+        Sensed { t, input, frames, normal_force: contact.normal_force }
+    }
+
+    /// The robot input of the current state with the given wrench reading.
+    pub(crate) fn robot_input(&self, kin: &crate::arm::Kinematics, o_f_ext: Vec6) -> RobotInput {
+        RobotInput {
+            t: self.time(),
+            q: self.arm.q(),
             dq: self.arm.dq(),
             o_p_e: kin.o_p_e,
             o_r_e: kin.o_r_e,
             j_e: kin.j_e,
             o_f_ext,
             coriolis: self.arm.coriolis(),
-        };
-        Sensed { t, input, frames, normal_force: contact.normal_force }
+        }
     }
 
     /// The actuation half of a cycle (step 5): integrates one period under `tau`.

@@ -56,18 +56,9 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
 
     fn read_state(&mut self) -> Result<ArmState, ArmError> {
         // Reading the state does not advance time; the frames of this instant stay queued.
+        // No wrench sample: the sensor's noise stream stays as the motion will draw it.
         let kin = self.sim.arm().kinematics();
-        let q = self.sim.arm().q();
-        let input = contactus_core::RobotInput {
-            t: self.sim.time(),
-            q,
-            dq: self.sim.arm().dq(),
-            o_p_e: kin.o_p_e,
-            o_r_e: kin.o_r_e,
-            j_e: kin.j_e,
-            o_f_ext: contactus_core::types::Vec6::zeros(),
-            coriolis: self.sim.arm().coriolis(),
-        };
+        let input = self.sim.robot_input(&kin, contactus_core::types::Vec6::zeros());
         Ok(ArmState { input, success_rate: 1.0 })
     }
 
