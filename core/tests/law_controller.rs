@@ -263,8 +263,10 @@ fn baseline_mode_regulates_the_fixed_tip_point() {
     let mut ctrl: Controller<16> = Controller::new(&params).unwrap();
     let inp = input(0.0);
     let o = ctrl.step(&inp, &Reference::hold(Vec3::zeros(), inp.o_r_e));
-    let (tip, _) = contact_pose(&params.probe, &inp.o_p_e, &inp.o_r_e, 0.0);
-    assert_eq!(o.diag.o_p_c, tip);
+    // The tip written out from the probe geometry: p_E + R_E (c_p + r_p e3).
+    let tip =
+        inp.o_p_e + inp.o_r_e * (Vec3::from(params.probe.e_c_p) + Vec3::new(0.0, 0.0, params.probe.radius));
+    assert!((o.diag.o_p_c - tip).norm() < 1e-15, "{:?} vs {tip:?}", o.diag.o_p_c);
     assert_eq!(o.diag.theta, 0.0);
     assert_eq!(o.diag.tare_offset, Vec6::from(params.tare.initial));
 }
