@@ -130,6 +130,28 @@ impl FrameProcessor {
         self.indentation = delta.filter(|d| d.is_finite());
     }
 
+    /// The frame side of the hand-off to the loop, the same wherever the loop runs: takes the
+    /// loop's latest indentation hint ([`Diagnostics::indentation`], for the `Edges`
+    /// localizer), processes the frame acquired at `t` (loop clock, s) and, when a queue is
+    /// given, queues the measurement for [`Controller::step_draining`]. Returns the
+    /// measurement and whether it was queued (a full queue hands it back: the loop is not
+    /// draining).
+    ///
+    /// # Errors
+    /// As [`FrameProcessor::process`]; nothing is queued then.
+    pub fn hand_off<P: Pixel>(
+        &mut self,
+        frame: &FrameView<'_, P>,
+        t: f64,
+        indentation: Option<f64>,
+        queue: Option<&mut MeasurementProducer<'_>>,
+    ) -> Result<(Measurement, bool), Error> {
+        self.set_indentation(indentation);
+        let m = self.process(frame, t)?;
+        let queued = queue.is_some_and(|q| q.enqueue(m).is_ok());
+        Ok((m, queued))
+    }
+
     /// Current contact state of the stream.
     #[must_use]
     pub fn in_contact(&self) -> bool {
@@ -147,6 +169,9 @@ pub type MeasurementQueue = heapless::spsc::Queue<Measurement, MEASUREMENT_QUEUE
 
 /// Loop side of the hand-off.
 pub type MeasurementConsumer<'a> = heapless::spsc::Consumer<'a, Measurement>;
+
+/// Frame side of the hand-off.
+pub type MeasurementProducer<'a> = heapless::spsc::Producer<'a, Measurement>;
 
 /// Robot state for one cycle, all in the base frame O.
 #[derive(Clone, Copy, Debug, PartialEq)]

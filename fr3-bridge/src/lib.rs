@@ -15,42 +15,20 @@
 //!
 //! A callback that wants to stop must first bring its torques to zero within the torque-rate
 //! limit ([`StopRamp`] does that) and only then return [`Command::Finish`]; the arm never
-//! steps the torque itself. [`LoopDriver`] is such a callback body around the core's
-//! controller (stop ramp, fault handling), shared by every arm. Nothing an implementation does inside the cycle may allocate,
-//! lock, block or log; the callback is held to the same rule by the host.
+//! steps the torque itself. The callback body is the core's [`contactus_core::LoopBody`]
+//! (plan, controller, stop ramp, fault handling): the same function on every arm. Nothing an
+//! implementation does inside the cycle may allocate, lock, block or log; the callback is
+//! held to the same rule by the host.
 //!
 //! Frames and units follow `contactus-core`: O base, E the probe mount (also the FCI
 //! stiffness frame K), SI units. See [`fr3`] for how the FR3's state becomes a
 //! [`contactus_core::RobotInput`] (and why the pose comes from the model, not `O_T_EE`).
 #![forbid(unsafe_code)]
 
-pub mod cycle;
 pub mod fr3;
 
-pub use cycle::{CycleOut, LoopDriver};
+pub use contactus_core::cycle::{ArmState, Command, StopRamp};
 pub use fr3::{CollisionThresholds, Fr3, Fr3Config, Realtime, robot_input};
-
-use contactus_core::RobotInput;
-
-/// What the arm hands the callback every cycle.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ArmState {
-    /// The core's robot input (time, joints, E pose, zero Jacobian of E, wrench, Coriolis).
-    pub input: RobotInput,
-    /// Fraction of the last 100 commands that reached the robot in time (FCI
-    /// `control_command_success_rate`, 0..=1; a simulator without a network reports 1).
-    pub success_rate: f64,
-}
-
-/// What the callback asks the arm to do this cycle.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Command {
-    /// Send these joint torques (N m, without gravity: the FR3 adds gravity itself).
-    Torques([f64; 7]),
-    /// End the motion: the arm sends zero torques flagged as the last command and `run`
-    /// returns `Ok`. Ramp the torques to zero first ([`StopRamp`]).
-    Finish,
-}
 
 /// What a completed (or failed) torque loop did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -131,45 +109,4 @@ pub enum ArmError {
     /// Anything else reported by the robot library.
     #[error("{0}")]
     Other(String),
-}
-
-/// Brings a torque command to zero at a bounded rate: the contract a callback keeps when it
-/// is told to stop (Ctrl-C, end of task) before it returns [`Command::Finish`].
-///
-/// ```
-/// use contactus_fr3::StopRamp;
-/// let mut r = StopRamp::new([2.5, -0.4, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0);
-/// assert_eq!(r.next_torques()[0], 1.5);
-/// assert_eq!(r.next_torques()[0], 0.5);
-/// assert_eq!(r.next_torques(), [0.0; 7]);
-/// assert!(r.done());
-/// ```
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StopRamp {
-    tau: [f64; 7],
-    step: f64,
-}
-
-impl StopRamp {
-    /// Starts from `tau`, reducing every joint by at most `step` N m per cycle (a
-    /// non-positive or non-finite step is raised to 0.1 N m; non-finite torques start at 0).
-    #[must_use]
-    pub fn new(tau: [f64; 7], step: f64) -> Self {
-        let step = if step.is_finite() && step > 0.0 { step } else { 0.1 };
-        Self { tau: tau.map(|t| if t.is_finite() { t } else { 0.0 }), step }
-    }
-
-    /// The next command of the ramp.
-    pub fn next_torques(&mut self) -> [f64; 7] {
-        for t in &mut self.tau {
-            *t = if t.abs() <= self.step { 0.0 } else { *t - self.step * t.signum() };
-        }
-        self.tau
-    }
-
-    /// All torques are zero.
-    #[must_use]
-    pub fn done(&self) -> bool {
-        self.tau.iter().all(|t| *t == 0.0)
-    }
 }

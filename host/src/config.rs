@@ -78,31 +78,7 @@ fn err(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
     ConfigError { key: key.into(), message: message.into() }
 }
 
-/// Workspace and speed limits checked before any motion.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Limits {
-    /// Lower corner of the workspace box in O, m.
-    pub workspace_min: [f64; 3],
-    /// Upper corner of the workspace box in O, m.
-    pub workspace_max: [f64; 3],
-    /// Largest Cartesian speed a task may command, m/s.
-    pub max_speed: f64,
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Self { workspace_min: [0.15, -0.6, 0.02], workspace_max: [0.85, 0.6, 1.0], max_speed: 0.05 }
-    }
-}
-
-impl Limits {
-    /// True when `p` (O, m) lies inside the workspace box.
-    #[must_use]
-    pub fn contains(&self, p: &[f64; 3]) -> bool {
-        (0..3).all(|i| p[i] >= self.workspace_min[i] && p[i] <= self.workspace_max[i])
-    }
-}
+pub use contactus_core::plan::Limits;
 
 /// Probe mount in the flange frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]

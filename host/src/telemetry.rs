@@ -30,19 +30,31 @@ use serde::Serialize;
 /// Capacity of the cycle queue (holds `CYCLE_QUEUE - 1` records, ~4 s at 1 kHz undecimated).
 pub const CYCLE_QUEUE: usize = 4096;
 
-/// One logged cycle.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+/// One logged cycle: the loop body's record with the wall-clock time it was taken at.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CycleRecord {
-    /// Cycle index since the start of the motion.
-    pub cycle: u64,
-    /// FCI `control_command_success_rate` of this cycle.
-    pub success_rate: f64,
-    /// Wall-clock time, ns since the Unix epoch.
-    #[serde(skip)]
+    /// Wall-clock time, ns since the Unix epoch (the MCAP log time).
     pub wall_ns: u64,
-    /// The core's telemetry.
-    #[serde(flatten)]
-    pub tel: Telemetry,
+    /// What the loop body recorded.
+    pub rec: contactus_core::CycleRecord,
+}
+
+impl Serialize for CycleRecord {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        /// The JSON message: one flat object (the schema below).
+        #[derive(Serialize)]
+        struct Flat<'a> {
+            cycle: u64,
+            elapsed: f64,
+            success_rate: f64,
+            o_p_d: &'a [f64; 3],
+            #[serde(flatten)]
+            tel: &'a Telemetry,
+        }
+        let r = &self.rec;
+        Flat { cycle: r.cycle, elapsed: r.elapsed, success_rate: r.success_rate, o_p_d: &r.o_p_d, tel: &r.tel }
+            .serialize(s)
+    }
 }
 
 /// The real-time to writer hand-off.
@@ -117,6 +129,8 @@ impl Default for WallClock {
 
 const CYCLE_SCHEMA: &str = r#"{"type":"object","title":"contactus.Cycle","properties":{
 "cycle":{"type":"integer"},"success_rate":{"type":"number"},
+"elapsed":{"type":"number","description":"robot time since the first cycle, s"},
+"o_p_d":{"type":"array","items":{"type":"number"},"description":"desired contact point p_d, O, m"},
 "t":{"type":"number","description":"robot time, s"},
 "theta":{"type":"number","description":"theta_C, rad"},"theta_dot":{"type":"number","description":"rad/s"},
 "weight":{"type":"number","description":"image weight 0..1"},
@@ -373,8 +387,14 @@ mod tests {
         let (mut p, c) = q.split();
         let (tx, rx) = std::sync::mpsc::channel();
         for i in 0..100u64 {
-            p.enqueue(CycleRecord { cycle: i, success_rate: 1.0, wall_ns: 1 + i, tel: tel(i as f64 * 1e-3) })
-                .unwrap();
+            let rec = contactus_core::CycleRecord {
+                cycle: i,
+                elapsed: i as f64 * 1e-3,
+                success_rate: 1.0,
+                o_p_d: [0.5, 0.0, 0.3],
+                tel: tel(i as f64 * 1e-3),
+            };
+            p.enqueue(CycleRecord { wall_ns: 1 + i, rec }).unwrap();
         }
         let m = Measurement { t: 0.05, seq: 0, peak: 3000.0, contact: true, loc: None };
         tx.send(Note::Measurement(7, m)).unwrap();

@@ -3,8 +3,7 @@
 //! `cargo run --release -p contactus-sim --example realtime [seconds] [seed]`.
 use std::time::Instant;
 
-use contactus_core::Reference;
-use contactus_core::types::Vec3;
+use contactus_sim::closed_loop::{SimLoop, press_plan};
 use contactus_sim::phantom::{CALIBRATION_DEPTH, Phantom};
 use contactus_sim::sim::{Sim, SimConfig};
 
@@ -13,7 +12,7 @@ fn main() {
     let seconds: f64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(20.0);
     let seed: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
     let cfg = SimConfig::paper(seed);
-    let mut sim = Sim::new(cfg).expect("paper setup");
+    let sim = Sim::new(cfg).expect("paper setup");
 
     // Static phantom force with the lowest arc point 3 mm deep at theta = 0.
     let mut kin = sim.arm().kinematics();
@@ -21,22 +20,20 @@ fn main() {
     let phantom = Phantom::new(sim.config().phantom, sim.config().arm.mount);
     println!("phantom force at 3 mm, theta = 0: {:.3} N", phantom.sample(&kin).normal_force);
 
-    let low = sim.lowest_point();
-    let hover = Reference::hold(low, sim.orientation());
-    let press = Reference::hold(Vec3::new(low.x, low.y, sim.surface_z() - 0.003), sim.orientation());
+    let mut sl = SimLoop::new(cfg, |s| press_plan(s, 0.003, &[]), Some(1e9)).expect("paper setup");
     let n = (seconds / 0.001).round() as u64;
     let start = Instant::now();
     let mut last = None;
-    for k in 0..n {
-        last = Some(sim.step(if k < 1000 { &hover } else { &press }));
+    for _ in 0..n {
+        last = Some(sl.step(false));
     }
     let wall = start.elapsed().as_secs_f64();
     let r = last.expect("at least one step");
     println!(
         "simulated {seconds:.1} s in {wall:.3} s wall: real-time factor {:.1}x ({} frames processed, {} lost)",
         seconds / wall,
-        sim.frames_processed(),
-        sim.frames_lost()
+        sl.frames_processed(),
+        sl.sim().frames_lost()
     );
     println!("final: depth {:.3} mm, plate {:.2} N", (sim.surface_z() - r.o_p_low.z) * 1e3, r.plate.force);
 }

@@ -10,9 +10,11 @@
 //! - [`sensing`]: emulated FR3 `O_F_ext_hat_K` (bias, drift, noise, filter) and a 100 Hz force
 //!   plate.
 //! - [`bmode`]: 512 x 128 u8 B-mode frames from the per-line coupling, and their ~9 Hz stream.
-//! - [`sim`]: the closed loop — the core's controller against all of the above at 1 kHz.
-//! - [`torque_arm`]: the simulated arm as a `contactus_fr3::TorqueArm`, so the callback body
-//!   that runs on the FR3 runs unchanged against the simulator.
+//! - [`sim`]: the world — all of the above at 1 kHz, without a controller.
+//! - [`closed_loop`]: the world under the robot's own loop body (`contactus_core::LoopBody`),
+//!   one thread, deterministic: what the experiments, the demo and the fixtures run.
+//! - [`torque_arm`]: the simulated arm as a `contactus_fr3::TorqueArm`, so `contactus run
+//!   --robot sim` runs its whole host session (threads, hand-offs, log) against it.
 //!
 //! Frames and conventions follow `contactus-core` (O base, E end effector = probe mount,
 //! wrenches `[f; m]` in O with the moment about the origin of E, Jacobians 6x7 linear rows
@@ -22,6 +24,7 @@
 
 pub mod arm;
 pub mod bmode;
+pub mod closed_loop;
 pub mod phantom;
 pub mod sensing;
 pub mod sim;

@@ -1,7 +1,7 @@
-//! The simulator as a [`TorqueArm`]: the arm, phantom, sensing and frame stream of [`Sim`]
-//! without its built-in controller, driven by a 1 kHz torque callback exactly like the FR3 in
-//! `contactus-fr3`. The callback body that runs on the robot ([`contactus_fr3::LoopDriver`]
-//! around a `contactus_core::Controller`) runs unchanged here.
+//! The simulator as a [`TorqueArm`]: the arm, phantom, sensing and frame stream of [`Sim`],
+//! driven by a 1 kHz torque callback exactly like the FR3 in `contactus-fr3`. The callback
+//! body that runs on the robot (`contactus_core::LoopBody`) runs unchanged here; this is what
+//! `contactus run --robot sim` drives.
 //!
 //! Each cycle: the sensing half of [`Sim`] runs (phantom, frames, `O_F_ext_hat_K`, plate);
 //! the frames delivered this cycle go to the frame sink given at construction (the stand-in
@@ -11,6 +11,10 @@
 //!
 //! Contract checks a real FR3 also makes: a non-finite torque ends the motion with an error;
 //! so does a motion longer than the configured cycle budget (a callback that never finishes).
+//!
+//! Pacing: by default the cycles run as fast as the machine allows; [`SimTorqueArm::set_speed`]
+//! paces robot time at `speed` times wall-clock time (1 = real time), sleeping between cycles
+//! when ahead.
 
 use contactus_fr3::{ArmError, ArmState, Command, RunSummary, TorqueArm};
 
@@ -22,6 +26,7 @@ pub struct SimTorqueArm<F: FnMut(Frame)> {
     sim: Sim,
     on_frame: F,
     max_cycles: u64,
+    speed: Option<f64>,
 }
 
 impl<F: FnMut(Frame)> std::fmt::Debug for SimTorqueArm<F> {
@@ -38,7 +43,13 @@ impl<F: FnMut(Frame)> SimTorqueArm<F> {
     /// # Errors
     /// [`SimError`] if the arm or the core parameters are rejected.
     pub fn new(cfg: SimConfig, on_frame: F, max_cycles: u64) -> Result<Self, SimError> {
-        Ok(Self { sim: Sim::new(cfg)?, on_frame, max_cycles })
+        Ok(Self { sim: Sim::new(cfg)?, on_frame, max_cycles, speed: None })
+    }
+
+    /// Paces the motion at `speed` times real time (`None` or a non-positive or non-finite
+    /// value: as fast as possible).
+    pub fn set_speed(&mut self, speed: Option<f64>) {
+        self.speed = speed.filter(|s| s.is_finite() && *s > 0.0);
     }
 
     /// The simulation (surface height, lowest point, plate, surface points for the
@@ -66,6 +77,7 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
         let mut summary =
             RunSummary { min_success_rate: 1.0, last_success_rate: 1.0, ..RunSummary::default() };
         let t0 = self.sim.time();
+        let wall0 = std::time::Instant::now();
         loop {
             if summary.cycles >= self.max_cycles {
                 return Err(ArmError::Control(format!(
@@ -81,6 +93,13 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
             let command = cb(&state);
             summary.cycles += 1;
             summary.robot_time = sensed.t - t0;
+            if let Some(speed) = self.speed {
+                let due = wall0 + std::time::Duration::from_secs_f64(summary.robot_time / speed);
+                let now = std::time::Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
             match command {
                 Command::Torques(tau) => {
                     if !tau.iter().all(|v| v.is_finite()) {

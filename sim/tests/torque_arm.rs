@@ -1,73 +1,93 @@
-//! The simulator behind the `TorqueArm` trait runs the robot's callback body (LoopDriver +
-//! core controller) and gives exactly what the built-in closed loop gives.
+//! The simulator behind the `TorqueArm` trait, driven by a callback around the core's loop
+//! body with the frame side in the frame sink (the shape of `contactus run --robot sim`), gives
+//! exactly what the single-threaded `SimLoop` gives — for both localizers, so the `Edges`
+//! hint travels the same way on both paths.
 
-use contactus_core::controller::{MeasurementQueue, Reference};
+use std::cell::Cell;
+
+use contactus_core::config::Localizer;
+use contactus_core::controller::MeasurementQueue;
+use contactus_core::plan::{Phase, Protocol, Segment, SurfaceFrame};
 use contactus_core::types::Vec3;
-use contactus_core::{Controller, FrameView, Layout};
-use contactus_fr3::{ArmState, Command, LoopDriver, TorqueArm};
+use contactus_core::{FrameView, Layout, LoopBody, Plan};
+use contactus_fr3::{ArmState, Command, TorqueArm};
 use contactus_sim::bmode::ROWS;
+use contactus_sim::closed_loop::SimLoop;
 use contactus_sim::phantom::LINES;
-use contactus_sim::sim::{SURFACE_CAPACITY, Sim, SimConfig};
+use contactus_sim::sim::{Sim, SimConfig};
 use contactus_sim::torque_arm::SimTorqueArm;
 
-const HOVER: u64 = 1000;
-const CYCLES: u64 = 2500;
+const CYCLES: usize = 2500;
 
-fn references(sim: &Sim) -> (Reference, Reference) {
+/// Hover 1 s at the start, then press 3 mm deep and roll 10 deg: contact, tare and a moving
+/// contact point all happen within `CYCLES`.
+fn plan(sim: &Sim) -> Plan {
     let low = sim.lowest_point();
-    let r = sim.orientation();
-    (Reference::hold(low, r), Reference::hold(Vec3::new(low.x, low.y, sim.surface_z() - 0.003), r))
+    let gap = low.z - sim.surface_z();
+    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
+    let down = Vec3::new(0.0, 0.0, -0.003);
+    let segments = [
+        Segment::hold(Phase::Hover, 1.0, Vec3::new(0.0, 0.0, gap), 0.0),
+        Segment::hold(Phase::Settle, 0.8, down, 0.0),
+        Segment {
+            phase: Phase::Roll,
+            duration: 1.0,
+            p: [down, down],
+            roll: [0.0, 10f64.to_radians()],
+            shape: contactus_core::plan::Shape::Smooth,
+        },
+    ];
+    Plan::Protocol { protocol: Protocol::new("press-roll", &segments).unwrap(), frame }
 }
 
-#[test]
-fn the_robots_callback_body_against_the_sim_matches_the_built_in_loop_bit_for_bit() {
-    // GIVEN the same seed, WHEN the built-in loop and the TorqueArm path (frames through a
-    // frame processor and the lock-free hand-off, LoopDriver around a separate controller)
-    // run the same hover-then-press task, THEN every torque agrees to the bit.
-    let cfg = SimConfig::paper(11);
-    let mut reference_sim = Sim::new(cfg).unwrap();
-    let (hover, press) = references(&reference_sim);
-    let built_in: Vec<[f64; 7]> =
-        (0..CYCLES).map(|k| reference_sim.step(if k < HOVER { &hover } else { &press }).tau.into()).collect();
+fn both_paths(localizer: Localizer) {
+    let mut cfg = SimConfig::paper(11);
+    cfg.core.image.localizer = localizer;
+    let duration = Some((CYCLES - 1) as f64 * 1e-3);
+    let mut reference = SimLoop::new(cfg, plan, duration).unwrap();
+    let built_in: Vec<[f64; 7]> = (0..CYCLES).map(|_| reference.step(false).out.tau).collect();
 
     let mut queue = MeasurementQueue::new();
     let (mut producer, mut consumer) = queue.split();
-    let mut ctrl: Controller<SURFACE_CAPACITY> = Controller::new(&reference_sim.config().core).unwrap();
-    for p in reference_sim.surface_points() {
-        ctrl.surface_mut().push(*p).unwrap();
-    }
+    let sim = Sim::new(cfg).unwrap();
+    let ctrl = sim.controller().unwrap();
     let mut processor = ctrl.frame_processor();
+    let mut body = Box::new(LoopBody::new(ctrl, plan(&sim), duration, 10));
+    let indentation = Cell::new(None);
     let sink = |frame: contactus_sim::bmode::Frame| {
         let view = FrameView::new(&frame.pixels, ROWS, LINES, Layout::ScanLineMajor).unwrap();
-        if let Ok(m) = processor.process(&view, frame.t_acq) {
-            producer.enqueue(m).unwrap();
-        }
+        let _ = processor.hand_off(&view, frame.t_acq, indentation.get(), Some(&mut producer));
     };
-    let mut arm = SimTorqueArm::new(cfg, sink, 10 * CYCLES).unwrap();
-    let start = arm.read_state().unwrap();
-    assert_eq!(start.input.t, 0.0);
-    let mut driver = LoopDriver::new(&cfg.core, Some((CYCLES - 1) as f64 * 1e-3));
+    let mut arm = SimTorqueArm::new(cfg, sink, 10 * CYCLES as u64).unwrap();
+    assert_eq!(arm.read_state().unwrap().input.t, 0.0);
     let mut sent = Vec::new();
     let summary = arm
         .run(&mut |a: &ArmState| {
-            let k = sent.len() as u64;
-            let out =
-                driver.cycle(a, &mut ctrl, if k < HOVER { &hover } else { &press }, &mut consumer, false);
+            let out = body.cycle(a, &mut consumer, false);
+            indentation.set(out.output.diag.indentation);
             sent.push(out.tau);
             out.command
         })
         .unwrap();
-    assert!(summary.cycles >= CYCLES && summary.min_success_rate == 1.0);
-    let n = CYCLES as usize - 1;
-    let same = built_in[..n]
-        .iter()
-        .zip(&sent[..n])
-        .all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
-    assert!(same, "the two paths diverge");
+    assert!(summary.cycles >= CYCLES as u64 && summary.min_success_rate == 1.0);
+    let same = built_in.iter().zip(&sent).take(CYCLES).all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(same, "{localizer:?}: the two paths diverge");
     // The motion ended with the stop ramp: the last command sent was zero torque.
     assert_eq!(sent.last().copied(), Some([0.0; 7]));
-    // And it pressed: the plate reads near the calibrated 15 N.
-    assert!((arm.sim().plate().force - 15.0).abs() < 2.0, "{}", arm.sim().plate().force);
+    // It pressed: the plate still reads a contact force after the ramp down.
+    assert!(arm.sim().plate().force > 5.0, "{}", arm.sim().plate().force);
+    // The frame side had a hint to pass: the loop reported an indentation.
+    assert!(indentation.get().is_some(), "no indentation from the loop");
+}
+
+#[test]
+fn the_torque_arm_path_matches_the_single_threaded_loop_bit_for_bit_with_the_parabola() {
+    both_paths(Localizer::Parabola);
+}
+
+#[test]
+fn the_torque_arm_path_matches_the_single_threaded_loop_bit_for_bit_with_the_edges_hint() {
+    both_paths(Localizer::Edges);
 }
 
 #[test]
@@ -80,4 +100,19 @@ fn a_non_finite_command_or_a_motion_that_never_finishes_is_an_error() {
     assert!(err.to_string().contains("budget"), "{err}");
     let summary = arm.run(&mut |_| Command::Finish).unwrap();
     assert_eq!(summary.cycles, 1);
+}
+
+#[test]
+fn pacing_at_a_speed_keeps_robot_time_behind_wall_time() {
+    // 200 cycles (0.2 s of robot time) at 4x real time take at least 50 ms of wall time.
+    let mut arm = SimTorqueArm::new(SimConfig::paper(13), |_| {}, 1000).unwrap();
+    arm.set_speed(Some(4.0));
+    let t0 = std::time::Instant::now();
+    let mut k = 0;
+    arm.run(&mut |_| {
+        k += 1;
+        if k >= 200 { Command::Finish } else { Command::Torques([0.0; 7]) }
+    })
+    .unwrap();
+    assert!(t0.elapsed().as_secs_f64() >= 0.199 / 4.0, "{:?}", t0.elapsed());
 }

@@ -16,11 +16,12 @@ use contactus_core::types::Vec3;
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement};
 use contactus_sim::bmode::ROWS;
 use contactus_sim::phantom::{LINES, lowest_point_theta};
-use contactus_sim::sim::{SURFACE_CAPACITY, SURFACE_GRID, Sim};
+use contactus_sim::closed_loop::SimLoop;
+use contactus_sim::sim::SURFACE_CAPACITY;
 
 use crate::experiment::analysis::{LOCALIZERS, localizer_name};
-use crate::experiment::protocol::{HOVER_HEIGHT, INDENTATION, Phase, Protocol, Segment, Shape, SurfaceFrame};
-use crate::experiment::runner::{RunConfig, sim_config};
+use contactus_core::plan::{HOVER_HEIGHT, INDENTATION, Phase, Protocol, Segment, Shape};
+use crate::experiment::runner::{RunConfig, protocol_plan, sim_config, surface_frame};
 
 /// Long help of `contactus fixtures`.
 pub const LONG_ABOUT: &str = "Regenerates DIR/sim-rolling/ (default DIR: fixtures/) from the \
@@ -67,20 +68,15 @@ pub fn protocol() -> Protocol {
     let up = Vec3::new(0.0, 0.0, HOVER_HEIGHT);
     let down = Vec3::new(0.0, 0.0, -INDENTATION);
     let seg = |phase, duration, p: [Vec3; 2], shape| Segment { phase, duration, p, roll: [0.0; 2], shape };
-    Protocol {
-        name: "fixture-rolling".into(),
-        segments: vec![
-            seg(Phase::Hover, 1.0, [up, up], Shape::Linear),
-            seg(Phase::Descent, 0.5, [up, down], Shape::Smooth),
-            seg(Phase::Settle, 0.5, [down, down], Shape::Linear),
-            seg(
-                Phase::Roll,
-                2.6,
-                [down, down],
-                Shape::SineRoll { amplitude: 15f64.to_radians(), period: 2.2 },
-            ),
-        ],
-    }
+    let segments = [
+        seg(Phase::Hover, 1.0, [up, up], Shape::Linear),
+        seg(Phase::Descent, 0.5, [up, down], Shape::Smooth),
+        seg(Phase::Settle, 0.5, [down, down], Shape::Linear),
+        seg(Phase::Roll, 2.6, [down, down], Shape::SineRoll { amplitude: 15f64.to_radians(), period: 2.2 }),
+    ];
+    let p = Protocol::new("fixture-rolling", &segments);
+    // Four segments fit the protocol's capacity.
+    p.unwrap_or_else(|| Protocol::rolling("fixture-rolling", 2.6))
 }
 
 fn f(v: f64) -> String {
@@ -146,11 +142,11 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
     };
     let cfg = sim_config(&run);
     let params = cfg.core;
-    let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
-    sim.set_frame_tap(true);
-    let low = sim.lowest_point();
-    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
-    let roll_start = proto.intervals(Phase::Roll).first().map_or(0.0, |iv| iv.0);
+    let mut sl =
+        SimLoop::new(cfg, |sim| protocol_plan(&proto, sim), None).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    sl.set_frame_tap(true);
+    let frame = surface_frame(sl.sim());
+    let roll_start = proto.intervals(Phase::Roll).next().map_or(0.0, |iv| iv.0);
     let dt = cfg.arm.dt;
     let n = (proto.duration() / dt).round() as usize;
     // Per cycle: the robot input, the reference and the frames delivered.
@@ -158,11 +154,10 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
     let mut frames = Vec::new();
     let mut window_start = None;
     for k in 0..n {
-        let t = k as f64 * dt;
-        let reference = frame.reference(&proto.setpoint(t));
-        let rec = sim.step(&reference);
+        let rec = sl.step(false);
+        let reference = rec.out.reference;
         let mut delivered = Vec::new();
-        for fr in sim.take_frames() {
+        for fr in sl.take_frames() {
             if fr.t_acq >= roll_start && frames.len() < FRAMES {
                 delivered.push(frames.len());
                 frames.push(fr);
@@ -207,9 +202,9 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
             "{i},frames/{name},{},{},{},{},{},{},{}",
             f(fr.t_acq),
             f(fr.t_deliver),
-            f(acq.o_p_e.x),
-            f(acq.o_p_e.y),
-            f(acq.o_p_e.z),
+            f(acq.input.o_p_e.x),
+            f(acq.input.o_p_e.y),
+            f(acq.input.o_p_e.z),
             f(frame.roll_of(&acq.input.o_r_e)),
             f(lowest_point_theta(&acq.input.o_r_e))
         );
@@ -229,14 +224,9 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
     let start = window_start.context("step window start")?;
     let mut ctl = Controller::<SURFACE_CAPACITY>::new(&params).map_err(|e| anyhow::anyhow!("core: {e:?}"))?;
     let mut surface = String::from("x_m,y_m,z_m\n");
-    let (g, h) = SURFACE_GRID;
-    let half = (g as f64 - 1.0) / 2.0;
-    for i in 0..g {
-        for j in 0..g {
-            let p = [low.x + (i as f64 - half) * h, low.y + (j as f64 - half) * h, sim.surface_z()];
-            let _ = ctl.surface_mut().push(p);
-            let _ = writeln!(surface, "{}", join(p));
-        }
+    for p in sl.sim().surface_points() {
+        let _ = ctl.surface_mut().push(*p);
+        let _ = writeln!(surface, "{}", join(*p));
     }
     write(dir, "surface.csv", surface.as_bytes(), &mut files)?;
     let mut steps = String::from("k,frames");

@@ -1,5 +1,5 @@
-//! `contactus run`: the contact-aware controller on a real FR3 (or franka-sim) with a live
-//! probe stream, logging to MCAP.
+//! `contactus run`: the contact-aware controller on a real FR3 (or franka-sim, or the built-in
+//! simulator with `--robot sim`) with a live probe stream, logging to MCAP.
 //!
 //! Threads (all scoped; the torque loop runs on the calling thread, which franka-rs raises to
 //! realtime priority when `--realtime enforce`):
@@ -8,7 +8,7 @@
 //! probe thread   OpenIGTLink client or file replay -> FrameProcessor -> Measurement
 //!                  --(core MeasurementQueue, lock-free spsc)--> torque loop
 //!                  --(mpsc)--> log writer (measurements, stream events)
-//! torque loop    ArmState -> Controller::step_draining -> torques (1 kHz callback);
+//! torque loop    ArmState -> contactus_core::LoopBody::cycle -> Command (1 kHz callback);
 //!                  CycleRecord --(lock-free spsc)--> log writer; status atomics
 //! log writer     MCAP file (see telemetry.rs); finishes the file on every exit path
 //! status thread  reads the atomics twice a second and prints one line to stderr
@@ -19,10 +19,15 @@
 //! queue drops the record and counts it).
 //!
 //! Ending the motion: Ctrl-C, the end of `--duration`, or a latched core fault. On Ctrl-C or
-//! at the end of the duration the callback ramps the last command to zero at
-//! `safety.dtau_max` per cycle ([`contactus_fr3::StopRamp`]) and then finishes the motion; a
-//! core fault ramps inside the core's safety layer and then finishes, and the run reports
+//! at the end of the duration the loop body ramps the last command to zero at
+//! `safety.dtau_max` per cycle (`contactus_core::cycle::StopRamp`) and then finishes the motion;
+//! a core fault ramps inside the core's safety layer and then finishes, and the run reports
 //! the fault. Robot errors (reflexes, lost communication) end the run with their FCI names.
+//!
+//! `--robot sim[:SEED]`: the built-in simulator (`contactus-sim`) behind the same `TorqueArm`
+//! trait, paced at `--speed` times real time. Its B-mode frames reach the probe thread over a
+//! channel, stamped with their acquisition time on the simulator's clock (the robot clock),
+//! unless `--probe` names another source.
 //!
 //! Frame times: by default a frame is stamped with its arrival time, mapped onto the robot
 //! clock through the offset the loop publishes every cycle (robot time does not run at wall
@@ -41,20 +46,23 @@ use clap::{Args, ValueEnum};
 use contactus_core::config::Mode;
 use contactus_core::controller::{MeasurementQueue, RobotInput};
 use contactus_core::geometry::contact_pose;
+use contactus_core::plan::{self, PLAN_CHECK_HORIZON, Plan, Protocol, SurfaceFrame};
 use contactus_core::types::Vec3;
-use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement, Reference, Telemetry};
-use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, LoopDriver, Realtime, RunSummary, TorqueArm};
+use contactus_core::{Controller, FrameProcessor, FrameView, Layout, LoopBody, Measurement, Reference};
+use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, TorqueArm};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
+use contactus_sim::sim::SimConfig;
+use contactus_sim::torque_arm::SimTorqueArm;
 
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
-use crate::experiment::protocol::{self, Protocol, SurfaceFrame};
 use crate::image_io;
-use crate::telemetry::{
-    CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer,
-};
+use crate::telemetry::{CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer};
 
 /// Long help of `contactus run`.
 pub const LONG_ABOUT: &str = "Run the contact-aware controller on a Franka Research 3 (or franka-sim).\n\n\
+`--robot sim[:SEED]` runs the whole session against the built-in simulator (its own B-mode \
+stream unless `--probe` is given), paced at `--speed` times real time: rehearse a lab session \
+with it before the FR3.\n\n\
 The robot keeps the pose it has at start (`--task hold`, the default), regulating the probe's \
 contact point from the B-mode stream; `--task approach|localize|static|scan` runs the paper's \
 experiment protocols (the code `contactus experiment` runs in simulation) in a surface frame: \
@@ -106,12 +114,17 @@ pub enum ModeArg {
 /// `contactus run` arguments.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Robot address (FCI), e.g. 172.16.0.2, or 127.0.0.1 for franka-sim.
-    #[arg(long, value_name = "HOST", required_unless_present = "print_config")]
-    pub robot: Option<String>,
-    /// Probe frames: igtl://HOST[:PORT] or replay:DIR.
-    #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe, required_unless_present = "print_config")]
+    /// Robot: an FCI address (e.g. 172.16.0.2, or 127.0.0.1:PORT for franka-sim), or
+    /// `sim[:SEED]` for the built-in simulator.
+    #[arg(long, value_name = "HOST|sim[:SEED]", value_parser = parse_robot, required_unless_present = "print_config")]
+    pub robot: Option<RobotSpec>,
+    /// Probe frames: igtl://HOST[:PORT] or replay:DIR (with `--robot sim`: default the
+    /// simulator's own B-mode stream).
+    #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe)]
     pub probe: Option<ProbeSpec>,
+    /// With `--robot sim`: robot time per wall-clock time (1 = real time), or `max`.
+    #[arg(long, value_name = "X|max", value_parser = parse_speed, default_value = "1")]
+    pub speed: Speed,
     /// Configuration file (TOML).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -136,6 +149,55 @@ pub struct RunArgs {
     /// Frame rate of `--probe replay:DIR`, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 9.0)]
     pub replay_hz: f64,
+}
+
+/// Which robot.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RobotSpec {
+    /// A Franka Research 3 (or franka-sim) at this FCI address.
+    Fr3(String),
+    /// The built-in simulator with this seed.
+    Sim(u64),
+}
+
+impl std::fmt::Display for RobotSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RobotSpec::Fr3(a) => f.write_str(a),
+            RobotSpec::Sim(seed) => write!(f, "sim:{seed}"),
+        }
+    }
+}
+
+fn parse_robot(s: &str) -> Result<RobotSpec, String> {
+    match s.strip_prefix("sim") {
+        Some("") => Ok(RobotSpec::Sim(1)),
+        Some(rest) if rest.starts_with(':') => rest[1..]
+            .parse::<u64>()
+            .map(RobotSpec::Sim)
+            .map_err(|_| format!("`{s}`: expected sim or sim:SEED with an unsigned integer seed")),
+        _ if s.is_empty() => Err("empty robot address".into()),
+        _ => Ok(RobotSpec::Fr3(s.to_string())),
+    }
+}
+
+/// `--speed`: pacing of the simulator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Speed {
+    /// Robot seconds per wall-clock second.
+    Times(f64),
+    /// As fast as the machine allows.
+    Max,
+}
+
+fn parse_speed(s: &str) -> Result<Speed, String> {
+    if s.eq_ignore_ascii_case("max") {
+        return Ok(Speed::Max);
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 1000.0 => Ok(Speed::Times(v)),
+        _ => Err(format!("`{s}`: expected a speed in (0, 1000] or `max`")),
+    }
 }
 
 /// Where frames come from.
@@ -218,11 +280,11 @@ impl Drop for EndOfRun<'_> {
     }
 }
 
-/// Robot and probe of a run.
+/// Robot and probe of a run (`probe: None`: the simulator's own stream).
 #[derive(Clone, Copy)]
 struct Target<'a> {
-    robot: &'a String,
-    probe: &'a ProbeSpec,
+    robot: &'a RobotSpec,
+    probe: Option<&'a ProbeSpec>,
 }
 
 /// The lock-free hand-offs of a run.
@@ -260,9 +322,13 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         print!("{}", config::defaults_toml());
         return Ok(());
     }
-    let (Some(robot), Some(probe)) = (&args.robot, &args.probe) else {
-        return Err(RunError::Usage("--robot and --probe are required".into()));
+    let Some(robot) = &args.robot else {
+        return Err(RunError::Usage("--robot is required".into()));
     };
+    let probe = args.probe.as_ref();
+    if probe.is_none() && !matches!(robot, RobotSpec::Sim(_)) {
+        return Err(RunError::Usage("--probe is required with a real robot (igtl://HOST:PORT or replay:DIR)".into()));
+    }
     // Everything that can be checked without the robot, before anything else.
     let mut cfg =
         config::load(args.config.as_deref()).map_err(|e| RunError::Usage(format!("config: {e}")))?;
@@ -278,8 +344,8 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         return Err(RunError::Usage("--replay-hz must be in (0, 1000]".into()));
     }
     let replay = match probe {
-        ProbeSpec::Replay(dir) => Some(load_replay(dir).map_err(RunError::Usage)?),
-        ProbeSpec::Igtl { .. } => None,
+        Some(ProbeSpec::Replay(dir)) => Some(load_replay(dir).map_err(RunError::Usage)?),
+        _ => None,
     };
 
     let log_path = args.log.clone().unwrap_or_else(|| {
@@ -366,39 +432,75 @@ fn session<'s, 'e>(
         ctrl.surface_mut().push(*p).map_err(|_| RunError::Usage("surface: too many points".into()))?;
     }
 
+    // The arm. The simulator's frames go to the probe thread when it is the probe.
+    let (frame_tx, frame_rx) = std::sync::mpsc::channel::<contactus_sim::bmode::Frame>();
+    let mut sim_surface = None;
+    let mut arm: Box<dyn TorqueArm + 'e> = match target.robot {
+        RobotSpec::Fr3(_) => Box::new(NotConnected),
+        RobotSpec::Sim(seed) => {
+            let mut sc = SimConfig::paper(*seed);
+            sc.core = params;
+            let own_stream = target.probe.is_none();
+            let sink = move |f: contactus_sim::bmode::Frame| {
+                if own_stream {
+                    let _ = frame_tx.send(f);
+                }
+            };
+            let budget = args.duration.map_or(u64::MAX, |d| (d * 2000.0) as u64 + 600_000);
+            let mut sim = SimTorqueArm::new(sc, sink, budget).map_err(|e| RunError::Usage(format!("simulator: {e}")))?;
+            sim.set_speed(match args.speed {
+                Speed::Times(x) => Some(x),
+                Speed::Max => None,
+            });
+            if cfg.surface.is_empty() {
+                // The simulated phantom is the registered surface unless the configuration has one.
+                for p in sim.sim().surface_points() {
+                    ctrl.surface_mut().push(*p).map_err(|_| RunError::Usage("surface: too many points".into()))?;
+                }
+            }
+            let low = sim.sim().lowest_point();
+            sim_surface = Some(Vec3::new(low.x, low.y, sim.sim().surface_z()));
+            Box::new(sim)
+        }
+    };
+
     // Probe and status threads start now, before `Fr3::connect`: the stream is connected by the
     // time the motion starts, and they do not inherit the realtime priority franka-rs gives
     // the connecting thread (the log writer was started before too).
     let Queues { mut cycle_tx, m_tx, mut m_rx } = queues;
     let processor = ctrl.frame_processor();
-    let probe = target.probe.clone();
+    let probe = target.probe.cloned();
     let (replay_hz, stamps) = (args.replay_hz, cfg.stream.timestamps);
     let probe_thread = s.spawn(move || {
-        let src = match replay {
-            Some(r) => Source::Replay(r, replay_hz),
-            None => Source::Igtl(probe),
+        let src = match (replay, probe) {
+            (Some(r), _) => Source::Replay(r, replay_hz),
+            (None, Some(p)) => Source::Igtl(p),
+            (None, None) => Source::Sim(frame_rx),
         };
         probe_loop(src, stamps, processor, m_tx, wall, status, notes);
     });
     let status_thread = s.spawn(move || status_loop(status));
 
     let outcome = (|| {
-        event("info", format!("connecting to {}", target.robot));
-        let fr3 = Fr3Config {
-            address: target.robot.clone(),
-            realtime: if args.realtime == RealtimeArg::Ignore { Realtime::Ignore } else { Realtime::Enforce },
-            f_t_ee: cfg.mount.f_t_ee(),
-            collision: cfg.robot.collision(),
-            auto_recover: cfg.robot.auto_recover,
-            limit_rate: cfg.robot.limit_rate,
-            cutoff_hz: cfg.robot.cutoff_hz,
-        };
-        let mut arm = Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?;
+        if let RobotSpec::Fr3(address) = target.robot {
+            event("info", format!("connecting to {address}"));
+            let fr3 = Fr3Config {
+                address: address.clone(),
+                realtime: if args.realtime == RealtimeArg::Ignore { Realtime::Ignore } else { Realtime::Enforce },
+                f_t_ee: cfg.mount.f_t_ee(),
+                collision: cfg.robot.collision(),
+                auto_recover: cfg.robot.auto_recover,
+                limit_rate: cfg.robot.limit_rate,
+                cutoff_hz: cfg.robot.cutoff_hz,
+            };
+            arm = Box::new(Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?);
+        }
         let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
-        let (plan, duration) = make_plan(args.task, args.duration, &params, cfg, &start.input);
+        let plan = make_plan(args.task, &params, cfg, &start.input, sim_surface);
+        let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
-        check_plan(cfg, &start.input, plan.as_ref(), horizon).map_err(RunError::Failed)?;
-        let reference = plan.at(0.0);
+        check_plan(cfg, &start.input, &plan, horizon).map_err(RunError::Failed)?;
+        let (reference, _) = plan.at(0.0);
         event(
             "info",
             format!(
@@ -416,18 +518,22 @@ fn session<'s, 'e>(
             return Err(RunError::Failed("interrupted before the motion started".into()));
         }
         let t0 = Instant::now();
-        let mut lp = LoopState::new(&params, cfg.telemetry.decimation, duration);
-        let r = arm.run(&mut |a: &ArmState| {
-            lp.cycle(a, &mut ctrl, plan.as_ref(), &mut m_rx, &mut cycle_tx, status, wall, shared)
-        });
+        let mut lp = HostLoop {
+            body: Box::new(LoopBody::new(ctrl, plan, duration, cfg.telemetry.decimation)),
+            status,
+            wall,
+            shared,
+        };
+        let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx));
         let wall_s = t0.elapsed().as_secs_f64();
-        Ok((r, lp, wall_s))
+        Ok((r, lp.body.fault(), wall_s))
     })();
 
     status.over.store(true, Ordering::SeqCst);
+    drop(arm);
     let _ = probe_thread.join();
     let _ = status_thread.join();
-    let (r, lp, wall_s) = outcome?;
+    let (r, fault, wall_s) = outcome?;
     let counts = format!(
         "frames {}, rejected {}, lost {}",
         status.frames.load(Ordering::Relaxed),
@@ -437,7 +543,7 @@ fn session<'s, 'e>(
     match r {
         Ok(sum) => {
             let line = summary_line(&sum, wall_s, &counts);
-            if let Some(f) = lp.driver.fault() {
+            if let Some(f) = fault {
                 Err(RunError::Failed(format!("core safety fault {f:?}; torques ramped to zero; {line}")))
             } else {
                 Ok(line)
@@ -450,6 +556,21 @@ fn session<'s, 'e>(
     }
 }
 
+/// The arm slot before `Fr3::connect`: every call fails.
+struct NotConnected;
+
+impl TorqueArm for NotConnected {
+    fn name(&self) -> String {
+        "not connected".into()
+    }
+    fn read_state(&mut self) -> Result<ArmState, contactus_fr3::ArmError> {
+        Err(contactus_fr3::ArmError::NotReady("not connected".into()))
+    }
+    fn run(&mut self, _: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, contactus_fr3::ArmError> {
+        Err(contactus_fr3::ArmError::NotReady("not connected".into()))
+    }
+}
+
 fn summary_line(sum: &RunSummary, wall_s: f64, counts: &str) -> String {
     let rate = if wall_s > 0.0 { sum.cycles as f64 / wall_s } else { 0.0 };
     format!(
@@ -459,164 +580,72 @@ fn summary_line(sum: &RunSummary, wall_s: f64, counts: &str) -> String {
     )
 }
 
-/// A task as the loop sees it: the reference at each robot time since the start of the
-/// motion (s). It runs in the 1 kHz callback: no allocation, no lock, bounded work. The
-/// simulator's experiment protocols can run on the robot as plans relative to a configured
-/// surface frame.
-trait Plan {
-    /// The reference `elapsed` s after the first cycle.
-    fn at(&self, elapsed: f64) -> Reference;
-}
-
-/// The hold task: the contact point of the start pose at `theta_C = 0` and the start
-/// orientation, zero twist.
-struct HoldPlan(Reference);
-
-impl HoldPlan {
-    fn new(p: &contactus_core::Params, start: &RobotInput) -> Self {
-        let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
-        Self(Reference::hold(o_p_c, start.o_r_e))
-    }
-}
-
-impl Plan for HoldPlan {
-    fn at(&self, _elapsed: f64) -> Reference {
-        self.0
-    }
-}
-
-/// An experiment protocol (`host/src/experiment/protocol.rs`, the code the simulator runs)
-/// in a surface frame: evaluating it walks a fixed list of segments, no allocation.
-struct ProtocolPlan {
-    protocol: Protocol,
-    frame: SurfaceFrame,
-}
-
-impl Plan for ProtocolPlan {
-    fn at(&self, elapsed: f64) -> Reference {
-        self.frame.reference(&self.protocol.setpoint(elapsed))
-    }
-}
-
-/// The plan of a task and the motion's duration (the protocol's own unless `--duration`).
-/// The surface frame is `task.surface_origin`, or (unset) the surface 5 mm (the protocols'
-/// hover height) below the probe's arc point at `theta_C = 0`, aligned with the start pose.
+/// The plan of a task. The surface frame is `task.surface_origin`; unset, the simulator's
+/// phantom surface under the start's lowest point (`--robot sim`), or the surface 5 mm (the
+/// protocols' hover height) below the probe's arc point at `theta_C = 0` on a robot; aligned
+/// with the start pose.
 fn make_plan(
     task: Task,
-    duration: Option<f64>,
     p: &contactus_core::Params,
     cfg: &RunConfig,
     start: &RobotInput,
-) -> (Box<dyn Plan>, Option<f64>) {
+    sim_surface: Option<Vec3>,
+) -> Plan {
+    let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
     let protocol = match task {
-        Task::Hold => return (Box::new(HoldPlan::new(p, start)), duration),
+        Task::Hold => return Plan::Hold(Reference::hold(o_p_c, start.o_r_e)),
         Task::Approach => Protocol::rolling("approach", 0.0),
-        Task::Localize => Protocol::rolling("localize", protocol::ROLL_DURATION),
-        Task::Static => Protocol::rolling("static", protocol::ROLL_DURATION),
-        Task::Scan => Protocol::scan("scan-y", Vec3::y(), protocol::SWEEP_LENGTH / protocol::SWEEP_SPEED),
+        Task::Localize => Protocol::rolling("localize", plan::ROLL_DURATION),
+        Task::Static => Protocol::rolling("static", plan::ROLL_DURATION),
+        Task::Scan => Protocol::scan("scan-y", Vec3::y(), plan::SWEEP_LENGTH / plan::SWEEP_SPEED),
     };
-    let origin = cfg.task.surface_origin.map_or_else(
-        || {
-            let (c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
-            c - Vec3::z() * protocol::HOVER_HEIGHT
-        },
-        Vec3::from,
-    );
-    let frame = SurfaceFrame::aligned(origin, start.o_r_e);
-    let d = duration.unwrap_or_else(|| protocol.duration());
-    (Box::new(ProtocolPlan { protocol, frame }), Some(d))
+    let origin = cfg
+        .task
+        .surface_origin
+        .map(Vec3::from)
+        .or(sim_surface)
+        .unwrap_or_else(|| o_p_c - Vec3::z() * plan::HOVER_HEIGHT);
+    Plan::Protocol { protocol, frame: SurfaceFrame::aligned(origin, start.o_r_e) }
 }
 
-/// Longest stretch of a plan checked before the motion when the run has no duration, s.
-const PLAN_CHECK_HORIZON: f64 = 3600.0;
-
-/// Workspace and speed limits, before any motion: the start pose of E and every target of
-/// the plan (sampled every 1 ms over `horizon` s) inside the box, every target speed (the
-/// commanded `v_d` and the finite difference of `p_d`) within `limits.max_speed`.
-fn check_plan(cfg: &RunConfig, start: &RobotInput, plan: &dyn Plan, horizon: f64) -> Result<(), String> {
+/// The core's limit check before motion ([`contactus_core::plan::check_plan`]), with the box
+/// and the speed limit in the message.
+fn check_plan(cfg: &RunConfig, start: &RobotInput, plan: &Plan, horizon: f64) -> Result<(), String> {
     let l = &cfg.limits;
-    let e: [f64; 3] = start.o_p_e.into();
-    let fmt = |p: &[f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]);
-    let bx = format!("{} .. {}", fmt(&l.workspace_min), fmt(&l.workspace_max));
-    if !l.contains(&e) {
-        return Err(format!("limits: the start pose of E {} is outside the workspace box {bx} m", fmt(&e)));
-    }
-    let dt = 1e-3;
-    let steps = (horizon.clamp(0.0, PLAN_CHECK_HORIZON) / dt).ceil() as u64;
-    let mut prev: Option<[f64; 3]> = None;
-    for k in 0..=steps {
-        let t = k as f64 * dt;
-        let r = plan.at(t);
-        let d: [f64; 3] = r.o_p_d.into();
-        if !d.iter().all(|x| x.is_finite()) || !l.contains(&d) {
-            return Err(format!(
-                "limits: the task target {} at t = {t:.3} s is outside the workspace box {bx} m",
-                fmt(&d)
-            ));
+    plan::check_plan(l, start, plan, horizon).map_err(|e| {
+        let fmt = |p: &[f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]);
+        match e {
+            plan::PlanError::TooFast { .. } => format!("limits: {e} ({} m/s)", l.max_speed),
+            _ => format!("limits: {e} {} .. {} m", fmt(&l.workspace_min), fmt(&l.workspace_max)),
         }
-        let v_cmd = r.o_twist_d.fixed_rows::<3>(0).norm();
-        let v_fd = prev.map_or(0.0, |p| {
-            ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2) + (d[2] - p[2]).powi(2)).sqrt() / dt
-        });
-        let v = v_cmd.max(v_fd);
-        if v > l.max_speed * (1.0 + 1e-9) {
-            return Err(format!(
-                "limits: the task speed {v:.4} m/s at t = {t:.3} s exceeds limits.max_speed {} m/s",
-                l.max_speed
-            ));
-        }
-        prev = Some(d);
-    }
-    Ok(())
+    })
 }
 
-/// The per-cycle state of the torque loop: the bridge's [`LoopDriver`] (stop ramp, fault
-/// handling) plus telemetry decimation. Everything here is fixed-size.
-struct LoopState {
-    driver: LoopDriver,
-    decimation: u64,
-    t_start: f64,
+/// The host's torque callback: the core's loop body plus what only the host has (clocks,
+/// status atomics, the log queue). No allocation, no lock, no I/O.
+struct HostLoop<'a> {
+    body: Box<LoopBody<SURFACE_CAPACITY>>,
+    status: &'a Status,
+    wall: &'a WallClock,
+    shared: &'a WriterShared,
 }
 
-impl LoopState {
-    fn new(p: &contactus_core::Params, decimation: u32, duration: Option<f64>) -> Self {
-        Self {
-            driver: LoopDriver::new(p, duration),
-            decimation: u64::from(decimation.max(1)),
-            t_start: f64::NAN,
-        }
-    }
-
-    /// One 1 kHz cycle. No allocation, no lock, no I/O.
-    #[allow(clippy::too_many_arguments)]
+impl HostLoop<'_> {
+    /// One 1 kHz cycle.
     fn cycle(
         &mut self,
         a: &ArmState,
-        ctrl: &mut Controller<SURFACE_CAPACITY>,
-        plan: &dyn Plan,
         m_rx: &mut heapless::spsc::Consumer<'_, Measurement>,
         cycle_tx: &mut heapless::spsc::Producer<'_, CycleRecord>,
-        status: &Status,
-        wall: &WallClock,
-        shared: &WriterShared,
     ) -> Command {
         let now = Instant::now();
-        store_f64(&status.clock_offset, a.input.t - wall.secs(now));
-        if self.t_start.is_nan() && a.input.t.is_finite() {
-            self.t_start = a.input.t;
-        }
-        let elapsed = if self.t_start.is_nan() { 0.0 } else { a.input.t - self.t_start };
-        let reference = plan.at(elapsed);
-        let c = self.driver.cycle(a, ctrl, &reference, m_rx, STOP.load(Ordering::Relaxed));
-        let finish = c.command == Command::Finish;
-        if c.cycle.is_multiple_of(self.decimation) || finish {
-            let mut tel = Telemetry::from(&c.output);
-            tel.tau = c.tau;
-            let rec =
-                CycleRecord { cycle: c.cycle, success_rate: a.success_rate, wall_ns: wall.at_ns(now), tel };
-            if cycle_tx.enqueue(rec).is_err() {
-                shared.dropped.fetch_add(1, Ordering::Relaxed);
-            }
+        let status = self.status;
+        store_f64(&status.clock_offset, a.input.t - self.wall.secs(now));
+        let c = self.body.cycle(a, m_rx, STOP.load(Ordering::Relaxed));
+        if let Some(rec) = c.record
+            && cycle_tx.enqueue(CycleRecord { wall_ns: self.wall.at_ns(now), rec }).is_err()
+        {
+            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
         }
         let d = &c.output.diag;
         status.cycles.store(c.cycle, Ordering::Relaxed);
@@ -629,6 +658,7 @@ impl LoopState {
         c.command
     }
 }
+
 
 fn status_loop(status: &Status) {
     let tty = std::io::stderr().is_terminal();
@@ -705,6 +735,8 @@ fn load_replay(dir: &Path) -> Result<Replay, String> {
 enum Source {
     Igtl(ProbeSpec),
     Replay(Replay, f64),
+    /// The simulator's own stream: frames stamped with their acquisition time (robot clock).
+    Sim(std::sync::mpsc::Receiver<contactus_sim::bmode::Frame>),
 }
 
 /// The probe thread: frames -> measurements, until the run is over.
@@ -717,25 +749,26 @@ fn probe_loop(
     status: &Status,
     notes: &Sender<Note>,
 ) {
-    let mut hand_off = |processor: &mut FrameProcessor, frame: FrameData<'_>, at: Instant| {
-        let t_mono = wall.secs(at);
+    // `t_robot`: the acquisition time on the robot clock when the source knows it (the
+    // simulator); otherwise the arrival instant is mapped onto the robot clock.
+    let mut hand_off = |processor: &mut FrameProcessor, frame: FrameData<'_>, at: Instant, t_robot: Option<f64>| {
         let offset = load_f64(&status.clock_offset);
-        let t = t_mono + if offset.is_nan() { 0.0 } else { offset };
-        processor.set_indentation(Some(load_f64(&status.indentation)).filter(|d| d.is_finite()));
-        let r =
-            match frame.pixels {
-                PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                    .and_then(|v| processor.process(&v, t)),
-                PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                    .and_then(|v| processor.process(&v, t)),
-                PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                    .and_then(|v| processor.process(&v, t)),
-            };
+        let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
+        let hint = Some(load_f64(&status.indentation)).filter(|d| d.is_finite());
+        // Before the loop runs there is no robot clock to put the frame on: process, do not queue.
+        let queue = if offset.is_nan() { None } else { Some(&mut tx) };
+        let r = match frame.pixels {
+            PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+            PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+            PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+        };
         status.frames.fetch_add(1, Ordering::Relaxed);
         match r {
-            Ok(m) => {
-                // Before the loop runs there is no robot clock to put the frame on.
-                if !offset.is_nan() && tx.enqueue(m).is_err() {
+            Ok((m, queued)) => {
+                if !queued && !offset.is_nan() {
                     status.handoff_full.fetch_add(1, Ordering::Relaxed);
                 }
                 let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
@@ -751,6 +784,16 @@ fn probe_loop(
         }
     };
     match src {
+        Source::Sim(rx) => {
+            while !status.over.load(Ordering::Relaxed) {
+                if let Ok(f) = rx.recv_timeout(Duration::from_millis(20)) {
+                    let rows = contactus_sim::bmode::ROWS;
+                    let cols = contactus_sim::phantom::LINES;
+                    let frame = FrameData { pixels: PixelsRef::U8(&f.pixels), rows, cols, layout: Layout::ScanLineMajor };
+                    hand_off(&mut processor, frame, Instant::now(), Some(f.t_acq));
+                }
+            }
+        }
         Source::Replay(r, hz) => {
             let period = Duration::from_secs_f64(1.0 / hz);
             let mut next = Instant::now();
@@ -774,6 +817,7 @@ fn probe_loop(
                                 &mut processor,
                                 FrameData { pixels, rows: f.rows, cols: f.cols, layout: f.layout },
                                 Instant::now(),
+                                None,
                             );
                         }
                         Err(e) => {
@@ -845,6 +889,7 @@ fn probe_loop(
                             layout: Layout::RowMajor,
                         },
                         at,
+                        None,
                     );
                 }
                 let st = client.stats();
@@ -894,48 +939,22 @@ mod tests {
         assert!(parse_probe("igtl://h:99999").is_err());
     }
 
-    /// A straight line from `p0` at `v` m/s along x.
-    struct Line(Reference, f64);
-    impl Plan for Line {
-        fn at(&self, t: f64) -> Reference {
-            let mut r = self.0;
-            r.o_p_d.x += self.1 * t;
-            r
-        }
-    }
-
-    fn start() -> RobotInput {
-        use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
-        RobotInput {
-            t: 0.0,
-            q: Vec7::zeros(),
-            dq: Vec7::zeros(),
-            o_p_e: Vec3::new(0.5, 0.0, 0.4),
-            o_r_e: Mat3::identity(),
-            j_e: Jac::zeros(),
-            o_f_ext: Vec6::zeros(),
-            coriolis: Vec7::zeros(),
-        }
+    #[test]
+    fn robot_specs_parse_sim_with_an_optional_seed_and_anything_else_as_an_address() {
+        assert_eq!(parse_robot("sim"), Ok(RobotSpec::Sim(1)));
+        assert_eq!(parse_robot("sim:42"), Ok(RobotSpec::Sim(42)));
+        assert!(parse_robot("sim:x").is_err());
+        assert_eq!(parse_robot("172.16.0.2"), Ok(RobotSpec::Fr3("172.16.0.2".into())));
+        assert_eq!(parse_robot("simulator.lab"), Ok(RobotSpec::Fr3("simulator.lab".into())));
+        assert!(parse_robot("").is_err());
     }
 
     #[test]
-    fn a_plan_is_checked_against_the_workspace_box_and_the_speed_limit_before_motion() {
-        let cfg = RunConfig::default();
-        let s = start();
-        let hold = HoldPlan::new(&cfg.params, &s);
-        assert_eq!(check_plan(&cfg, &s, &hold, 10.0), Ok(()));
-        // 0.04 m/s for 5 s stays below 0.05 m/s and inside the box (x up to 0.7 m).
-        assert_eq!(check_plan(&cfg, &s, &Line(hold.0, 0.04), 5.0), Ok(()));
-        let fast = check_plan(&cfg, &s, &Line(hold.0, 0.08), 1.0).unwrap_err();
-        assert!(fast.contains("exceeds limits.max_speed"), "{fast}");
-        let far = check_plan(&cfg, &s, &Line(hold.0, 0.04), 20.0).unwrap_err();
-        assert!(far.contains("outside the workspace box") && far.contains("t = 8.75"), "{far}");
-        let mut out = s;
-        out.o_p_e.z = 1.5;
-        assert!(
-            check_plan(&cfg, &out, &HoldPlan::new(&cfg.params, &out), 1.0)
-                .unwrap_err()
-                .contains("start pose")
-        );
+    fn speeds_are_positive_factors_or_max() {
+        assert_eq!(parse_speed("10"), Ok(Speed::Times(10.0)));
+        assert_eq!(parse_speed("MAX"), Ok(Speed::Max));
+        for bad in ["0", "-1", "nan", "inf", "fast", "1e9"] {
+            assert!(parse_speed(bad).is_err(), "{bad}");
+        }
     }
 }

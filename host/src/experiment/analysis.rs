@@ -19,7 +19,7 @@ use contactus_sim::bmode::ROWS;
 use contactus_sim::phantom::{CALIBRATION_FORCE, LINES};
 use serde::Serialize;
 
-use super::protocol::Phase;
+use contactus_core::plan::Phase;
 use super::runner::{Cycle, RunOutput};
 
 /// Mean and standard deviation across trials.

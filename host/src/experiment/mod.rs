@@ -5,7 +5,6 @@
 
 pub mod analysis;
 pub mod plot;
-pub mod protocol;
 pub mod runner;
 
 use std::fmt::Write as _;
@@ -20,7 +19,7 @@ use serde_json::{Value, json};
 
 use analysis::{LOCALIZERS, LocalizeTrial, ScanTrial, Stat, StaticTrial, localizer_name};
 use plot::{COLORS, Panel, Series};
-use protocol::{Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
+use contactus_core::plan::{self as protocol, Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
 use runner::{Cycle, RunConfig};
 
 /// Scan direction.
@@ -114,7 +113,7 @@ impl Options {
 pub fn task_protocol(task: Task, o: &Options) -> Protocol {
     match task {
         Task::Rolling { mode, .. } => Protocol::rolling(mode_name(mode), o.roll_duration),
-        Task::Scan(a) => Protocol::scan(&format!("scan-{}", a.name()), a.unit(), o.sweep_duration),
+        Task::Scan(a) => Protocol::scan(if a == Axis::X { "scan-x" } else { "scan-y" }, a.unit(), o.sweep_duration),
     }
 }
 
@@ -159,7 +158,7 @@ fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow:
     let run = runner::run(&proto, &cfg, pb)?;
     let mut transitions = Vec::new();
     for k in 0..2 {
-        let iv = proto.intervals(Phase::Transition(k));
+        let iv: Vec<_> = proto.intervals(Phase::Transition(k)).collect();
         if let (Some(a), Some(b)) = (iv.first(), iv.last()) {
             transitions.push((a.0, b.0 + b.1));
         }

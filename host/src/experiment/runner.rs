@@ -8,10 +8,12 @@ use std::time::Instant;
 
 use contactus_core::config::{Localizer, Mode};
 use contactus_core::types::{Mat3, Vec3};
-use contactus_sim::sim::{Sim, SimConfig, TappedFrame};
+use contactus_core::Plan;
+use contactus_sim::closed_loop::{SimLoop, TappedFrame};
+use contactus_sim::sim::{Sim, SimConfig};
 use indicatif::ProgressBar;
 
-use super::protocol::{Phase, Protocol, SurfaceFrame};
+use contactus_core::plan::{Phase, Protocol, SurfaceFrame};
 
 /// Controller configuration of one run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -104,7 +106,7 @@ pub fn sim_config(run: &RunConfig) -> SimConfig {
     let mut cfg = SimConfig::paper(run.seed);
     cfg.core.law.mode = run.mode;
     cfg.core.image.localizer = run.localizer;
-    cfg.initial_gap = super::protocol::HOVER_HEIGHT;
+    cfg.initial_gap = contactus_core::plan::HOVER_HEIGHT;
     cfg
 }
 
@@ -121,41 +123,41 @@ pub fn run(
     if run.static_tare {
         cfg.core.tare.initial = hover_offset(protocol, cfg)?;
     }
-    let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
-    sim.set_frame_tap(run.tap_frames);
-    let low = sim.lowest_point();
-    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
+    let mut sl = SimLoop::new(cfg, |sim| protocol_plan(protocol, sim), None)
+        .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    sl.set_frame_tap(run.tap_frames);
+    let frame = surface_frame(sl.sim());
     let dt = cfg.arm.dt;
     let n = (protocol.duration() / dt).round() as usize;
     let mut cycles = Vec::with_capacity(n);
     let start = Instant::now();
     let mut fault = None;
     for k in 0..n {
-        let t = k as f64 * dt;
-        let sp = protocol.setpoint(t);
-        let reference = frame.reference(&sp);
-        let r = sim.step(&reference);
+        let r = sl.step(false);
+        let t = r.out.elapsed;
+        let d = r.diag();
         if fault.is_none()
-            && let Some(f) = r.diag.fault
+            && let Some(f) = d.fault
         {
             fault = Some(format!("{f:?} at t = {t:.3} s"));
         }
+        let sp = protocol.setpoint(t);
         cycles.push(Cycle {
             t,
-            phase: sp.phase,
+            phase: r.out.phase,
             p_d: sp.s_p_d,
-            p_c: frame.s_from_o(&r.o_p_c),
+            p_c: frame.s_from_o(&d.o_p_c),
             p_low: frame.s_from_o(&r.o_p_low),
-            x_p: r.diag.x_p,
+            x_p: d.x_p,
             roll_d: sp.roll,
             roll: frame.roll_of(&r.input.o_r_e),
-            theta: r.theta,
+            theta: d.theta,
             plate: r.plate.force,
             normal_force: r.normal_force,
-            image_contact: r.image_contact,
-            o_p_e: r.o_p_e,
+            image_contact: d.estimate.contact,
+            o_p_e: r.input.o_p_e,
             o_r_e: r.input.o_r_e,
-            indentation: r.diag.indentation,
+            indentation: d.indentation,
         });
         if k % 1000 == 999
             && let Some(pb) = progress
@@ -167,32 +169,45 @@ pub fn run(
         pb.inc((n % 1000) as u64);
     }
     let wall_seconds = start.elapsed().as_secs_f64();
-    let frames = sim.take_frames();
+    let frames = sl.take_frames();
     Ok(RunOutput {
         frame,
         cycles,
         frames,
-        sim: *sim.config(),
+        sim: *sl.sim().config(),
         sim_seconds: n as f64 * dt,
         wall_seconds,
-        frames_processed: sim.frames_processed(),
-        frames_lost: sim.frames_lost(),
+        frames_processed: sl.frames_processed(),
+        frames_lost: sl.sim().frames_lost(),
         fault,
     })
+}
+
+/// The surface frame of a fresh simulation: on the phantom surface under the lowest arc
+/// point, aligned with the start orientation.
+#[must_use]
+pub fn surface_frame(sim: &Sim) -> SurfaceFrame {
+    let low = sim.lowest_point();
+    SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation())
+}
+
+/// A protocol as the loop body's plan in the simulation's surface frame.
+#[must_use]
+pub fn protocol_plan(protocol: &Protocol, sim: &Sim) -> Plan {
+    Plan::Protocol { protocol: protocol.clone(), frame: surface_frame(sim) }
 }
 
 /// Mean raw `O_F_ext_hat_K` over the second half of the protocol's first second (hover, out of
 /// contact) in a run with `cfg`.
 fn hover_offset(protocol: &Protocol, cfg: SimConfig) -> anyhow::Result<[f64; 6]> {
-    let mut sim = Sim::new(cfg).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
-    let low = sim.lowest_point();
-    let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
+    let mut sl = SimLoop::new(cfg, |sim| protocol_plan(protocol, sim), None)
+        .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     let mut sum = [0.0; 6];
     let n = (1.0 / cfg.arm.dt).round() as usize;
     for k in 0..n {
-        let r = sim.step(&frame.reference(&protocol.setpoint(k as f64 * cfg.arm.dt)));
+        let r = sl.step(false);
         if k >= n / 2 {
-            for (s, v) in sum.iter_mut().zip(r.o_f_ext.iter()) {
+            for (s, v) in sum.iter_mut().zip(r.input.o_f_ext.iter()) {
                 *s += v;
             }
         }

@@ -1,4 +1,4 @@
-//! The callback contract of `LoopDriver`: a stop ramps to zero within the rate limit and then
+//! The callback contract of the core's `LoopBody` on FR3 states: a stop ramps to zero within the rate limit and then
 //! finishes; a core fault finishes once the core has ramped to zero; nothing allocates.
 #![allow(unsafe_code)]
 
@@ -9,9 +9,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use contactus_core::controller::{MeasurementQueue, Reference};
 use contactus_core::geometry::contact_pose;
 use contactus_core::record::Measurement;
-use contactus_core::{Controller, Params};
+use contactus_core::{Controller, LoopBody, Params, Plan};
 use contactus_fr3::fr3::IDENTITY_16;
-use contactus_fr3::{ArmState, Command, LoopDriver, robot_input};
+use contactus_fr3::{ArmState, Command, robot_input};
 use franka::{Model, RobotState};
 
 struct Counting;
@@ -66,17 +66,17 @@ fn offset_reference(p: &Params, a: &ArmState) -> Reference {
 #[test]
 fn a_stop_ramps_the_torques_to_zero_within_the_rate_limit_and_then_finishes() {
     let (m, p) = (model(), Params::paper());
-    let mut ctrl: Box<Controller<64>> = Box::new(Controller::new(&p).unwrap());
     let mut q: MeasurementQueue = MeasurementQueue::new();
     let (_tx, mut rx) = q.split();
-    let mut d = LoopDriver::new(&p, Some(0.5));
     let first = ArmState { input: robot_input(&m, &state(0), &IDENTITY_16), success_rate: 1.0 };
     let reference = offset_reference(&p, &first);
+    let ctrl: Controller<64> = Controller::new(&p).unwrap();
+    let mut d = Box::new(LoopBody::new(ctrl, Plan::Hold(reference), Some(0.5), 10));
     let mut prev = [0.0; 7];
     let mut peak: f64 = 0.0;
     for k in 0..5000u64 {
         let a = ArmState { input: robot_input(&m, &state(k), &IDENTITY_16), success_rate: 1.0 };
-        let c = d.cycle(&a, &mut ctrl, &reference, &mut rx, false);
+        let c = d.cycle(&a, &mut rx, false);
         for (t, p0) in c.tau.iter().zip(&prev) {
             assert!((t - p0).abs() <= p.safety.dtau_max + 1e-12, "cycle {k}: step {p0} -> {t}");
         }
@@ -96,21 +96,21 @@ fn a_stop_ramps_the_torques_to_zero_within_the_rate_limit_and_then_finishes() {
 #[test]
 fn a_core_fault_finishes_once_the_core_has_ramped_to_zero_and_is_reported() {
     let (m, p) = (model(), Params::paper());
-    let mut ctrl: Box<Controller<64>> = Box::new(Controller::new(&p).unwrap());
     let mut q: MeasurementQueue = MeasurementQueue::new();
     let (_tx, mut rx) = q.split();
-    let mut d = LoopDriver::new(&p, None);
     let first = ArmState { input: robot_input(&m, &state(0), &IDENTITY_16), success_rate: 1.0 };
     let reference = offset_reference(&p, &first);
+    let ctrl: Controller<64> = Controller::new(&p).unwrap();
+    let mut d = Box::new(LoopBody::new(ctrl, Plan::Hold(reference), None, 10));
     for k in 0..300 {
         let a = ArmState { input: robot_input(&m, &state(k), &IDENTITY_16), success_rate: 1.0 };
-        assert!(matches!(d.cycle(&a, &mut ctrl, &reference, &mut rx, false).command, Command::Torques(_)));
+        assert!(matches!(d.cycle(&a, &mut rx, false).command, Command::Torques(_)));
     }
     let mut bad = ArmState { input: robot_input(&m, &state(300), &IDENTITY_16), success_rate: 1.0 };
     bad.input.dq[3] = f64::NAN;
     let mut n = 0;
     loop {
-        let c = d.cycle(&bad, &mut ctrl, &reference, &mut rx, false);
+        let c = d.cycle(&bad, &mut rx, false);
         n += 1;
         if c.command == Command::Finish {
             break;
@@ -123,16 +123,16 @@ fn a_core_fault_finishes_once_the_core_has_ramped_to_zero_and_is_reported() {
 #[test]
 fn conversion_driver_and_core_step_allocate_nothing_over_ten_thousand_cycles() {
     let (m, p) = (model(), Params::paper());
-    let mut ctrl: Box<Controller<64>> = Box::new(Controller::new(&p).unwrap());
+    let mut ctrl: Controller<64> = Controller::new(&p).unwrap();
     for i in 0..50 {
         ctrl.surface_mut().push([0.4 + 0.01 * f64::from(i % 10), 0.01 * f64::from(i / 10), 0.45]).unwrap();
     }
     let mut q: MeasurementQueue = MeasurementQueue::new();
     let (mut tx, mut rx) = q.split();
-    let mut d = LoopDriver::new(&p, Some(8.0));
     let states: Vec<RobotState> = (0..10_000).map(state).collect();
     let first = ArmState { input: robot_input(&m, &states[0], &IDENTITY_16), success_rate: 1.0 };
     let reference = offset_reference(&p, &first);
+    let mut d = Box::new(LoopBody::new(ctrl, Plan::Hold(reference), Some(8.0), 10));
     ARMED.with(|a| a.set(true));
     let before = ALLOCS.load(Ordering::Relaxed);
     let mut finished = false;
@@ -148,7 +148,7 @@ fn conversion_driver_and_core_step_allocate_nothing_over_ten_thousand_cycles() {
             });
         }
         let a = ArmState { input: robot_input(&m, s, &IDENTITY_16), success_rate: 1.0 };
-        finished |= d.cycle(&a, &mut ctrl, &reference, &mut rx, false).command == Command::Finish;
+        finished |= d.cycle(&a, &mut rx, false).command == Command::Finish;
     }
     let n = ALLOCS.load(Ordering::Relaxed) - before;
     ARMED.with(|a| a.set(false));
