@@ -438,7 +438,16 @@ fn session<'s, 'e>(
     let mut arm: Box<dyn TorqueArm + 'e> = match target.robot {
         RobotSpec::Fr3(_) => Box::new(NotConnected),
         RobotSpec::Sim(seed) => {
+            // The simulated FR3 carries the configured mount and probe, so a rehearsal runs the
+            // lab's geometry; the phantom is calibrated for that probe.
             let mut sc = SimConfig::paper(*seed);
+            sc.arm.mount = contactus_sim::arm::Mount {
+                f_t_ee: cfg.mount.f_t_ee(),
+                e_c_p: params.probe.e_c_p,
+                radius: params.probe.radius,
+                span: params.probe.span,
+            };
+            sc.phantom = contactus_sim::phantom::PhantomParams::agar(0.0, &sc.arm.mount);
             sc.core = params;
             let own_stream = target.probe.is_none();
             let sink = move |f: contactus_sim::bmode::Frame| {
