@@ -1,15 +1,11 @@
-//! Subcommands of the `contactus` binary, one module each. `main` only dispatches; a new
-//! subcommand (`demo`, `experiment`, `run`, `bench`, `fixtures`) adds a module here with its
-//! `Args` struct and a `run(&Args) -> ExitCode`, and one variant in `main::Command`.
+//! The robot-side subcommands of the `contactus` binary, one module each (the lab's are in
+//! `contactus_lab::cmd`). `main` only dispatches; a new subcommand adds a module here with its
+//! `Args` struct and a `run(&Args) -> ExitCode`, and one variant in the binary's `Command`.
 //!
 //! Exit statuses shared by every subcommand: 0 success, [`EXIT_FAILURE`] when some input
 //! could not be processed (the others still were), [`EXIT_USAGE`] for a usage error (clap's
 //! own status for bad arguments, also used for out-of-range parameters).
 
-pub mod bench;
-pub mod demo;
-pub mod experiment;
-pub mod fixtures;
 pub mod frame;
 pub mod log;
 pub mod run;

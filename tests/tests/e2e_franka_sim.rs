@@ -184,7 +184,7 @@ impl Peers {
     }
 
     fn contactus_with(&self, duration: f64, probe: Option<&str>, config: &Path) -> Command {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_contactus"));
+        let mut c = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"));
         let probe = probe.map_or(format!("igtl://127.0.0.1:{}", self.probe_port), str::to_string);
         c.args(["run", "--robot", &format!("127.0.0.1:{}", self.robot_port), "--probe", &probe]);
         c.arg("--config").arg(config);
@@ -206,7 +206,7 @@ impl Peers {
 
     fn export(&self) -> Export {
         let out = self.dir.path().join("csv");
-        let o = Command::new(env!("CARGO_BIN_EXE_contactus"))
+        let o = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
             .args(["log", "export"])
             .arg(self.log())
             .arg("--csv")

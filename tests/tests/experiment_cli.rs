@@ -7,7 +7,7 @@ use std::process::Command;
 use serde_json::Value;
 
 fn run(args: &[&str], out: &Path) -> Value {
-    let output = Command::new(env!("CARGO_BIN_EXE_contactus"))
+    let output = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
         .args(args)
         .arg("--out")
         .arg(out)

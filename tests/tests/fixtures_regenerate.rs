@@ -25,7 +25,7 @@ fn files(root: &Path) -> BTreeMap<String, Vec<u8>> {
 #[test]
 fn regenerating_the_fixtures_changes_nothing() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let status = Command::new(env!("CARGO_BIN_EXE_contactus"))
+    let status = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
         .args(["fixtures", "--out"])
         .arg(tmp.path())
         .status()

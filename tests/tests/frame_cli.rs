@@ -158,7 +158,7 @@ impl Run {
 }
 
 fn run(args: &[&str], files: &[&Path]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_contactus"))
+    let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
         .arg("frame")
         .args(args)
         .args(files)

@@ -10,7 +10,7 @@ const ITEMS: [&str; 5] = ["frame_u8_512x128", "frame_u8_512x128_cold", "fit", "l
 const STATS: [&str; 4] = ["median_ns", "p99_ns", "p999_ns", "max_ns"];
 
 fn bench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_contactus"))
+    Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
         .arg("bench")
         .args(["--frames", "200", "--steps", "2000", "--cold-mib", "4"])
         .args(args)
@@ -59,14 +59,14 @@ fn the_table_names_every_item_and_statistic() {
 #[test]
 fn zero_counts_are_usage_errors() {
     for flag in ["--frames", "--steps"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_contactus")).args(["bench", flag, "0"]).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test")).args(["bench", flag, "0"]).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{flag} 0");
     }
 }
 
 #[test]
 fn help_says_to_build_with_release() {
-    let out = Command::new(env!("CARGO_BIN_EXE_contactus")).args(["bench", "--help"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test")).args(["bench", "--help"]).output().unwrap();
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("--release"));
 }

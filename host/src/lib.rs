@@ -1,0 +1,73 @@
+//! `contactus`: the command line of the contact-aware ultrasound controller.
+//!
+//! `host` owns the world (files, sockets, threads, clocks); the method itself lives in
+//! `contactus-core`, the lab side (experiments, demo, report, plots, fixtures, bench) in
+//! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each;
+//! image files are read by [`image_io`], run logs written and read by [`telemetry`], the run
+//! configuration loaded by [`config`]. The binary is [`main`].
+#![forbid(unsafe_code)]
+
+pub mod cmd;
+pub mod config;
+pub mod image_io;
+pub mod telemetry;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Contact-aware impedance control for robot-assisted ultrasound.
+#[derive(Debug, Parser)]
+#[command(name = "contactus", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Contact state, column-profile peak and contact angle of B-mode frame files.
+    #[command(long_about = cmd::frame::LONG_ABOUT)]
+    Frame(cmd::frame::FrameArgs),
+    /// Run the controller on a Franka Research 3 (or franka-sim, or the built-in simulator).
+    #[command(long_about = cmd::run::LONG_ABOUT)]
+    Run(cmd::run::RunArgs),
+    /// Run logs (MCAP): export to CSV.
+    #[command(long_about = cmd::log::LONG_ABOUT)]
+    Log(cmd::log::LogArgs),
+    /// Worst-case timing of frame processing, fit, law and step (build with --release).
+    #[cfg(feature = "lab")]
+    #[command(long_about = contactus_lab::cmd::bench::LONG_ABOUT)]
+    Bench(contactus_lab::cmd::bench::BenchArgs),
+    /// One of the paper's experiments (localize, static, scan) closed loop in the simulator.
+    #[cfg(feature = "lab")]
+    #[command(long_about = contactus_lab::cmd::experiment::LONG_ABOUT)]
+    Experiment(contactus_lab::cmd::experiment::ExperimentArgs),
+    /// All three experiments in the simulator, the table beside the paper's, report and plots.
+    #[cfg(feature = "lab")]
+    #[command(long_about = contactus_lab::cmd::demo::LONG_ABOUT)]
+    Demo(contactus_lab::cmd::demo::DemoArgs),
+    /// Regenerate fixtures/sim-rolling/ (frames, robot inputs, core outputs) from the simulator.
+    #[cfg(feature = "lab")]
+    #[command(long_about = contactus_lab::cmd::fixtures::LONG_ABOUT)]
+    Fixtures(contactus_lab::cmd::fixtures::FixturesArgs),
+}
+
+/// The `contactus` binary: parses the command line and runs the subcommand.
+#[must_use]
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Frame(args) => cmd::frame::run(&args),
+        Command::Run(args) => cmd::run::run(&args),
+        Command::Log(args) => cmd::log::run(&args),
+        #[cfg(feature = "lab")]
+        Command::Bench(args) => contactus_lab::cmd::bench::run(&args),
+        #[cfg(feature = "lab")]
+        Command::Experiment(args) => contactus_lab::cmd::experiment::run(&args),
+        #[cfg(feature = "lab")]
+        Command::Demo(args) => contactus_lab::cmd::demo::run(&args),
+        #[cfg(feature = "lab")]
+        Command::Fixtures(args) => contactus_lab::cmd::fixtures::run(&args),
+    }
+}

@@ -1,0 +1,9 @@
+//! contactus-lab: the lab side of contactus — the paper's three experiments closed loop on the
+//! simulator (the robot's own loop body, `contactus_sim::closed_loop::SimLoop`), their metrics,
+//! CSV series, PNG plots and the report beside the paper's numbers; the demo; the generator of
+//! `fixtures/sim-rolling/`; and the timing bench. The `contactus` binary dispatches to
+//! [`cmd`] when built with its `lab` feature (the default).
+#![forbid(unsafe_code)]
+
+pub mod cmd;
+pub mod experiment;
