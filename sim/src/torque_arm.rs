@@ -21,6 +21,11 @@ use contactus_fr3::{ArmError, ArmState, Command, RunSummary, TorqueArm};
 use crate::bmode::Frame;
 use crate::sim::{Sim, SimConfig, SimError};
 
+/// Instrumentation: when set, called with `true` right before and `false` right after every
+/// callback invocation of [`SimTorqueArm::run`], on the callback's thread. The end-to-end test
+/// of the host's callback arms its allocation counter with it; nothing else sets it.
+pub static CALLBACK_OBSERVER: std::sync::OnceLock<fn(bool)> = std::sync::OnceLock::new();
+
 /// The simulated arm behind the [`TorqueArm`] trait, with a frame sink `F`.
 pub struct SimTorqueArm<F: FnMut(Frame)> {
     sim: Sim,
@@ -90,7 +95,14 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
                 (self.on_frame)(frame);
             }
             let state = ArmState { input: sensed.input, success_rate: 1.0 };
+            let observer = CALLBACK_OBSERVER.get();
+            if let Some(f) = observer {
+                f(true);
+            }
             let command = cb(&state);
+            if let Some(f) = observer {
+                f(false);
+            }
             summary.cycles += 1;
             summary.robot_time = sensed.t - t0;
             if let Some(speed) = self.speed {
