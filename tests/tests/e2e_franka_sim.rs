@@ -12,13 +12,14 @@
 //! FCI's torque range or rate would abort the motion as on a real FR3. Every process a test starts is stopped by its id in a `Drop` guard,
 //! also when the test fails. Scenarios run one at a time (a lock), each with its own ports.
 
-use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
+
+use contactus_tests::Csv;
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
@@ -220,51 +221,6 @@ impl Peers {
             event: Csv::read(&out.join("event.csv")),
         }
     }
-}
-
-struct Csv {
-    cols: HashMap<String, usize>,
-    rows: Vec<Vec<String>>,
-}
-
-impl Csv {
-    fn read(path: &Path) -> Csv {
-        let text = std::fs::read_to_string(path).unwrap_or_default();
-        let mut lines = text.lines();
-        let cols =
-            lines.next().unwrap_or("").split(',').enumerate().map(|(i, c)| (c.to_string(), i)).collect();
-        // Event messages may be quoted and contain commas: keep the rest of the line there.
-        let rows = lines.map(split_csv).collect();
-        Csv { cols, rows }
-    }
-    fn col(&self, name: &str) -> Vec<&str> {
-        let i = *self.cols.get(name).unwrap_or_else(|| panic!("no column {name}"));
-        self.rows.iter().map(|r| r.get(i).map_or("", String::as_str)).collect()
-    }
-    fn f64s(&self, name: &str) -> Vec<f64> {
-        self.col(name).iter().map(|v| v.parse().unwrap_or(f64::NAN)).collect()
-    }
-    fn bools(&self, name: &str) -> Vec<bool> {
-        self.col(name).iter().map(|v| *v == "1").collect()
-    }
-}
-
-fn split_csv(line: &str) -> Vec<String> {
-    let (mut out, mut cur, mut q) = (Vec::new(), String::new(), false);
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, q) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => q = !q,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
 }
 
 struct Export {

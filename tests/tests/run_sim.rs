@@ -1,0 +1,141 @@
+//! `contactus run --robot sim`: the whole host session (probe thread, log writer, status thread,
+//! the 1 kHz callback around the core's loop body, Ctrl-C) against the built-in simulator, for
+//! every task, as a lab would rehearse it. Checks: exit 0, the log exports, contact is seen
+//! (every task but the hold, which keeps the start pose 5 mm above the phantom), no fault, the
+//! controlled contact point follows the plan within 3 mm at every logged cycle (measured:
+//! at most 1.9 mm, on the scan's touch-down), torques within the FR3's bounds.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use contactus_tests::Csv;
+
+const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
+/// Largest distance between the controlled contact point `p_C` and the plan's `p_d`, m.
+const PATH_BOUND: f64 = 0.003;
+
+fn export(log: &Path, dir: &Path) -> (Csv, Csv) {
+    let out = dir.join("csv");
+    let o = Command::new(BIN).args(["log", "export"]).arg(log).arg("--csv").arg(&out).output().unwrap();
+    assert!(o.status.success(), "log export: {}", String::from_utf8_lossy(&o.stderr));
+    (Csv::read(&out.join("cycle.csv")), Csv::read(&out.join("event.csv")))
+}
+
+fn run(args: &[&str], dir: &Path) -> Output {
+    Command::new(BIN).arg("run").args(args).current_dir(dir).output().expect("run contactus")
+}
+
+fn dist(c: &Csv, a: &str, b: &str) -> Vec<f64> {
+    let (a, b): (Vec<_>, Vec<_>) =
+        (0..3).map(|i| (c.f64s(&format!("{a}_{i}")), c.f64s(&format!("{b}_{i}")))).unzip();
+    (0..c.rows.len()).map(|r| (0..3).map(|i| (a[i][r] - b[i][r]).powi(2)).sum::<f64>().sqrt()).collect()
+}
+
+fn assert_torques_within_bounds(c: &Csv) {
+    let tau_max = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
+    for (j, max) in tau_max.iter().enumerate() {
+        for t in c.f64s(&format!("tau_{j}")) {
+            assert!(t.is_finite() && t.abs() <= *max, "tau_{j} = {t}");
+        }
+    }
+}
+
+#[test]
+fn every_task_runs_on_the_simulator_and_follows_its_plan() {
+    for task in ["hold", "approach", "localize", "static", "scan"] {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("run.mcap");
+        let mut args = vec!["--robot", "sim:2", "--task", task, "--speed", "max", "--log", log.to_str().unwrap()];
+        if task == "hold" {
+            args.extend(["--duration", "3"]);
+        }
+        let o = run(&args, dir.path());
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{task}: exit {:?}\n{stderr}", o.status.code());
+        let summary = String::from_utf8_lossy(&o.stdout);
+        assert!(summary.contains("run: cycles"), "{task}: {summary}");
+        let (cycle, event) = export(&log, dir.path());
+        assert!(cycle.rows.len() > 250, "{task}: {} cycle records", cycle.rows.len());
+        let contact = cycle.bools("contact").iter().filter(|c| **c).count();
+        if task == "hold" {
+            assert_eq!(contact, 0, "the hold keeps the start pose above the phantom");
+        } else {
+            assert!(contact > cycle.rows.len() / 3, "{task}: contact in {contact} of {} records", cycle.rows.len());
+        }
+        if cycle.has("fault") {
+            assert!(cycle.col("fault").iter().all(|f| f.is_empty()), "{task}: a fault was latched");
+        }
+        let worst = dist(&cycle, "o_p_c", "o_p_d").into_iter().fold(0.0, f64::max);
+        assert!(worst < PATH_BOUND, "{task}: p_C strayed {:.2} mm from p_d", worst * 1e3);
+        assert_torques_within_bounds(&cycle);
+        assert!(event.col("message").iter().any(|m| m.starts_with("run ended")), "{task}: no end event");
+    }
+}
+
+#[test]
+fn ctrl_c_mid_run_ramps_the_torques_to_zero_and_leaves_an_intact_log() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("every.toml"), "[telemetry]\ndecimation = 1\n").unwrap();
+    let log = dir.path().join("run.mcap");
+    // The approach presses into the phantom, so the torques at Ctrl-C are far from zero.
+    let mut child = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--task", "approach", "--duration", "60", "--speed", "1"])
+        .args(["--config", "every.toml", "--log", log.to_str().unwrap()])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(3500));
+    assert!(child.try_wait().unwrap().is_none(), "the run ended before Ctrl-C");
+    let sent = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(sent.success());
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "no exit 10 s after Ctrl-C");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let o = child.wait_with_output().unwrap();
+    assert!(status.success(), "exit {:?}: {}", status.code(), String::from_utf8_lossy(&o.stderr));
+    let (cycle, event) = export(&log, dir.path());
+    let n = cycle.rows.len();
+    assert!(n > 2000, "{n} records");
+    let taus: Vec<Vec<f64>> = (0..7).map(|j| cycle.f64s(&format!("tau_{j}"))).collect();
+    // Every cycle was logged, and no torque changed faster than safety.dtau_max = 1 N m/cycle.
+    for (i, c) in cycle.f64s("cycle").iter().enumerate() {
+        assert_eq!(*c as usize, i + 1, "cycle records out of order at row {i}");
+    }
+    for j in 0..7 {
+        for w in taus[j].windows(2) {
+            assert!((w[1] - w[0]).abs() <= 1.0 + 1e-9, "joint {j}: {} -> {}", w[0], w[1]);
+        }
+    }
+    // It ended at zero torque after a ramp from a pressing command.
+    assert!(taus.iter().all(|t| t[n - 1] == 0.0), "last command not zero");
+    let before: f64 = taus.iter().map(|t| t[n.saturating_sub(200)].abs()).fold(0.0, f64::max);
+    assert!(before > 0.5, "the torques before the stop were already zero ({before})");
+    let elapsed = cycle.f64s("elapsed")[n - 1];
+    assert!(elapsed > 2.0 && elapsed < 59.0, "stopped at {elapsed} s of robot time");
+    assert!(event.col("message").iter().any(|m| m.starts_with("run ended")));
+}
+
+#[test]
+fn a_simulated_run_replays_frames_instead_of_its_own_stream_when_given_a_probe() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let frames = contactus_tests::root().join("fixtures/sim-rolling/frames");
+    let probe = format!("replay:{}", frames.display());
+    let o = run(
+        &["--robot", "sim", "--probe", &probe, "--replay-hz", "20", "--duration", "2", "--log", log.to_str().unwrap()],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (cycle, _) = export(&log, dir.path());
+    // The rolling fixture frames are in contact, so the contact state comes from them although
+    // the simulated probe hovers above the phantom.
+    assert!(cycle.bools("contact").iter().any(|c| *c), "the replayed frames did not reach the loop");
+}
