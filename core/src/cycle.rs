@@ -102,6 +102,29 @@ pub struct CycleRecord {
     pub tel: Telemetry,
 }
 
+/// Largest postcard encoding of a [`CycleRecord`], bytes (a `u64` varint of at most 10
+/// bytes, five `f64`, the telemetry).
+pub const CYCLE_RECORD_MAX_BYTES: usize = 10 + 5 * 8 + crate::record::TELEMETRY_MAX_BYTES;
+
+impl CycleRecord {
+    /// Encodes the record into `buf` with postcard (`docs/records.md`); returns the used prefix.
+    /// A buffer of [`CYCLE_RECORD_MAX_BYTES`] always suffices. No allocation.
+    ///
+    /// # Errors
+    /// postcard's error if `buf` is too small.
+    pub fn encode<'b>(&self, buf: &'b mut [u8]) -> Result<&'b mut [u8], postcard::Error> {
+        postcard::to_slice(self, buf)
+    }
+
+    /// Decodes a record encoded by [`CycleRecord::encode`].
+    ///
+    /// # Errors
+    /// postcard's error for bytes that are not such a record.
+    pub fn decode(bytes: &[u8]) -> Result<Self, postcard::Error> {
+        postcard::from_bytes(bytes)
+    }
+}
+
 /// What one cycle of the loop body did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CycleOut {

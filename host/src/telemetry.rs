@@ -2,16 +2,19 @@
 //! off the real-time thread.
 //!
 //! Channels:
-//! - `/contactus/cycle`: one [`CycleRecord`] every `decimation` control cycles (the core's
-//!   `Telemetry` plus the cycle index and `control_command_success_rate`);
+//! - `/contactus/cycle`: one record every `decimation` control cycles (the loop body's
+//!   `contactus_core::CycleRecord`: the core's `Telemetry` with the torques sent, the cycle
+//!   index, the time since the start, the desired contact point and
+//!   `control_command_success_rate`);
 //! - `/contactus/measurement`: every [`Measurement`] the frame thread handed to the loop;
 //! - `/contactus/event`: [`Event`]s (start, stream trouble, errors, the end of the run).
 //!
 //! `log_time` is wall-clock time (ns since the Unix epoch); the robot time is the `t` field.
 //! The file starts with a `contactus.run` metadata record (command line, configuration).
 //!
-//! The real-time side only pushes `Copy` records into a lock-free single-producer
-//! single-consumer queue ([`CycleQueue`]); a full queue drops the record and counts it. The
+//! The real-time side only pushes `Copy` records, in their postcard bytes ([`CycleRecord`]),
+//! into a lock-free single-producer single-consumer queue ([`CycleQueue`]); a full queue drops
+//! the record and counts it. The writer decodes them and writes JSON. The
 //! writer thread ([`run_writer`]) drains the queues, flushes finished chunks every second and
 //! always finishes the file (summary and footer) when it is told to stop, so a run that fails
 //! still leaves a readable log.
@@ -24,36 +27,64 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use contactus_core::cycle::CYCLE_RECORD_MAX_BYTES;
 use contactus_core::{Measurement, Telemetry};
 use serde::Serialize;
 
-/// Capacity of the cycle queue (holds `CYCLE_QUEUE - 1` records, ~4 s at 1 kHz undecimated).
+/// Capacity of the cycle queue (holds `CYCLE_QUEUE - 1` records, ~4 s at 1 kHz undecimated;
+/// 4096 x 320 bytes).
 pub const CYCLE_QUEUE: usize = 4096;
 
-/// One logged cycle: the loop body's record with the wall-clock time it was taken at.
+/// One logged cycle as it crosses from the real-time thread to the writer: the loop body's
+/// [`contactus_core::CycleRecord`] in its postcard bytes (`docs/records.md`, the format an
+/// interface board would send over its link), with the wall-clock time it was taken at.
+/// Fixed size, `Copy`; encoding needs no allocation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CycleRecord {
     /// Wall-clock time, ns since the Unix epoch (the MCAP log time).
     pub wall_ns: u64,
-    /// What the loop body recorded.
-    pub rec: contactus_core::CycleRecord,
+    len: u16,
+    bytes: [u8; CYCLE_RECORD_MAX_BYTES],
 }
 
-impl Serialize for CycleRecord {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        /// The JSON message: one flat object (the schema below).
-        #[derive(Serialize)]
-        struct Flat<'a> {
-            cycle: u64,
-            elapsed: f64,
-            success_rate: f64,
-            o_p_d: &'a [f64; 3],
-            #[serde(flatten)]
-            tel: &'a Telemetry,
-        }
-        let r = &self.rec;
-        Flat { cycle: r.cycle, elapsed: r.elapsed, success_rate: r.success_rate, o_p_d: &r.o_p_d, tel: &r.tel }
-            .serialize(s)
+impl CycleRecord {
+    /// Encodes `rec` (`None` only if it does not fit, which the size bound rules out).
+    #[must_use]
+    pub fn encode(wall_ns: u64, rec: &contactus_core::CycleRecord) -> Option<Self> {
+        let mut bytes = [0u8; CYCLE_RECORD_MAX_BYTES];
+        let len = rec.encode(&mut bytes).ok()?.len();
+        Some(Self { wall_ns, len: u16::try_from(len).ok()?, bytes })
+    }
+
+    /// The postcard bytes.
+    #[must_use]
+    pub fn bytes(&self) -> &[u8] {
+        self.bytes.get(..usize::from(self.len)).unwrap_or(&[])
+    }
+
+    /// Decodes the record.
+    ///
+    /// # Errors
+    /// postcard's error, as text, for bytes that are not a record.
+    pub fn decode(&self) -> Result<contactus_core::CycleRecord, String> {
+        contactus_core::CycleRecord::decode(self.bytes()).map_err(|e| format!("cycle record: {e}"))
+    }
+}
+
+/// The JSON message of a cycle: one flat object (the schema below).
+#[derive(Serialize)]
+struct CycleJson<'a> {
+    cycle: u64,
+    elapsed: f64,
+    success_rate: f64,
+    o_p_d: &'a [f64; 3],
+    #[serde(flatten)]
+    tel: &'a Telemetry,
+}
+
+impl<'a> From<&'a contactus_core::CycleRecord> for CycleJson<'a> {
+    fn from(r: &'a contactus_core::CycleRecord) -> Self {
+        CycleJson { cycle: r.cycle, elapsed: r.elapsed, success_rate: r.success_rate, o_p_d: &r.o_p_d, tel: &r.tel }
     }
 }
 
@@ -206,7 +237,8 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), String> {
-        self.put(self.cycle, r.wall_ns, r)
+        let rec = r.decode()?;
+        self.put(self.cycle, r.wall_ns, &CycleJson::from(&rec))
     }
 
     /// Writes a measurement.
@@ -394,7 +426,7 @@ mod tests {
                 o_p_d: [0.5, 0.0, 0.3],
                 tel: tel(i as f64 * 1e-3),
             };
-            p.enqueue(CycleRecord { wall_ns: 1 + i, rec }).unwrap();
+            p.enqueue(CycleRecord::encode(1 + i, &rec).unwrap()).unwrap();
         }
         let m = Measurement { t: 0.05, seq: 0, peak: 3000.0, contact: true, loc: None };
         tx.send(Note::Measurement(7, m)).unwrap();

@@ -652,7 +652,7 @@ impl HostLoop<'_> {
         store_f64(&status.clock_offset, a.input.t - self.wall.secs(now));
         let c = self.body.cycle(a, m_rx, STOP.load(Ordering::Relaxed));
         if let Some(rec) = c.record
-            && cycle_tx.enqueue(CycleRecord { wall_ns: self.wall.at_ns(now), rec }).is_err()
+            && CycleRecord::encode(self.wall.at_ns(now), &rec).is_none_or(|r| cycle_tx.enqueue(r).is_err())
         {
             self.shared.dropped.fetch_add(1, Ordering::Relaxed);
         }
