@@ -10,6 +10,7 @@
 //! ```
 //!
 //! See `docs/performance.md` for the numbers and what they mean.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 mod support;
 

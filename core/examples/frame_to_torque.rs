@@ -5,6 +5,7 @@
 //! synthetic frame and a made-up robot state.
 //!
 //! `cargo run -p contactus-core --example frame_to_torque`
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};

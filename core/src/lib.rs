@@ -55,7 +55,7 @@ pub mod types;
 pub use config::Params;
 pub use controller::{Controller, FrameProcessor, Reference, RobotInput, StepOutput};
 pub use cycle::{ArmState, Command, CycleOut, CycleRecord, LoopBody};
-pub use plan::Plan;
 pub use error::Error;
 pub use frame::{FrameView, Layout};
+pub use plan::Plan;
 pub use record::{Measurement, Telemetry};

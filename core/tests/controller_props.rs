@@ -1,5 +1,6 @@
 //! Property: whatever the robot sends (random values, NaN or infinity anywhere, time jumps),
 //! the controller's torque is finite, within the per-joint limits and within the rate limit.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::controller::{Reference, RobotInput};
 use contactus_core::record::{Localization, Measurement};

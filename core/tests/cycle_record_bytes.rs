@@ -1,5 +1,6 @@
 //! The loop body's `CycleRecord` postcard bytes are exactly those written in docs/records.md,
 //! and they decode back to the record (the real-time thread -> log writer path).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::CycleRecord;
 use contactus_core::cycle::CYCLE_RECORD_MAX_BYTES;
@@ -27,7 +28,13 @@ fn telemetry() -> Telemetry {
 
 #[test]
 fn cycle_record_bytes_match_the_spec_and_decode_back() {
-    let r = CycleRecord { cycle: 300, elapsed: 0.25, success_rate: 1.0, o_p_d: [0.5, 0.0, 0.25], tel: telemetry() };
+    let r = CycleRecord {
+        cycle: 300,
+        elapsed: 0.25,
+        success_rate: 1.0,
+        o_p_d: [0.5, 0.0, 0.25],
+        tel: telemetry(),
+    };
     let mut buf = [0u8; CYCLE_RECORD_MAX_BYTES];
     let bytes = r.encode(&mut buf).unwrap().to_vec();
     let mut expected = vec![0xAC, 0x02];

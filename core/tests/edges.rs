@@ -1,5 +1,6 @@
 //! The edge-based contact centre against profiles generated from the probe geometry, and its
 //! edge finder against profiles with known crossings.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::FrameProcessor;
 use contactus_core::angle::{angle_to_column, column_to_angle};

@@ -10,6 +10,7 @@
 //! objectives agree to [`TIE`] make the case a tie: the objective is still compared, `b` is not.
 //!
 //! Each oracle test prints the worst `|b - b_oracle|` it saw (`cargo test -- --nocapture`).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::Error;
 use contactus_core::config::ParamId;

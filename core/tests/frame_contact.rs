@@ -1,5 +1,6 @@
 //! Column profile (P1) against a naive double loop for every pixel type and layout, and the
 //! contact state machine (P2) with and without hysteresis and debounce.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::config::Params;
 use contactus_core::contact::ContactDetector;

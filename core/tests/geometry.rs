@@ -1,6 +1,7 @@
 //! Probe geometry (G1–G3), the SO(3) log, the shifted Jacobian (C3) and the wrench shift (C6)
 //! against independent formulations: finite differences, Rodrigues' formula, rigid-body
 //! velocity, direct moments.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::config::{Params, ProbeParams};
 use contactus_core::geometry::{arc_point_e, arc_velocity, contact_pose, rot_x, skew, so3_log};

@@ -1,6 +1,7 @@
 //! The impedance law against a literal second formulation, the null-space term's task
 //! neutrality, the potential contact point against nalgebra's eigen-solver, and the
 //! controller's fault behaviour.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::config::{Mode, Params};
 use contactus_core::controller::{Reference, RobotInput};

@@ -2,6 +2,7 @@
 //! allocator that counts only on the test's own thread. (Installing an allocator is the one
 //! place the project needs `unsafe`; the library itself forbids it.)
 #![allow(unsafe_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
 use std::cell::Cell;

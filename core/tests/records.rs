@@ -1,4 +1,5 @@
 //! The records' postcard bytes are exactly those written in docs/records.md.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::record::{Localization, Measurement, Telemetry, encode_measurement, encode_telemetry};
 use contactus_core::safety::Fault;

@@ -1,5 +1,6 @@
 //! The tare's means and discards, the estimator's bounds and stale handling, and the safety
 //! layer's limits under random and non-finite inputs.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::config::{Params, TareParams};
 use contactus_core::estimator::Estimator;

@@ -1,4 +1,5 @@
 //! The FR3 state -> core input conversion against the committed URDF (franka-rs model, offline).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::config::FR3_Q_READY;
 use contactus_core::types::{Mat3, Vec3};

@@ -84,7 +84,13 @@ struct CycleJson<'a> {
 
 impl<'a> From<&'a contactus_core::CycleRecord> for CycleJson<'a> {
     fn from(r: &'a contactus_core::CycleRecord) -> Self {
-        CycleJson { cycle: r.cycle, elapsed: r.elapsed, success_rate: r.success_rate, o_p_d: &r.o_p_d, tel: &r.tel }
+        CycleJson {
+            cycle: r.cycle,
+            elapsed: r.elapsed,
+            success_rate: r.success_rate,
+            o_p_d: &r.o_p_d,
+            tel: &r.tel,
+        }
     }
 }
 

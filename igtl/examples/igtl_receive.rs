@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run -p contactus-igtl --example igtl_receive -- 127.0.0.1 18944
 //! ```
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_igtl::{ClientConfig, ClientEvent, DEFAULT_PORT, IgtlClient};
 use std::sync::Arc;

@@ -1,6 +1,7 @@
 //! `IgtlClient` against an in-process TCP sender: frames with both timestamps, rejected
 //! messages counted while the connection carries on, reconnection with back-off after the
 //! sender goes away or sends a bad header, idle timeout, prompt stop.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_igtl::image::encode_raw;
 use contactus_igtl::{

@@ -3,6 +3,7 @@
 //! reconnect path against a real peer. Needs `.venv/bin/python` (`tools/igtl_venv.sh`);
 //! without it the test prints a loud `SKIP:` line. Every child is killed by its pid in a guard,
 //! also when the test fails.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! The committed pyigtl vectors (`fixtures/igtl/`, made by `tools/igtl_vectors.py`) decode to
 //! exactly the fields in their sidecar, and our encoder reproduces their bytes.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 mod common;
 

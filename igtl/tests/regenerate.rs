@@ -1,6 +1,7 @@
 //! Running the committed generator again reproduces the committed vectors byte for byte.
 //! Needs `.venv/bin/python` with pyigtl 0.3.4 (`tools/igtl_venv.sh`); without it the test
 //! prints a loud `SKIP:` line.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 mod common;
 

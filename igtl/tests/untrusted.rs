@@ -1,6 +1,7 @@
 //! Untrusted input: random mutations of valid messages never panic, only yield errors or
 //! valid frames; single-bit body errors are always caught by the CRC; huge `BODY_SIZE`
 //! values are refused before allocation.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 mod common;
 

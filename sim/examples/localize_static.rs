@@ -1,6 +1,7 @@
 //! Static localisation check: the probe rolled by 0..15 deg with its lowest arc point 3 mm
 //! deep; prints the core's fitted theta against the lowest point's, averaged over seeds.
 //! `cargo run --release -p contactus-sim --example localize_static`
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 use contactus_core::geometry::rot_x;
 use contactus_core::types::{Jac, Vec3, Vec6};
 use contactus_core::{FrameProcessor, FrameView, Layout, Params};

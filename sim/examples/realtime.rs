@@ -1,6 +1,7 @@
 //! Measures the closed loop's real-time factor (simulated seconds per wall second, one
 //! thread) and prints the phantom's force at 3 mm. Run with
 //! `cargo run --release -p contactus-sim --example realtime [seconds] [seed]`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 use std::time::Instant;
 
 use contactus_sim::closed_loop::{SimLoop, press_plan};

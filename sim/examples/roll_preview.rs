@@ -3,6 +3,7 @@
 //! mode, on the robot's loop body; prints the peak plate force and the contact-point errors
 //! against the lowest arc point.
 //! `cargo run --release -p contactus-sim --example roll_preview [seed]`
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 use contactus_core::Plan;
 use contactus_core::config::Mode;
 use contactus_core::plan::{Phase, Protocol, ROLL_DURATION, SurfaceFrame};
@@ -21,7 +22,8 @@ fn main() {
             cfg,
             |sim| {
                 let low = sim.lowest_point();
-                let frame = SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
+                let frame =
+                    SurfaceFrame::aligned(Vec3::new(low.x, low.y, sim.surface_z()), sim.orientation());
                 Plan::Protocol { protocol, frame }
             },
             None,

@@ -1,4 +1,5 @@
 //! Prints a trace of the closed loop holding a contact point 3 mm below the surface.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 use contactus_sim::closed_loop::{SimLoop, press_plan};
 use contactus_sim::sim::SimConfig;
 

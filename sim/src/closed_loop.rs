@@ -86,7 +86,10 @@ pub struct SimLoop {
 
 impl std::fmt::Debug for SimLoop {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SimLoop").field("sim", &self.sim).field("cycles", &self.body.cycles()).finish_non_exhaustive()
+        f.debug_struct("SimLoop")
+            .field("sim", &self.sim)
+            .field("cycles", &self.body.cycles())
+            .finish_non_exhaustive()
     }
 }
 
@@ -97,7 +100,11 @@ impl SimLoop {
     ///
     /// # Errors
     /// [`SimError`] if the arm or the core rejects its parameters.
-    pub fn new(cfg: SimConfig, plan: impl FnOnce(&Sim) -> Plan, duration: Option<f64>) -> Result<Self, SimError> {
+    pub fn new(
+        cfg: SimConfig,
+        plan: impl FnOnce(&Sim) -> Plan,
+        duration: Option<f64>,
+    ) -> Result<Self, SimError> {
         let sim = Sim::new(cfg)?;
         let ctrl = sim.controller()?;
         let processor = ctrl.frame_processor();
@@ -163,7 +170,12 @@ impl SimLoop {
                 .map(|(m, _)| m);
             self.frames_processed += u64::from(m.is_some());
             if let Some(tap) = self.tap.as_mut() {
-                tap.push(TappedFrame { t_acq: frame.t_acq, t_deliver: sensed.t, pixels: frame.pixels, measurement: m });
+                tap.push(TappedFrame {
+                    t_acq: frame.t_acq,
+                    t_deliver: sensed.t,
+                    pixels: frame.pixels,
+                    measurement: m,
+                });
             }
         }
         let out = self.body.cycle(&ArmState { input: sensed.input, success_rate: 1.0 }, &mut consumer, stop);
@@ -187,27 +199,33 @@ impl SimLoop {
 #[must_use]
 pub fn o_aligned_frame(sim: &Sim) -> SurfaceFrame {
     let low = sim.lowest_point();
-    SurfaceFrame { o_origin: Vec3::new(low.x, low.y, sim.surface_z()), o_r_s: Mat3::identity(), o_r_e0: sim.orientation() }
+    SurfaceFrame {
+        o_origin: Vec3::new(low.x, low.y, sim.surface_z()),
+        o_r_s: Mat3::identity(),
+        o_r_e0: sim.orientation(),
+    }
 }
 
 /// Hover at the start pose for 1 s (the tare needs more than 400 samples out of contact,
 /// method.md §6), then hold the point `depth` m below the surface under it; `then` segments
-/// follow after 0.7 s of holding (without any, the hold lasts as long as the run).
-///
-/// # Panics
-/// With more than `MAX_SEGMENTS - 2` extra segments.
+/// follow after 0.7 s of holding (without any, the hold lasts as long as the run). At most
+/// `MAX_SEGMENTS - 2` segments of `then` are used.
 #[must_use]
 pub fn press_plan(sim: &Sim, depth: f64, then: &[Segment]) -> Plan {
     let gap = sim.lowest_point().z - sim.surface_z();
-    let mut segs = vec![
+    let hold = if then.is_empty() { 1e9 } else { 0.7 };
+    let mut protocol = Protocol::rolling("press", 0.0);
+    protocol.segments.clear();
+    for s in [
         Segment::hold(Phase::Hover, 1.0, Vec3::new(0.0, 0.0, gap), 0.0),
-        Segment::hold(Phase::Settle, 1e9, Vec3::new(0.0, 0.0, -depth), 0.0),
-    ];
-    if !then.is_empty() {
-        segs[1].duration = 0.7;
-        segs.extend_from_slice(then);
+        Segment::hold(Phase::Settle, hold, Vec3::new(0.0, 0.0, -depth), 0.0),
+    ]
+    .iter()
+    .chain(then)
+    {
+        // A full protocol drops the rest (documented above).
+        let _ = protocol.segments.push(*s);
     }
-    let protocol = Protocol::new("press", &segs).expect("within MAX_SEGMENTS");
     Plan::Protocol { protocol, frame: o_aligned_frame(sim) }
 }
 
@@ -218,7 +236,8 @@ mod tests {
     use super::*;
 
     fn run(seed: u64, seconds: f64) -> (SimLoop, Vec<SimCycle>) {
-        let mut sl = SimLoop::new(SimConfig::paper(seed), |s| press_plan(s, 0.003, &[]), Some(1e9)).expect("paper setup");
+        let mut sl = SimLoop::new(SimConfig::paper(seed), |s| press_plan(s, 0.003, &[]), Some(1e9))
+            .expect("paper setup");
         let n = (seconds / 0.001).round() as usize;
         let cycles = (0..n).map(|_| sl.step(false)).collect();
         (sl, cycles)
@@ -243,7 +262,8 @@ mod tests {
         assert!(last.diag().tare_offset.fixed_rows::<3>(0).norm() > 0.5, "{:?}", last.diag().tare_offset);
         // Settled: the last half second moves less than 0.2 mm.
         let z: Vec<f64> = rec.iter().rev().take(500).map(|r| r.o_p_low.z).collect();
-        let span = z.iter().copied().fold(f64::NEG_INFINITY, f64::max) - z.iter().copied().fold(f64::INFINITY, f64::min);
+        let span = z.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - z.iter().copied().fold(f64::INFINITY, f64::min);
         assert!(span < 0.0002, "z span {span}");
     }
 
@@ -263,7 +283,8 @@ mod tests {
                 roll: [0.0; 2],
                 shape: Shape::Linear,
             };
-            let mut sl = SimLoop::new(cfg, |s| press_plan(s, 0.003, &[slide]), Some(1e9)).expect("paper setup");
+            let mut sl =
+                SimLoop::new(cfg, |s| press_plan(s, 0.003, &[slide]), Some(1e9)).expect("paper setup");
             (0..2200).map(|_| sl.step(false).o_p_low).collect::<Vec<_>>()
         };
         let (a, b) = (path(4), path(16));
@@ -280,7 +301,8 @@ mod tests {
     fn the_frame_tap_keeps_every_delivered_frame_with_the_frame_sides_measurement() {
         // GIVEN the tap on, WHEN the loop runs 1.5 s (hover, then pressing), THEN every frame
         // the frame side processed is kept, in delivery order, and pressing shows in the images.
-        let mut sl = SimLoop::new(SimConfig::paper(5), |s| press_plan(s, 0.003, &[]), Some(1e9)).expect("paper setup");
+        let mut sl =
+            SimLoop::new(SimConfig::paper(5), |s| press_plan(s, 0.003, &[]), Some(1e9)).expect("paper setup");
         sl.set_frame_tap(true);
         let mut frames = Vec::new();
         for _ in 0..1500 {

@@ -1,5 +1,6 @@
 //! The surface frame of the experiments against the simulator's geometry: rolling moves the
 //! lowest arc point along S's y only.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::geometry::rot_x;
 use contactus_core::plan::SurfaceFrame;
@@ -31,4 +32,3 @@ fn rolling_moves_the_lowest_arc_point_along_the_surface_frames_y_only() {
     }
     assert!((frame.roll_of(&(r0 * rot_x(0.2))) - 0.2).abs() < 1e-12);
 }
-

@@ -59,14 +59,18 @@ fn the_table_names_every_item_and_statistic() {
 #[test]
 fn zero_counts_are_usage_errors() {
     for flag in ["--frames", "--steps"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test")).args(["bench", flag, "0"]).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
+            .args(["bench", flag, "0"])
+            .output()
+            .unwrap();
         assert_eq!(out.status.code(), Some(2), "{flag} 0");
     }
 }
 
 #[test]
 fn help_says_to_build_with_release() {
-    let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test")).args(["bench", "--help"]).output().unwrap();
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_contactus-under-test")).args(["bench", "--help"]).output().unwrap();
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("--release"));
 }

@@ -14,7 +14,12 @@ fn readme() -> String {
 
 fn help(path: &[&str]) -> String {
     let o = Command::new(BIN).args(path).arg("--help").output().expect("run contactus");
-    assert!(o.status.success(), "`contactus {} --help` failed: {}", path.join(" "), String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "`contactus {} --help` failed: {}",
+        path.join(" "),
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
@@ -70,9 +75,17 @@ fn every_command_and_flag_the_readme_shows_exists() {
         }
         let h = help(&path);
         for w in &words {
-            let flag: String = w.trim_start_matches('[').chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '-').collect();
+            let flag: String = w
+                .trim_start_matches('[')
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+                .collect();
             if flag.starts_with("--") && flag.len() > 2 {
-                assert!(h.contains(&flag), "the README shows `contactus {}` with {flag}, which it does not accept", path.join(" "));
+                assert!(
+                    h.contains(&flag),
+                    "the README shows `contactus {}` with {flag}, which it does not accept",
+                    path.join(" ")
+                );
                 checked += 1;
             }
         }
@@ -87,11 +100,15 @@ fn the_frame_json_example_has_the_keys_the_command_prints() {
         .lines()
         .find(|l| l.trim_start().starts_with("{\"file\""))
         .expect("a frame --json example line in the README");
-    let example: serde_json::Value = serde_json::from_str(example.trim()).expect("the README's example is JSON");
+    let example: serde_json::Value =
+        serde_json::from_str(example.trim()).expect("the README's example is JSON");
     let frame = contactus_tests::root().join("fixtures/sim-rolling/frames/frame_000.pgm");
     let o = Command::new(BIN).args(["frame", "--json"]).arg(&frame).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let got: serde_json::Value = serde_json::from_slice(o.stdout.split(|b| *b == b'\n').next().unwrap()).unwrap();
-    let keys = |v: &serde_json::Value| v.as_object().map(|o| o.keys().cloned().collect::<BTreeSet<_>>()).unwrap_or_default();
+    let got: serde_json::Value =
+        serde_json::from_slice(o.stdout.split(|b| *b == b'\n').next().unwrap()).unwrap();
+    let keys = |v: &serde_json::Value| {
+        v.as_object().map(|o| o.keys().cloned().collect::<BTreeSet<_>>()).unwrap_or_default()
+    };
     assert_eq!(keys(&example), keys(&got), "README example vs `contactus frame --json`");
 }

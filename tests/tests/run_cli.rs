@@ -5,7 +5,11 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn contactus(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_contactus-under-test")).args(args).current_dir(dir).output().expect("run contactus")
+    Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run contactus")
 }
 
 fn stderr(o: &Output) -> String {

@@ -46,7 +46,8 @@ fn every_task_runs_on_the_simulator_and_follows_its_plan() {
     for task in ["hold", "approach", "localize", "static", "scan"] {
         let dir = tempfile::tempdir().unwrap();
         let log = dir.path().join("run.mcap");
-        let mut args = vec!["--robot", "sim:2", "--task", task, "--speed", "max", "--log", log.to_str().unwrap()];
+        let mut args =
+            vec!["--robot", "sim:2", "--task", task, "--speed", "max", "--log", log.to_str().unwrap()];
         if task == "hold" {
             args.extend(["--duration", "3"]);
         }
@@ -61,7 +62,11 @@ fn every_task_runs_on_the_simulator_and_follows_its_plan() {
         if task == "hold" {
             assert_eq!(contact, 0, "the hold keeps the start pose above the phantom");
         } else {
-            assert!(contact > cycle.rows.len() / 3, "{task}: contact in {contact} of {} records", cycle.rows.len());
+            assert!(
+                contact > cycle.rows.len() / 3,
+                "{task}: contact in {contact} of {} records",
+                cycle.rows.len()
+            );
         }
         if cycle.has("fault") {
             assert!(cycle.col("fault").iter().all(|f| f.is_empty()), "{task}: a fault was latched");
@@ -109,8 +114,8 @@ fn ctrl_c_mid_run_ramps_the_torques_to_zero_and_leaves_an_intact_log() {
     for (i, c) in cycle.f64s("cycle").iter().enumerate() {
         assert_eq!(*c as usize, i + 1, "cycle records out of order at row {i}");
     }
-    for j in 0..7 {
-        for w in taus[j].windows(2) {
+    for (j, tau) in taus.iter().enumerate() {
+        for w in tau.windows(2) {
             assert!((w[1] - w[0]).abs() <= 1.0 + 1e-9, "joint {j}: {} -> {}", w[0], w[1]);
         }
     }
@@ -130,7 +135,18 @@ fn a_simulated_run_replays_frames_instead_of_its_own_stream_when_given_a_probe()
     let frames = contactus_tests::root().join("fixtures/sim-rolling/frames");
     let probe = format!("replay:{}", frames.display());
     let o = run(
-        &["--robot", "sim", "--probe", &probe, "--replay-hz", "20", "--duration", "2", "--log", log.to_str().unwrap()],
+        &[
+            "--robot",
+            "sim",
+            "--probe",
+            &probe,
+            "--replay-hz",
+            "20",
+            "--duration",
+            "2",
+            "--log",
+            log.to_str().unwrap(),
+        ],
         dir.path(),
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

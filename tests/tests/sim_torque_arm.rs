@@ -70,7 +70,11 @@ fn both_paths(localizer: Localizer) {
         })
         .unwrap();
     assert!(summary.cycles >= CYCLES as u64 && summary.min_success_rate == 1.0);
-    let same = built_in.iter().zip(&sent).take(CYCLES).all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    let same = built_in
+        .iter()
+        .zip(&sent)
+        .take(CYCLES)
+        .all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
     assert!(same, "{localizer:?}: the two paths diverge");
     // The motion ended with the stop ramp: the last command sent was zero torque.
     assert_eq!(sent.last().copied(), Some([0.0; 7]));

@@ -3,7 +3,7 @@
 //!
 //! Everything is seeded: a run is repeatable, and the inputs vary from call to call so the
 //! compiler cannot hoist work out of the timed loop.
-
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 #![allow(dead_code)] // each bench binary uses a subset
 
 use contactus_core::controller::{Reference, RobotInput};

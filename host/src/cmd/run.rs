@@ -56,7 +56,9 @@ use contactus_sim::torque_arm::SimTorqueArm;
 
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
 use crate::image_io;
-use crate::telemetry::{CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer};
+use crate::telemetry::{
+    CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer,
+};
 
 /// Long help of `contactus run`.
 pub const LONG_ABOUT: &str = "Run the contact-aware controller on a Franka Research 3 (or franka-sim).\n\n\
@@ -118,7 +120,7 @@ pub struct RunArgs {
     /// `sim[:SEED]` for the built-in simulator.
     #[arg(long, value_name = "HOST|sim[:SEED]", value_parser = parse_robot, required_unless_present = "print_config")]
     pub robot: Option<RobotSpec>,
-    /// Probe frames: igtl://HOST[:PORT] or replay:DIR (with `--robot sim`: default the
+    /// Probe frames: `igtl://HOST[:PORT]` or `replay:DIR` (with `--robot sim`: default the
     /// simulator's own B-mode stream).
     #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe)]
     pub probe: Option<ProbeSpec>,
@@ -327,7 +329,9 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     };
     let probe = args.probe.as_ref();
     if probe.is_none() && !matches!(robot, RobotSpec::Sim(_)) {
-        return Err(RunError::Usage("--probe is required with a real robot (igtl://HOST:PORT or replay:DIR)".into()));
+        return Err(RunError::Usage(
+            "--probe is required with a real robot (igtl://HOST:PORT or replay:DIR)".into(),
+        ));
     }
     // Everything that can be checked without the robot, before anything else.
     let mut cfg =
@@ -456,7 +460,8 @@ fn session<'s, 'e>(
                 }
             };
             let budget = args.duration.map_or(u64::MAX, |d| (d * 2000.0) as u64 + 600_000);
-            let mut sim = SimTorqueArm::new(sc, sink, budget).map_err(|e| RunError::Usage(format!("simulator: {e}")))?;
+            let mut sim = SimTorqueArm::new(sc, sink, budget)
+                .map_err(|e| RunError::Usage(format!("simulator: {e}")))?;
             sim.set_speed(match args.speed {
                 Speed::Times(x) => Some(x),
                 Speed::Max => None,
@@ -464,7 +469,9 @@ fn session<'s, 'e>(
             if cfg.surface.is_empty() {
                 // The simulated phantom is the registered surface unless the configuration has one.
                 for p in sim.sim().surface_points() {
-                    ctrl.surface_mut().push(*p).map_err(|_| RunError::Usage("surface: too many points".into()))?;
+                    ctrl.surface_mut()
+                        .push(*p)
+                        .map_err(|_| RunError::Usage("surface: too many points".into()))?;
                 }
             }
             let low = sim.sim().lowest_point();
@@ -495,7 +502,11 @@ fn session<'s, 'e>(
             event("info", format!("connecting to {address}"));
             let fr3 = Fr3Config {
                 address: address.clone(),
-                realtime: if args.realtime == RealtimeArg::Ignore { Realtime::Ignore } else { Realtime::Enforce },
+                realtime: if args.realtime == RealtimeArg::Ignore {
+                    Realtime::Ignore
+                } else {
+                    Realtime::Enforce
+                },
                 f_t_ee: cfg.mount.f_t_ee(),
                 collision: cfg.robot.collision(),
                 auto_recover: cfg.robot.auto_recover,
@@ -575,7 +586,10 @@ impl TorqueArm for NotConnected {
     fn read_state(&mut self) -> Result<ArmState, contactus_fr3::ArmError> {
         Err(contactus_fr3::ArmError::NotReady("not connected".into()))
     }
-    fn run(&mut self, _: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, contactus_fr3::ArmError> {
+    fn run(
+        &mut self,
+        _: &mut dyn FnMut(&ArmState) -> Command,
+    ) -> Result<RunSummary, contactus_fr3::ArmError> {
         Err(contactus_fr3::ArmError::NotReady("not connected".into()))
     }
 }
@@ -668,7 +682,6 @@ impl HostLoop<'_> {
     }
 }
 
-
 fn status_loop(status: &Status) {
     let tty = std::io::stderr().is_terminal();
     let period = Duration::from_millis(if tty { 250 } else { 1000 });
@@ -760,45 +773,51 @@ fn probe_loop(
 ) {
     // `t_robot`: the acquisition time on the robot clock when the source knows it (the
     // simulator); otherwise the arrival instant is mapped onto the robot clock.
-    let mut hand_off = |processor: &mut FrameProcessor, frame: FrameData<'_>, at: Instant, t_robot: Option<f64>| {
-        let offset = load_f64(&status.clock_offset);
-        let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
-        let hint = Some(load_f64(&status.indentation)).filter(|d| d.is_finite());
-        // Before the loop runs there is no robot clock to put the frame on: process, do not queue.
-        let queue = if offset.is_nan() { None } else { Some(&mut tx) };
-        let r = match frame.pixels {
-            PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
-            PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
-            PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
-        };
-        status.frames.fetch_add(1, Ordering::Relaxed);
-        match r {
-            Ok((m, queued)) => {
-                if !queued && !offset.is_nan() {
-                    status.handoff_full.fetch_add(1, Ordering::Relaxed);
+    let mut hand_off =
+        |processor: &mut FrameProcessor, frame: FrameData<'_>, at: Instant, t_robot: Option<f64>| {
+            let offset = load_f64(&status.clock_offset);
+            let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
+            let hint = Some(load_f64(&status.indentation)).filter(|d| d.is_finite());
+            // Before the loop runs there is no robot clock to put the frame on: process, do not queue.
+            let queue = if offset.is_nan() { None } else { Some(&mut tx) };
+            let r = match frame.pixels {
+                PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                    .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+                PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                    .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+                PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                    .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+            };
+            status.frames.fetch_add(1, Ordering::Relaxed);
+            match r {
+                Ok((m, queued)) => {
+                    if !queued && !offset.is_nan() {
+                        status.handoff_full.fetch_add(1, Ordering::Relaxed);
+                    }
+                    let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
                 }
-                let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
+                Err(e) => {
+                    status.rejected.fetch_add(1, Ordering::Relaxed);
+                    let _ = notes.send(Note::Event(Event {
+                        wall_ns: wall.at_ns(at),
+                        level: "warn",
+                        message: format!("frame rejected by the core: {e:?}"),
+                    }));
+                }
             }
-            Err(e) => {
-                status.rejected.fetch_add(1, Ordering::Relaxed);
-                let _ = notes.send(Note::Event(Event {
-                    wall_ns: wall.at_ns(at),
-                    level: "warn",
-                    message: format!("frame rejected by the core: {e:?}"),
-                }));
-            }
-        }
-    };
+        };
     match src {
         Source::Sim(rx) => {
             while !status.over.load(Ordering::Relaxed) {
                 if let Ok(f) = rx.recv_timeout(Duration::from_millis(20)) {
                     let rows = contactus_sim::bmode::ROWS;
                     let cols = contactus_sim::phantom::LINES;
-                    let frame = FrameData { pixels: PixelsRef::U8(&f.pixels), rows, cols, layout: Layout::ScanLineMajor };
+                    let frame = FrameData {
+                        pixels: PixelsRef::U8(&f.pixels),
+                        rows,
+                        cols,
+                        layout: Layout::ScanLineMajor,
+                    };
                     hand_off(&mut processor, frame, Instant::now(), Some(f.t_acq));
                 }
             }

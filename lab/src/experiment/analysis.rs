@@ -19,8 +19,8 @@ use contactus_sim::bmode::ROWS;
 use contactus_sim::phantom::{CALIBRATION_FORCE, LINES};
 use serde::Serialize;
 
-use contactus_core::plan::Phase;
 use super::runner::{Cycle, RunOutput};
+use contactus_core::plan::Phase;
 
 /// Mean and standard deviation across trials.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

@@ -18,8 +18,8 @@ use indicatif::ProgressBar;
 use serde_json::{Value, json};
 
 use analysis::{LOCALIZERS, LocalizeTrial, ScanTrial, Stat, StaticTrial, localizer_name};
-use plot::{COLORS, Panel, Series};
 use contactus_core::plan::{self as protocol, Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
+use plot::{COLORS, Panel, Series};
 use runner::{Cycle, RunConfig};
 
 /// Scan direction.
@@ -113,7 +113,9 @@ impl Options {
 pub fn task_protocol(task: Task, o: &Options) -> Protocol {
     match task {
         Task::Rolling { mode, .. } => Protocol::rolling(mode_name(mode), o.roll_duration),
-        Task::Scan(a) => Protocol::scan(if a == Axis::X { "scan-x" } else { "scan-y" }, a.unit(), o.sweep_duration),
+        Task::Scan(a) => {
+            Protocol::scan(if a == Axis::X { "scan-x" } else { "scan-y" }, a.unit(), o.sweep_duration)
+        }
     }
 }
 
