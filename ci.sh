@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The project's one check script: what CI runs, and what a contributor runs locally.
-#   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, tests (incl. doctests), embedded build of the core
+#   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, the one-torque-computation check,
+#                      rustdoc (-D warnings), tests (incl. doctests and the end-to-end runs), the
+#                      embedded build of the core, and a check with the pinned MSRV toolchain
 # Environment:
 #   CONTACTUS_SKIP_EMBEDDED=1   continue (loudly) when the thumbv7em target cannot be installed
 set -euo pipefail
@@ -41,6 +43,21 @@ cargo fmt --all -- --check
 step "cargo clippy --workspace --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings
 
+step "one torque computation: outside core only the loop body (contactus_core::LoopBody) steps the controller"
+# Production code of the other crates may not call the controller's step or the law directly.
+# Two exceptions: the timing bench (lab/src/cmd/bench.rs) times the core's pieces, and the
+# fixture generator (lab/src/cmd/fixtures.rs) records the core's own Controller::step outputs
+# as the oracle of the core-level replay test (tests/tests/fixtures_replay.rs).
+if grep -rnE 'step_draining\(|[^_a-z]impedance\(|ctrl\.step\(|ctl\.step\(|controller\.step\(' \
+    host/src sim/src fr3-bridge/src igtl/src lab/src --include='*.rs' \
+    | grep -vE '^lab/src/cmd/(bench|fixtures)\.rs:'; then
+  echo "error: a torque is computed outside contactus_core::LoopBody (lines above)" >&2
+  exit 1
+fi
+
+step "RUSTDOCFLAGS=-D warnings cargo doc --workspace --no-deps"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
 step "cargo test --workspace"
 cargo test --workspace
 
@@ -48,5 +65,18 @@ if rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; the
   step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"
   cargo build -p contactus-core --target "$EMBEDDED_TARGET" --release
 fi
+
+MSRV=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' Cargo.toml)
+MSRV_TOOLCHAIN=""
+for t in "$MSRV" "$MSRV.0"; do
+  if rustup run "$t" rustc --version >/dev/null 2>&1; then MSRV_TOOLCHAIN=$t; break; fi
+done
+if [ -z "$MSRV_TOOLCHAIN" ] && rustup toolchain install "$MSRV" --profile minimal; then MSRV_TOOLCHAIN=$MSRV; fi
+if [ -z "$MSRV_TOOLCHAIN" ]; then
+  echo "error: the MSRV toolchain $MSRV is not installed and cannot be installed here" >&2
+  exit 1
+fi
+step "cargo +$MSRV_TOOLCHAIN check --workspace --all-targets (the pinned MSRV, $MSRV)"
+cargo +"$MSRV_TOOLCHAIN" check --workspace --all-targets
 
 step "all checks passed"
