@@ -32,6 +32,7 @@
 //!
 //! [stream]
 //! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
+//! max_rows = 8192                 # largest frame height a file may declare
 //! ```
 //!
 //! Everything is optional. An unknown section or key, a value of the wrong type or length and
@@ -192,11 +193,20 @@ pub struct TaskSection {
 }
 
 /// Probe stream options.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StreamSection {
     /// Frame time source.
     pub timestamps: Timestamps,
+    /// Largest number of rows (axial samples) a frame file may declare; checked on the header
+    /// before anything is decoded (a cap against decompression bombs).
+    pub max_rows: usize,
+}
+
+impl Default for StreamSection {
+    fn default() -> Self {
+        Self { timestamps: Timestamps::default(), max_rows: crate::image_io::MAX_ROWS }
+    }
 }
 
 /// The non-core part of the file.
@@ -410,6 +420,9 @@ fn check_extra(x: &Extra) -> Result<(), ConfigError> {
     }
     if let Some(o) = &x.task.surface_origin {
         finite("task.surface_origin", o)?;
+    }
+    if x.stream.max_rows == 0 || x.stream.max_rows > 65_536 {
+        return Err(err("stream.max_rows", "value out of range (allowed 1 ..= 65536 rows)"));
     }
     if x.telemetry.decimation == 0 || x.telemetry.decimation > 1000 {
         return Err(err("telemetry.decimation", "value out of range (allowed 1 ..= 1000)"));

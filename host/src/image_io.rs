@@ -38,6 +38,11 @@ use contactus_core::frame::MAX_COLUMNS;
 /// Largest file (and largest decoded raster) accepted for one frame, bytes (256 MiB).
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 
+/// Default largest number of rows (axial samples) of a frame: 16 times the 512 a probe of the
+/// paper's kind produces, and more than any scan-converted fan image of a clinical scanner.
+/// Checked on the header, before any pixel is decoded (`[stream] max_rows` in `contactus run`).
+pub const MAX_ROWS: usize = 8192;
+
 /// Largest ratio of inflated to deflated bytes that DEFLATE can achieve (about 1032:1), with a
 /// margin: a PNG cannot honestly decode to more than this many times its file size.
 const DEFLATE_MAX_RATIO: usize = 1100;
@@ -80,6 +85,14 @@ pub enum ImageError {
     /// The image has zero width or height.
     #[error("image has zero width or height")]
     Empty,
+    /// More rows than the configured cap ([`MAX_ROWS`] by default).
+    #[error("{rows} rows, more than the {max_rows} accepted (a cap against decompression bombs)")]
+    TooManyRows {
+        /// Rows in the header.
+        rows: usize,
+        /// The cap.
+        max_rows: usize,
+    },
     /// More scan lines than the core accepts.
     #[error("{cols} columns (scan lines), more than the {MAX_COLUMNS} supported")]
     TooManyColumns {
@@ -368,9 +381,22 @@ const PNG_SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
 /// # Errors
 /// See [`ImageError`].
 pub fn decode_image(bytes: &[u8]) -> Result<Frame<'_>, ImageError> {
+    decode_image_capped(bytes, MAX_ROWS)
+}
+
+/// [`decode_image`] with at most `max_rows` rows, checked on the header before any pixel is
+/// decoded or allocated.
+///
+/// # Errors
+/// See [`ImageError`].
+pub fn decode_image_capped(bytes: &[u8], max_rows: usize) -> Result<Frame<'_>, ImageError> {
     if bytes.starts_with(PNG_SIGNATURE) {
-        decode_png(bytes)
+        decode_png_capped(bytes, max_rows)
     } else if bytes.first() == Some(&b'P') {
+        let h = parse_pgm_header(bytes)?;
+        if h.height > max_rows {
+            return Err(ImageError::TooManyRows { rows: h.height, max_rows });
+        }
         decode_pgm(bytes)
     } else {
         Err(ImageError::UnknownFormat)
@@ -588,6 +614,14 @@ pub fn decode_pgm(bytes: &[u8]) -> Result<Frame<'_>, ImageError> {
 /// [`ImageError::Png`], [`ImageError::Unsupported`], [`ImageError::TooManyColumns`],
 /// [`ImageError::PngImplausible`], [`ImageError::Dimensions`].
 pub fn decode_png(bytes: &[u8]) -> Result<Frame<'static>, ImageError> {
+    decode_png_capped(bytes, MAX_ROWS)
+}
+
+/// [`decode_png`] with at most `max_rows` rows (checked on the header, before decoding).
+///
+/// # Errors
+/// See [`ImageError`].
+pub fn decode_png_capped(bytes: &[u8], max_rows: usize) -> Result<Frame<'static>, ImageError> {
     let mut decoder = png::Decoder::new(bytes);
     decoder.set_transformations(png::Transformations::IDENTITY);
     let mut reader = decoder.read_info()?;
@@ -625,6 +659,9 @@ pub fn decode_png(bytes: &[u8]) -> Result<Frame<'static>, ImageError> {
     }
     if cols > MAX_COLUMNS {
         return Err(ImageError::TooManyColumns { cols });
+    }
+    if rows > max_rows {
+        return Err(ImageError::TooManyRows { rows, max_rows });
     }
     let len = cols
         .checked_mul(rows)
@@ -932,8 +969,11 @@ mod tests {
         bytes.splice(ihdr..ihdr + 8, [0, 0, 1, 0, 0x00, 0x01, 0x86, 0xa0]);
         let crc = crc32(bytes.get(12..ihdr + 13).unwrap());
         bytes.splice(ihdr + 13..ihdr + 17, crc.to_be_bytes());
-        let r = decode_png(&bytes);
+        // Without a row cap the implausibility check still refuses it; with the default cap
+        // the row count alone does.
+        let r = decode_png_capped(&bytes, usize::MAX);
         assert!(matches!(r, Err(ImageError::PngImplausible { cols: 256, rows: 100_000, .. })), "{r:?}");
+        assert!(matches!(decode_png(&bytes), Err(ImageError::TooManyRows { rows: 100_000, .. })));
     }
 
     /// CRC-32 (ISO-HDLC) as PNG uses it, bitwise: an oracle independent of the png crate.
@@ -946,5 +986,29 @@ mod tests {
             }
         }
         !crc
+    }
+
+    #[test]
+    fn a_png_declaring_more_rows_than_the_cap_is_refused_before_decoding() {
+        // A valid, highly compressible 256 x 20000 PNG (5 MB of pixels in a few kB).
+        let (cols, rows) = (256u32, 20_000u32);
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, cols, rows);
+            enc.set_color(png::ColorType::Grayscale);
+            enc.set_depth(png::BitDepth::Eight);
+            let mut w = enc.write_header().unwrap();
+            w.write_image_data(&vec![0u8; (cols * rows) as usize]).unwrap();
+        }
+        assert!(out.len() < 100_000, "{} bytes", out.len());
+        let e = decode_image(&out).unwrap_err();
+        assert!(matches!(e, ImageError::TooManyRows { rows: 20_000, max_rows: MAX_ROWS }), "{e}");
+        // The same file decodes under a cap that admits it.
+        let f = decode_image_capped(&out, 20_000).unwrap();
+        assert_eq!((f.rows, f.cols), (20_000, 256));
+        // A PGM is refused on its header too.
+        let mut pgm = b"P5 4 9000 255\n".to_vec();
+        pgm.extend(vec![0u8; 4 * 9000]);
+        assert!(matches!(decode_image(&pgm), Err(ImageError::TooManyRows { rows: 9000, .. })));
     }
 }

@@ -348,7 +348,7 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         return Err(RunError::Usage("--replay-hz must be in (0, 1000]".into()));
     }
     let replay = match probe {
-        Some(ProbeSpec::Replay(dir)) => Some(load_replay(dir).map_err(RunError::Usage)?),
+        Some(ProbeSpec::Replay(dir)) => Some(load_replay(dir, cfg.stream.max_rows).map_err(RunError::Usage)?),
         _ => None,
     };
 
@@ -728,9 +728,10 @@ fn status_loop(status: &Status) {
 #[derive(Debug)]
 struct Replay {
     files: Vec<(PathBuf, Vec<u8>)>,
+    max_rows: usize,
 }
 
-fn load_replay(dir: &Path) -> Result<Replay, String> {
+fn load_replay(dir: &Path, max_rows: usize) -> Result<Replay, String> {
     let rd = std::fs::read_dir(dir).map_err(|e| format!("replay: cannot read {}: {e}", dir.display()))?;
     let mut paths: Vec<PathBuf> = rd
         .filter_map(Result::ok)
@@ -748,10 +749,11 @@ fn load_replay(dir: &Path) -> Result<Replay, String> {
     let mut files = Vec::new();
     for p in paths {
         let bytes = image_io::read_image_file(&p).map_err(|e| format!("replay: {}: {e}", p.display()))?;
-        image_io::decode_image(&bytes).map_err(|e| format!("replay: {}: {e}", p.display()))?;
+        image_io::decode_image_capped(&bytes, max_rows)
+            .map_err(|e| format!("replay: {}: {e}", p.display()))?;
         files.push((p, bytes));
     }
-    Ok(Replay { files })
+    Ok(Replay { files, max_rows })
 }
 
 enum Source {
@@ -834,7 +836,7 @@ fn probe_loop(
                         std::thread::sleep((next - Instant::now()).min(Duration::from_millis(20)));
                     }
                     next += period;
-                    match image_io::decode_image(bytes) {
+                    match image_io::decode_image_capped(bytes, r.max_rows) {
                         Ok(f) => {
                             let pixels = match &f.pixels {
                                 image_io::Pixels::U8(p) => PixelsRef::U8(p),
