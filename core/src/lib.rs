@@ -46,6 +46,7 @@ pub mod frame;
 pub mod geometry;
 pub mod law;
 pub mod plan;
+pub mod preflight;
 pub mod record;
 pub mod safety;
 pub mod surface;

@@ -438,11 +438,19 @@ pub struct Limits {
     pub workspace_max: [f64; 3],
     /// Largest Cartesian speed a task may command, m/s.
     pub max_speed: f64,
+    /// Largest deviation of the force at rest from the expected bias (the tare's initial
+    /// offset) at start, N (`contactus_core::preflight`).
+    pub rest_force_max: f64,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Self { workspace_min: [0.15, -0.6, 0.02], workspace_max: [0.85, 0.6, 1.0], max_speed: 0.05 }
+        Self {
+            workspace_min: [0.15, -0.6, 0.02],
+            workspace_max: [0.85, 0.6, 1.0],
+            max_speed: 0.05,
+            rest_force_max: 20.0,
+        }
     }
 }
 

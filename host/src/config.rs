@@ -406,6 +406,9 @@ fn check_extra(x: &Extra) -> Result<(), ConfigError> {
     if !(l.max_speed > 0.0 && l.max_speed <= 0.5) {
         return Err(err("limits.max_speed", "value out of range (allowed 0 < v <= 0.5 m/s)"));
     }
+    if !(l.rest_force_max > 0.0 && l.rest_force_max <= 200.0) {
+        return Err(err("limits.rest_force_max", "value out of range (allowed 0 < f <= 200 N)"));
+    }
     let r = &x.robot;
     if !(r.cutoff_hz > 0.0 && r.cutoff_hz <= 1000.0) {
         return Err(err("robot.cutoff_hz", "value out of range (allowed 0 < f <= 1000 Hz)"));
@@ -603,6 +606,7 @@ mod tests {
         );
         assert_eq!(p("[safety]\ndtau_max = 5.0\n").unwrap_err().key, "safety.dtau_max");
         assert_eq!(p("[limits]\nmax_speed = -1.0\n").unwrap_err().key, "limits.max_speed");
+        assert_eq!(p("[limits]\nrest_force_max = 0.0\n").unwrap_err().key, "limits.rest_force_max");
         assert_eq!(p("[telemetry]\ndecimation = 0\n").unwrap_err().key, "telemetry.decimation");
     }
 

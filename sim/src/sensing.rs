@@ -125,6 +125,14 @@ impl WrenchSensor {
         WrenchSensor { params, rng, drift, filtered: None }
     }
 
+    /// The reading without this sample's noise and without advancing the generator: the
+    /// posture bias plus the current drift (and the contact), as a state read outside the
+    /// motion reports it.
+    #[must_use]
+    pub fn peek(&self, q: &Vec7, contact_on_probe: &Vec6) -> Vec6 {
+        self.filtered.unwrap_or_else(|| -contact_on_probe + posture_bias(&self.params.bias, q) + self.drift)
+    }
+
     /// One 1 kHz sample: `contact_on_probe` is the wrench the environment applies to the probe
     /// (O, moment about E); returns `O_F_ext_hat_K` (what the robot applies to the environment,
     /// biased, drifting, noisy, filtered).

@@ -243,6 +243,16 @@ impl Sim {
         Sensed { t, input, frames, normal_force: contact.normal_force }
     }
 
+    /// The robot input of the current state as a read outside the motion reports it: the
+    /// wrench sensor's noise-free reading (bias, drift, contact), the generators untouched.
+    #[must_use]
+    pub fn peek_input(&self) -> RobotInput {
+        let kin = self.arm.kinematics();
+        let contact = self.phantom.sample(&kin);
+        let o_f_ext = self.sensor.peek(&self.arm.q(), &contact.wrench);
+        self.robot_input(&kin, o_f_ext)
+    }
+
     /// The robot input of the current state with the given wrench reading.
     pub fn robot_input(&self, kin: &crate::arm::Kinematics, o_f_ext: Vec6) -> RobotInput {
         RobotInput {

@@ -72,10 +72,9 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
 
     fn read_state(&mut self) -> Result<ArmState, ArmError> {
         // Reading the state does not advance time; the frames of this instant stay queued.
-        // No wrench sample: the sensor's noise stream stays as the motion will draw it.
-        let kin = self.sim.arm().kinematics();
-        let input = self.sim.robot_input(&kin, contactus_core::types::Vec6::zeros());
-        Ok(ArmState { input, success_rate: 1.0 })
+        // The wrench is the sensor's noise-free reading (bias, drift): its noise stream stays
+        // as the motion will draw it.
+        Ok(ArmState { input: self.sim.peek_input(), success_rate: 1.0 })
     }
 
     fn run(&mut self, cb: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, ArmError> {

@@ -155,3 +155,22 @@ fn a_simulated_run_replays_frames_instead_of_its_own_stream_when_given_a_probe()
     // the simulated probe hovers above the phantom.
     assert!(cycle.bools("contact").iter().any(|c| *c), "the replayed frames did not reach the loop");
 }
+
+#[test]
+fn a_rest_force_far_from_the_expected_bias_refuses_to_start_before_any_cycle() {
+    // The simulator's emulated O_F_ext_hat_K carries a posture bias of a few newtons; a limit of
+    // 0.1 N stands in for a wrong end-effector load in Desk.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tight.toml"), "[limits]\nrest_force_max = 0.1\n").unwrap();
+    let log = dir.path().join("run.mcap");
+    let o = run(
+        &["--robot", "sim", "--config", "tight.toml", "--duration", "1", "--log", log.to_str().unwrap()],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("refusing to start") && stderr.contains("end-effector load"), "{stderr}");
+    let (cycle, event) = export(&log, dir.path());
+    assert_eq!(cycle.rows.len(), 0, "no cycle ran");
+    assert!(event.col("message").iter().any(|m| m.contains("refusing to start")));
+}

@@ -514,8 +514,19 @@ fn session<'s, 'e>(
                 cutoff_hz: cfg.robot.cutoff_hz,
             };
             arm = Box::new(Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?);
+            let c = cfg.robot.collision();
+            event(
+                "info",
+                format!(
+                    "collision thresholds set: torque lower {:?} upper {:?} N m, force lower {:?} upper {:?} N, N m",
+                    c.lower_torque, c.upper_torque, c.lower_force, c.upper_force
+                ),
+            );
         }
         let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
+        let bias = contactus_core::types::Vec6::from(params.tare.initial);
+        contactus_core::preflight::preflight(&start.input, &bias, cfg.limits.rest_force_max)
+            .map_err(|e| RunError::Failed(format!("refusing to start: {e}")))?;
         let plan = make_plan(args.task, &params, cfg, &start.input, sim_surface);
         let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
