@@ -189,6 +189,22 @@ impl TorqueArm for Fr3 {
         Ok(ArmState { input: robot_input(&self.model, &s, &self.cfg.f_t_ee), success_rate: 1.0 })
     }
 
+    fn monitor(&mut self, cb: &mut dyn FnMut(&ArmState) -> bool) -> Result<u64, ArmError> {
+        let mut n = 0u64;
+        let (model, f_t_ee) = (&self.model, self.cfg.f_t_ee);
+        self.robot
+            .read(|state: &RobotState| {
+                n += 1;
+                let arm = ArmState {
+                    input: robot_input(model, state, &f_t_ee),
+                    success_rate: state.control_command_success_rate,
+                };
+                cb(&arm)
+            })
+            .map_err(|e| arm_error(e, "read"))?;
+        Ok(n)
+    }
+
     fn run(&mut self, cb: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, ArmError> {
         let mut sum = RunSummary { min_success_rate: 1.0, ..RunSummary::default() };
         let mut t0 = f64::NAN;

@@ -61,6 +61,14 @@ pub trait TorqueArm {
     /// # Errors
     /// Reflexes, communication faults and rejected commands, as [`ArmError`].
     fn run(&mut self, cb: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, ArmError>;
+
+    /// Reads the state every cycle without commanding any motion (the robot holds still)
+    /// until `cb` returns `false`; returns the number of states read. For health checks
+    /// before a motion (`contactus run --check`).
+    ///
+    /// # Errors
+    /// Communication failures, as [`ArmError`].
+    fn monitor(&mut self, cb: &mut dyn FnMut(&ArmState) -> bool) -> Result<u64, ArmError>;
 }
 
 /// Why the arm could not start or finish a motion. Messages carry the FCI error names

@@ -77,6 +77,36 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
         Ok(ArmState { input: self.sim.peek_input(), success_rate: 1.0 })
     }
 
+    fn monitor(&mut self, cb: &mut dyn FnMut(&ArmState) -> bool) -> Result<u64, ArmError> {
+        // The simulated robot holds still under zero torque (gravity is compensated); each
+        // read is one period, paced like a motion.
+        let wall0 = std::time::Instant::now();
+        let t0 = self.sim.time();
+        let mut n = 0u64;
+        loop {
+            if n >= self.max_cycles {
+                return Err(ArmError::Control(format!(
+                    "monitoring exceeded its budget of {} cycles",
+                    self.max_cycles
+                )));
+            }
+            let sensed = self.sim.sense();
+            n += 1;
+            let more = cb(&ArmState { input: sensed.input, success_rate: 1.0 });
+            self.sim.actuate(&contactus_core::types::Vec7::zeros());
+            if let Some(speed) = self.speed {
+                let due = wall0 + std::time::Duration::from_secs_f64((sensed.t - t0) / speed);
+                let now = std::time::Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
+            if !more {
+                return Ok(n);
+            }
+        }
+    }
+
     fn run(&mut self, cb: &mut dyn FnMut(&ArmState) -> Command) -> Result<RunSummary, ArmError> {
         let mut summary =
             RunSummary { min_success_rate: 1.0, last_success_rate: 1.0, ..RunSummary::default() };

@@ -505,3 +505,33 @@ fn the_approach_protocol_touches_down_on_the_phantom_and_the_box_stops_the_probe
         xz[last]
     );
 }
+
+#[test]
+fn a_health_check_reads_franka_sim_without_moving_it() {
+    // franka-sim's O_F_ext_hat_K is always zero, so the wrench check passes trivially; what
+    // this shows is that the check reads the real FCI state stream without a motion, and judges
+    // its clock. franka-sim runs below real time, so only the reading itself is asserted.
+    let Some(p) = start(&[]) else { return };
+    let mut c =
+        p.contactus(2.0, Some(&format!("replay:{}", root().join("fixtures/franka-sim/frames").display())));
+    c.arg("--check");
+    let mut run = Proc::spawn("contactus", c);
+    let status = run.wait_timeout(Duration::from_secs(30)).expect("the check ends");
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run.text();
+    assert!(out.contains("health check"), "{out}");
+    assert!(out.contains("start checks: state finite"), "{out}");
+    let states = out
+        .lines()
+        .find_map(|l| {
+            l.split("read ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse::<u64>().ok())
+        })
+        .unwrap_or(0);
+    assert!(states > 1000, "read {states} states in 2 s of robot time:\n{out}");
+    assert!(
+        status.code() == Some(0) || out.contains("FAIL periods"),
+        "a failure can only be franka-sim's clock:\n{out}"
+    );
+    let log = p.export();
+    assert_eq!(log.cycle.rows.len(), 0, "no motion: no cycle records");
+}

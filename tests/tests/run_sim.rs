@@ -174,3 +174,21 @@ fn a_rest_force_far_from_the_expected_bias_refuses_to_start_before_any_cycle() {
     assert_eq!(cycle.rows.len(), 0, "no cycle ran");
     assert!(event.col("message").iter().any(|m| m.contains("refusing to start")));
 }
+
+#[test]
+fn a_health_check_on_the_simulator_passes_without_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let o = run(
+        &["--robot", "sim", "--check", "--duration", "1", "--speed", "max", "--log", log.to_str().unwrap()],
+        dir.path(),
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("health check passed"), "{out}");
+    for item in ["start checks", "robot clock", "periods", "wrench at rest"] {
+        assert!(out.lines().any(|l| l.contains(item) && l.trim_start().starts_with("ok")), "{item}: {out}");
+    }
+    let (cycle, _) = export(&log, dir.path());
+    assert_eq!(cycle.rows.len(), 0, "no motion: no cycle records");
+}

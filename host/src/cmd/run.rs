@@ -148,6 +148,11 @@ pub struct RunArgs {
     /// Print the default configuration (every key, unit and range, as TOML) and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Health check without motion: connect, read the state for `--duration` s (default 3),
+    /// report loop rate, robot-clock jitter and gaps, command success rate, the wrench at rest
+    /// (bias and noise) and the start checks, then exit (0 when every check passes).
+    #[arg(long)]
+    pub check: bool,
     /// Frame rate of `--probe replay:DIR`, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 9.0)]
     pub replay_hz: f64,
@@ -525,8 +530,13 @@ fn session<'s, 'e>(
         }
         let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
         let bias = contactus_core::types::Vec6::from(params.tare.initial);
-        contactus_core::preflight::preflight(&start.input, &bias, cfg.limits.rest_force_max)
-            .map_err(|e| RunError::Failed(format!("refusing to start: {e}")))?;
+        let preflight = contactus_core::preflight::preflight(&start.input, &bias, cfg.limits.rest_force_max);
+        if args.check {
+            let seconds = args.duration.unwrap_or(3.0);
+            event("info", format!("{}: health check for {seconds:.1} s, no motion", arm.name()));
+            return Ok(Outcome::Check(health_check(arm.as_mut(), preflight, seconds)));
+        }
+        preflight.map_err(|e| RunError::Failed(format!("refusing to start: {e}")))?;
         let plan = make_plan(args.task, &params, cfg, &start.input, sim_surface);
         let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
@@ -557,14 +567,18 @@ fn session<'s, 'e>(
         };
         let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx));
         let wall_s = t0.elapsed().as_secs_f64();
-        Ok((r, lp.body.fault(), wall_s))
+        Ok(Outcome::Motion(r, lp.body.fault(), wall_s))
     })();
 
     status.over.store(true, Ordering::SeqCst);
     drop(arm);
     let _ = probe_thread.join();
     let _ = status_thread.join();
-    let (r, fault, wall_s) = outcome?;
+    let (r, fault, wall_s) = match outcome? {
+        Outcome::Check(Ok(report)) => return Ok(report),
+        Outcome::Check(Err(report)) => return Err(RunError::Failed(report)),
+        Outcome::Motion(r, fault, wall_s) => (r, fault, wall_s),
+    };
     let counts = format!(
         "frames {}, rejected {}, lost {}",
         status.frames.load(Ordering::Relaxed),
@@ -587,6 +601,115 @@ fn session<'s, 'e>(
     }
 }
 
+/// How a session ended before its summary.
+enum Outcome {
+    /// A motion ran (or the robot refused it): its result, the core's fault, wall seconds.
+    Motion(Result<RunSummary, contactus_fr3::ArmError>, Option<contactus_core::safety::Fault>, f64),
+    /// `--check`: the report, `Err` when a check failed.
+    Check(Result<String, String>),
+}
+
+/// `--check`: reads the state for `seconds` without motion and judges what a motion needs.
+/// Checks (each printed with its measurement): the start checks (`contactus_core::preflight`);
+/// the robot clock advances on every read (no stall, no step back) with fewer than 1 % of
+/// periods longer than 1.5 ms and none over 20 ms; the force noise at rest below 2 N (std).
+/// The command success rate is reported, not judged (no command is sent).
+fn health_check(
+    arm: &mut dyn TorqueArm,
+    preflight: Result<(), contactus_core::preflight::PreflightError>,
+    seconds: f64,
+) -> Result<String, String> {
+    let cap = (seconds * 1000.0).ceil() as usize + 100;
+    let mut states: Vec<(f64, f64, [f64; 3])> = Vec::with_capacity(cap);
+    let t0 = Instant::now();
+    let read = arm.monitor(&mut |a: &ArmState| {
+        let f = [a.input.o_f_ext[0], a.input.o_f_ext[1], a.input.o_f_ext[2]];
+        if states.len() < states.capacity() {
+            states.push((a.input.t, a.success_rate, f));
+        }
+        states.first().is_none_or(|s| a.input.t - s.0 < seconds) && !STOP.load(Ordering::Relaxed)
+    });
+    let wall = t0.elapsed().as_secs_f64();
+    let n = read.map_err(|e| format!("health check: reading the state failed: {e}"))?;
+    let mut lines = Vec::new();
+    let mut ok = true;
+    // `Some(pass)` judges, `None` only informs.
+    let mut note = |pass: Option<bool>, what: String| {
+        ok &= pass.unwrap_or(true);
+        let tag = match pass {
+            Some(true) => "ok  ",
+            Some(false) => "FAIL",
+            None => "info",
+        };
+        lines.push(format!("{tag} {what}"));
+    };
+    note(
+        Some(preflight.is_ok()),
+        match preflight {
+            Ok(()) => "start checks: state finite, Jacobian of full rank, rest force near the bias".into(),
+            Err(e) => format!("start checks: {e}"),
+        },
+    );
+    let dts: Vec<f64> = states.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    let stalls = dts.iter().filter(|d| !(**d > 0.0)).count();
+    let long = dts.iter().filter(|d| **d > 1.5e-3).count();
+    let max_dt = dts.iter().copied().fold(0.0, f64::max);
+    let mut jitter: Vec<f64> = dts.iter().map(|d| (d - 1e-3).abs()).collect();
+    jitter.sort_by(f64::total_cmp);
+    let p99 = jitter.get(jitter.len().saturating_mul(99) / 100).copied().unwrap_or(0.0);
+    let robot_s = states.last().zip(states.first()).map_or(0.0, |(l, f)| l.0 - f.0);
+    note(
+        None,
+        format!(
+            "read {n} states in {wall:.2} s wall, {robot_s:.2} s robot time ({:.0} states/s wall)",
+            n as f64 / wall.max(1e-9)
+        ),
+    );
+    note(Some(stalls == 0), format!("robot clock: {stalls} reads without progress"));
+    note(
+        Some((long as f64) < 0.01 * dts.len().max(1) as f64 && max_dt < 0.02),
+        format!(
+            "periods: {long} of {} longer than 1.5 ms, longest {:.1} ms, p99 jitter {:.3} ms",
+            dts.len(),
+            max_dt * 1e3,
+            p99 * 1e3
+        ),
+    );
+    let mut sr: Vec<f64> = states.iter().map(|s| s.1).collect();
+    sr.sort_by(f64::total_cmp);
+    note(
+        None,
+        format!(
+            "command success rate min {:.3} median {:.3} (no command is sent during the check)",
+            sr.first().copied().unwrap_or(f64::NAN),
+            sr.get(sr.len() / 2).copied().unwrap_or(f64::NAN)
+        ),
+    );
+    let m = states.len().max(1) as f64;
+    let mean: [f64; 3] = std::array::from_fn(|i| states.iter().map(|s| s.2[i]).sum::<f64>() / m);
+    let var = states.iter().map(|s| (0..3).map(|i| (s.2[i] - mean[i]).powi(2)).sum::<f64>()).sum::<f64>() / m;
+    note(
+        Some(var.sqrt() < 2.0),
+        format!(
+            "wrench at rest: bias [{:.2}, {:.2}, {:.2}] N, noise {:.3} N (std of the force)",
+            mean[0],
+            mean[1],
+            mean[2],
+            var.sqrt()
+        ),
+    );
+    let report = format!(
+        "health check {}:
+  {}",
+        if ok { "passed" } else { "FAILED" },
+        lines.join(
+            "
+  "
+        )
+    );
+    if ok { Ok(report) } else { Err(report) }
+}
+
 /// The arm slot before `Fr3::connect`: every call fails.
 struct NotConnected;
 
@@ -601,6 +724,9 @@ impl TorqueArm for NotConnected {
         &mut self,
         _: &mut dyn FnMut(&ArmState) -> Command,
     ) -> Result<RunSummary, contactus_fr3::ArmError> {
+        Err(contactus_fr3::ArmError::NotReady("not connected".into()))
+    }
+    fn monitor(&mut self, _: &mut dyn FnMut(&ArmState) -> bool) -> Result<u64, contactus_fr3::ArmError> {
         Err(contactus_fr3::ArmError::NotReady("not connected".into()))
     }
 }
