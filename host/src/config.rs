@@ -33,6 +33,7 @@
 //! [stream]
 //! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
 //! max_rows = 8192                 # largest frame height a file may declare
+//! igtl_hello = true               # send a v2 STATUS on connect (PLUS then answers in v2)
 //! ```
 //!
 //! Everything is optional. An unknown section or key, a value of the wrong type or length and
@@ -201,11 +202,14 @@ pub struct StreamSection {
     /// Largest number of rows (axial samples) a frame file may declare; checked on the header
     /// before anything is decoded (a cap against decompression bombs).
     pub max_rows: usize,
+    /// OpenIGTLink: send a version-2 `STATUS` on connect so PLUS answers in version 2 with
+    /// metadata (`contactus_igtl::status`); off for a server that cannot skip it.
+    pub igtl_hello: bool,
 }
 
 impl Default for StreamSection {
     fn default() -> Self {
-        Self { timestamps: Timestamps::default(), max_rows: crate::image_io::MAX_ROWS }
+        Self { timestamps: Timestamps::default(), max_rows: crate::image_io::MAX_ROWS, igtl_hello: true }
     }
 }
 

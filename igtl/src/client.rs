@@ -15,6 +15,7 @@ use crate::image::Frame;
 use crate::stream::{MessageReader, ReadError};
 use std::collections::VecDeque;
 use std::io;
+use std::io::Write as _;
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
@@ -65,6 +66,10 @@ pub struct ClientConfig {
     pub backoff_max: Duration,
     /// Frames queued for the consumer before the oldest is dropped (default 4, at least 1).
     pub queue_capacity: usize,
+    /// Send a version-2 `STATUS` ("OK") right after connecting, so servers that answer in
+    /// the client's header version (PLUS) send version 2 with metadata (default on; see
+    /// [`crate::status`]). Turn it off for a server that cannot skip a message it does not know.
+    pub hello: bool,
     /// Optional event callback (for logging).
     pub on_event: Option<EventHook>,
 }
@@ -81,6 +86,7 @@ impl core::fmt::Debug for ClientConfig {
             .field("backoff_initial", &self.backoff_initial)
             .field("backoff_max", &self.backoff_max)
             .field("queue_capacity", &self.queue_capacity)
+            .field("hello", &self.hello)
             .field("on_event", &self.on_event.is_some())
             .finish()
     }
@@ -100,6 +106,7 @@ impl ClientConfig {
             backoff_initial: Duration::from_millis(100),
             backoff_max: Duration::from_secs(2),
             queue_capacity: 4,
+            hello: true,
             on_event: None,
         }
     }
@@ -330,6 +337,19 @@ fn run(config: &ClientConfig, shared: &Shared) {
         }
         if let Ok(addr) = stream.peer_addr() {
             emit(config, ClientEvent::Connected(addr));
+        }
+        if config.hello {
+            let hello = crate::status::encode_status(
+                "contactus",
+                crate::Timestamp::from_system_time(SystemTime::now()),
+                0,
+                crate::status::STATUS_OK,
+                0,
+                "",
+                "contactus client connected",
+            );
+            // A failed write shows up as a read error below; nothing else to do here.
+            let _ = (&stream).write_all(&hello);
         }
         let mut reader = MessageReader::new(stream, config.limits)
             .with_idle_timeout(config.idle_timeout)

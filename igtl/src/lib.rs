@@ -67,6 +67,7 @@ pub mod crc;
 mod error;
 pub mod header;
 pub mod image;
+pub mod status;
 pub mod stream;
 
 pub use client::{ClientConfig, ClientEvent, IgtlClient, ReceivedFrame};

@@ -110,3 +110,68 @@ fn a_pyigtl_server_streams_frames_to_the_client_which_reconnects_after_the_serve
     assert!(s.reconnects >= 1, "{s:?}");
     assert_eq!(s.rejected_total(), 0, "{s:?}");
 }
+
+/// Starts `tools/igtl_serve.py --answer-in-client-version` (answers in version 2 with metadata
+/// once the client has spoken version 2, as PLUS does), its stdout piped.
+fn serve_plus_like(python: &std::path::Path, port: u16) -> KillOnDrop {
+    let child = Command::new(python)
+        .arg(common::workspace().join("tools").join("igtl_serve.py"))
+        .args(["--port", &port.to_string(), "--rate", "50", "--duration", "30", "--answer-in-client-version"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start tools/igtl_serve.py");
+    KillOnDrop(child)
+}
+
+fn last_frames(client: &IgtlClient, count: usize) -> Vec<ReceivedFrame> {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut seen = Vec::new();
+    while seen.len() < count {
+        assert!(Instant::now() < deadline, "only {} frames; stats {:?}", seen.len(), client.stats());
+        if let Some(f) = client.recv_timeout(Duration::from_millis(200)) {
+            check(&f);
+            seen.push(f);
+        }
+    }
+    seen
+}
+
+#[test]
+fn a_server_that_answers_in_the_clients_version_sends_version_2_with_metadata_after_the_hello() {
+    let Some(python) = common::venv_python() else {
+        common::skip(
+            "a_server_that_answers_in_the_clients_version_sends_version_2_with_metadata_after_the_hello",
+        );
+        return;
+    };
+    for hello in [true, false] {
+        let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let mut server = serve_plus_like(&python, port);
+        std::thread::sleep(Duration::from_millis(500));
+        let mut config = ClientConfig::new("127.0.0.1", port);
+        config.queue_capacity = 256;
+        config.hello = hello;
+        let client = IgtlClient::spawn(config).unwrap();
+        let got = last_frames(&client, 12);
+        let last = got.last().unwrap();
+        if hello {
+            // The server saw the client's version-2 STATUS (its own parser) ...
+            client.stop();
+            let _ = server.0.kill();
+            let mut out = String::new();
+            use std::io::Read as _;
+            let _ = server.0.stdout.take().unwrap().read_to_string(&mut out);
+            assert!(out.contains("client sent STATUS v2"), "server saw: {out:?}");
+            // ... and answered in version 2 with its metadata, which the client decodes.
+            assert_eq!(last.frame.header_version, 2);
+            let md = last.frame.metadata().unwrap();
+            assert!(md.iter().any(|(k, v)| k == "ContactusPeer" && v == "v2"), "{md:?}");
+        } else {
+            // Without the hello the server stays in version 1 (PLUS's behaviour).
+            assert!(got.iter().all(|f| f.frame.header_version == 1));
+            client.stop();
+        }
+    }
+}

@@ -491,14 +491,14 @@ fn session<'s, 'e>(
     let Queues { mut cycle_tx, m_tx, mut m_rx } = queues;
     let processor = ctrl.frame_processor();
     let probe = target.probe.cloned();
-    let (replay_hz, stamps) = (args.replay_hz, cfg.stream.timestamps);
+    let (replay_hz, stamps, hello) = (args.replay_hz, cfg.stream.timestamps, cfg.stream.igtl_hello);
     let probe_thread = s.spawn(move || {
         let src = match (replay, probe) {
             (Some(r), _) => Source::Replay(r, replay_hz),
             (None, Some(p)) => Source::Igtl(p),
             (None, None) => Source::Sim(frame_rx),
         };
-        probe_loop(src, stamps, processor, m_tx, wall, status, notes);
+        probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes);
     });
     let status_thread = s.spawn(move || status_loop(status));
 
@@ -901,9 +901,11 @@ enum Source {
 }
 
 /// The probe thread: frames -> measurements, until the run is over.
+#[allow(clippy::too_many_arguments)]
 fn probe_loop(
     src: Source,
     stamps: Timestamps,
+    hello: bool,
     mut processor: FrameProcessor,
     mut tx: heapless::spsc::Producer<'_, Measurement>,
     wall: &WallClock,
@@ -1002,6 +1004,7 @@ fn probe_loop(
         Source::Igtl(spec) => {
             let ProbeSpec::Igtl { host, port } = spec else { return };
             let mut cc = ClientConfig::new(host, port);
+            cc.hello = hello;
             cc.connect_timeout = Duration::from_millis(300);
             cc.idle_timeout = Some(Duration::from_secs(2));
             let hook_tx = std::sync::Mutex::new(notes.clone());
