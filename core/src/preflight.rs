@@ -86,12 +86,12 @@ pub fn preflight(input: &RobotInput, o_f_bias: &Vec6, rest_force_max: f64) -> Re
     let jjt: Mat6 = input.j_e * input.j_e.transpose();
     let lambda_min = SymmetricEigen::new(jjt).eigenvalues.iter().copied().fold(f64::INFINITY, f64::min);
     let sigma_min = libm::sqrt(lambda_min.max(0.0));
-    if !(sigma_min >= JACOBIAN_SIGMA_MIN) {
+    if sigma_min.is_nan() || sigma_min < JACOBIAN_SIGMA_MIN {
         return Err(PreflightError::SingularJacobian { sigma_min });
     }
-    let d = input.o_f_ext - o_f_bias;
-    let deviation = Vec3::new(d[0], d[1], d[2]).norm();
-    if !(deviation <= rest_force_max) {
+    let d: Vec3 = (input.o_f_ext - o_f_bias).fixed_rows::<3>(0).into_owned();
+    let deviation = d.norm();
+    if deviation.is_nan() || deviation > rest_force_max {
         return Err(PreflightError::RestForce { deviation, limit: rest_force_max });
     }
     Ok(())

@@ -651,7 +651,7 @@ fn health_check(
         },
     );
     let dts: Vec<f64> = states.windows(2).map(|w| w[1].0 - w[0].0).collect();
-    let stalls = dts.iter().filter(|d| !(**d > 0.0)).count();
+    let stalls = dts.iter().filter(|d| d.is_nan() || **d <= 0.0).count();
     let long = dts.iter().filter(|d| **d > 1.5e-3).count();
     let max_dt = dts.iter().copied().fold(0.0, f64::max);
     let mut jitter: Vec<f64> = dts.iter().map(|d| (d - 1e-3).abs()).collect();
