@@ -163,7 +163,12 @@ impl<const S: usize> LoopBody<S> {
     }
 
     /// One cycle; `stop` asks for the end of the motion (it is latched).
-    pub fn cycle(&mut self, arm: &ArmState, measurements: &mut MeasurementConsumer<'_>, stop: bool) -> CycleOut {
+    pub fn cycle(
+        &mut self,
+        arm: &ArmState,
+        measurements: &mut MeasurementConsumer<'_>,
+        stop: bool,
+    ) -> CycleOut {
         let t = arm.input.t;
         if self.t_start.is_nan() && t.is_finite() {
             self.t_start = t;

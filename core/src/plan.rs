@@ -247,7 +247,13 @@ impl Protocol {
         let mut segments = heapless::Vec::new();
         for seg in [
             Segment::hold(Phase::Hover, HOVER, up, 0.0),
-            Segment { phase: Phase::Descent, duration: DESCENT, p: [up, down], roll: [0.0; 2], shape: Shape::Smooth },
+            Segment {
+                phase: Phase::Descent,
+                duration: DESCENT,
+                p: [up, down],
+                roll: [0.0; 2],
+                shape: Shape::Smooth,
+            },
             Segment::hold(Phase::Settle, SETTLE, down, 0.0),
             Segment {
                 phase: Phase::Roll,
@@ -280,7 +286,13 @@ impl Protocol {
             let _ = segments.push(s);
         };
         push(Segment::hold(Phase::Hover, 0.5, up, 0.0));
-        push(Segment { phase: Phase::Hover, duration: 2.0, p: [up, up], roll: [0.0, -amp], shape: Shape::Smooth });
+        push(Segment {
+            phase: Phase::Hover,
+            duration: 2.0,
+            p: [up, up],
+            roll: [0.0, -amp],
+            shape: Shape::Smooth,
+        });
         push(Segment::hold(Phase::Hover, HOVER, up, -amp));
         push(Segment {
             phase: Phase::Descent,
@@ -379,6 +391,10 @@ impl SurfaceFrame {
 
 /// What the loop is asked to do.
 #[derive(Clone, Debug, PartialEq)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "core does not allocate: the protocol is held inline, the plan is built once before the loop"
+)]
 pub enum Plan {
     /// A fixed reference at every time.
     Hold(Reference),
@@ -436,7 +452,9 @@ impl Limits {
     /// True when `p` (O, m) lies inside the workspace box.
     #[must_use]
     pub fn contains(&self, p: &[f64; 3]) -> bool {
-        p.iter().zip(self.workspace_min.iter().zip(&self.workspace_max)).all(|(v, (lo, hi))| v >= lo && v <= hi)
+        p.iter()
+            .zip(self.workspace_min.iter().zip(&self.workspace_max))
+            .all(|(v, (lo, hi))| v >= lo && v <= hi)
     }
 }
 
@@ -478,7 +496,10 @@ impl core::fmt::Display for PlanError {
             }
             PlanError::TargetOutside { t, o_p_d } => {
                 let (x, y, z) = v(o_p_d);
-                write!(f, "the task target [{x:.3}, {y:.3}, {z:.3}] m at t = {t:.3} s is outside the workspace box")
+                write!(
+                    f,
+                    "the task target [{x:.3}, {y:.3}, {z:.3}] m at t = {t:.3} s is outside the workspace box"
+                )
             }
             PlanError::TooFast { t, speed } => {
                 write!(f, "the task speed {speed:.4} m/s at t = {t:.3} s exceeds limits.max_speed")
@@ -512,7 +533,12 @@ pub fn check_plan(limits: &Limits, start: &RobotInput, plan: &Plan, horizon: f64
         let v_cmd = r.o_twist_d.fixed_rows::<3>(0).norm();
         let v_fd = prev.map_or(0.0, |p| (r.o_p_d - p).norm() / dt);
         let speed = v_cmd.max(v_fd);
-        if !(speed <= limits.max_speed * (1.0 + 1e-9)) {
+        // Within the limit only when `speed <= limit` holds: a NaN speed is too fast.
+        let within = matches!(
+            speed.partial_cmp(&(limits.max_speed * (1.0 + 1e-9))),
+            Some(core::cmp::Ordering::Less | core::cmp::Ordering::Equal)
+        );
+        if !within {
             return Err(PlanError::TooFast { t, speed });
         }
         prev = Some(r.o_p_d);

@@ -4,7 +4,7 @@
 use contactus_core::Reference;
 use contactus_core::controller::RobotInput;
 use contactus_core::plan::{
-    DESCENT, HOVER, INDENTATION, Phase, Plan, PlanError, Protocol, SETTLE, SWEEP_LENGTH, SWEEP_SPEED, Limits,
+    DESCENT, HOVER, INDENTATION, Limits, Phase, Plan, PlanError, Protocol, SETTLE, SWEEP_LENGTH, SWEEP_SPEED,
     SurfaceFrame, check_plan,
 };
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
@@ -37,7 +37,12 @@ fn the_rates_are_the_derivatives_of_the_positions_and_rolls() {
             // Skip the kinks at segment boundaries.
             if a.phase == c.phase && (c.roll_rate - a.roll_rate).abs() < 1e-3 {
                 let fd = (c.roll - a.roll) / (2.0 * h);
-                assert!((fd - b.roll_rate).abs() < 1e-5, "{} t {t}: roll rate {fd} vs {}", p.name, b.roll_rate);
+                assert!(
+                    (fd - b.roll_rate).abs() < 1e-5,
+                    "{} t {t}: roll rate {fd} vs {}",
+                    p.name,
+                    b.roll_rate
+                );
                 let fv = (c.s_p_d - a.s_p_d) / (2.0 * h);
                 assert!((fv - b.s_v_d).norm() < 1e-5, "{} t {t}: {fv:?} vs {:?}", p.name, b.s_v_d);
             }
