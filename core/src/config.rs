@@ -6,6 +6,8 @@
 
 use core::f64::consts::PI;
 
+pub use crate::param_id::ParamId;
+
 /// Which estimator places the contact centre on the image (method.md §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Localizer {
@@ -247,26 +249,12 @@ impl Params {
 }
 
 macro_rules! param_table {
-    ($( $id:ident, $name:literal, $unit:literal, $min:expr, $max:expr, $doc:literal, |$p:ident| $get:expr; )*) => {
-        /// Identifies one parameter (or one array of parameters) of [`Params`].
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-        #[non_exhaustive]
-        pub enum ParamId {
-            $( #[doc = $doc] $id, )*
-        }
-
-        impl ParamId {
-            /// Dotted name, as in the TOML configuration (`image.mu_c`).
-            #[must_use]
-            pub const fn name(self) -> &'static str {
-                match self { $( ParamId::$id => $name, )* }
-            }
-        }
-
-        /// The parameter table: name, unit, inclusive range, and how to read the value(s).
+    ($( $id:ident, $unit:literal, $min:expr, $max:expr, |$p:ident| $get:expr; )*) => {
+        /// The parameter table: name, unit, inclusive range, and how to read the value(s). The
+        /// name and doc line of each entry come from its [`ParamId`].
         pub const PARAMS: &[ParamSpec] = &[
-            $( ParamSpec { id: ParamId::$id, name: $name, unit: $unit, min: $min, max: $max, doc: $doc,
-                get: { fn get($p: &Params) -> Values { $get } get } }, )*
+            $( ParamSpec { id: ParamId::$id, name: ParamId::$id.name(), unit: $unit, min: $min, max: $max,
+                doc: ParamId::$id.doc(), get: { fn get($p: &Params) -> Values { $get } get } }, )*
         ];
     };
 }
@@ -316,39 +304,50 @@ pub struct ParamSpec {
 }
 
 param_table! {
-    ImageMuC, "image.mu_c", "pixel sum", 0.0, 1e15, "contact enter threshold on the column-sum peak", |p| Values::one(p.image.mu_c);
-    ImageMuLeave, "image.mu_leave", "pixel sum", 0.0, 1e15, "contact leave threshold (<= mu_c)", |p| Values::one(p.image.mu_leave);
-    ImageDebounce, "image.debounce", "frames", 0.0, 1000.0, "frames of disagreement before the contact state switches", |p| Values::one(f64::from(p.image.debounce));
-    ImageValidFraction, "image.valid_fraction", "1", 0.0, 0.99, "fraction of the peak a column must exceed to enter the fit", |p| Values::one(p.image.valid_fraction);
-    ImageWidthDivisor, "image.width_divisor", "1", 0.1, 100.0, "parabola width W = N / width_divisor", |p| Values::one(p.image.width_divisor);
-    ImageDirection, "image.direction", "1", -1.0, 1.0, "+1: column N-1 at positive theta; -1: column 0", |p| Values::one(p.image.direction);
-    ImageEdgeFraction, "image.edge_fraction", "1", 0.01, 0.99, "edge threshold as a fraction of the peak (Edges localizer)", |p| Values::one(p.image.edge_fraction);
-    ImageEdgeHalfWidth, "image.edge_half_width", "rad", 0.0, 3.2, "nominal coupled half-angle (Edges localizer)", |p| Values::one(p.image.edge_half_width);
-    ImageEdgeLearnRate, "image.edge_learn_rate", "1", 0.001, 1.0, "half-width learning rate (Edges localizer)", |p| Values::one(p.image.edge_learn_rate);
-    ProbeRadius, "probe.radius", "m", 1e-3, 1.0, "arc radius r_p", |p| Values::one(p.probe.radius);
-    ProbeSpan, "probe.span", "rad", 1e-3, 3.0, "arc span Psi_p", |p| Values::one(p.probe.span);
-    ProbeCentre, "probe.e_c_p", "m", -1.0, 1.0, "centre of curvature c_p in E", |p| Values::many(&p.probe.e_c_p);
-    LawStiffness, "law.stiffness", "N/m, N m/rad", 0.0, 1e5, "diagonal Cartesian stiffness K in O", |p| Values::many(&p.law.stiffness);
-    LawInertia, "law.inertia", "kg, kg m^2", 1e-6, 1e3, "diagonal desired inertia M_d", |p| Values::many(&p.law.inertia);
-    LawDampingRatio, "law.damping_ratio", "1", 0.0, 10.0, "damping ratio zeta", |p| Values::one(p.law.damping_ratio);
-    LawNullspaceStiffness, "law.nullspace_stiffness", "N m/rad", 0.0, 1e3, "null-space posture stiffness", |p| Values::one(p.law.nullspace_stiffness);
-    LawQNullspace, "law.q_nullspace", "rad", -3.2, 3.2, "null-space posture", |p| Values::many(&p.law.q_nullspace);
-    LawFeedforwardForceMax, "law.feedforward_force_max", "N", 0.0, 1e3, "bound on the fed-forward force", |p| Values::one(p.law.feedforward_force_max);
-    LawFeedforwardMomentMax, "law.feedforward_moment_max", "N m", 0.0, 1e3, "bound on the fed-forward moment", |p| Values::one(p.law.feedforward_moment_max);
-    LawWrenchCutoff, "law.wrench_cutoff_hz", "Hz", 0.1, 1e4, "low-pass cutoff on the tared wrench", |p| Values::one(p.law.wrench_cutoff_hz);
-    TareWindow, "tare.window", "samples", 2.0, 1000.0, "tare ring-buffer length", |p| Values::one(p.tare.window as f64);
-    TareDiscard, "tare.discard", "samples", 0.0, 999.0, "newest samples dropped at contact onset", |p| Values::one(p.tare.discard as f64);
-    TareSettle, "tare.settle", "s", 0.0, 60.0, "wait after contact loss before collecting", |p| Values::one(p.tare.settle);
-    TareInitial, "tare.initial", "N, N m", -1e3, 1e3, "offset before the first tare", |p| Values::many(&p.tare.initial);
-    EstimatorOmega, "estimator.omega", "rad/s", 0.1, 1e3, "theta tracker natural frequency", |p| Values::one(p.estimator.omega);
-    EstimatorMaxRate, "estimator.max_rate", "rad/s", 1e-3, 100.0, "bound on |thetadot_C|", |p| Values::one(p.estimator.max_rate);
-    EstimatorMaxAccel, "estimator.max_accel", "rad/s^2", 1e-3, 1e4, "bound on |thetaddot_C|", |p| Values::one(p.estimator.max_accel);
-    EstimatorStaleAfter, "estimator.stale_after", "s", 1e-3, 60.0, "stale-stream timeout", |p| Values::one(p.estimator.stale_after);
-    EstimatorSurfaceK, "estimator.surface_k", "points", 3.0, 32.0, "surface points per local plane (k)", |p| Values::one(p.estimator.surface_k as f64);
-    EstimatorBlend, "estimator.blend", "s", 0.0, 10.0, "cross-fade between image and geometric estimates", |p| Values::one(p.estimator.blend);
-    SafetyTauMax, "safety.tau_max", "N m", 0.0, 87.0, "per-joint torque bound", |p| Values::many(&p.safety.tau_max);
-    SafetyDtauMax, "safety.dtau_max", "N m per cycle", 1e-3, 1.0, "per-joint torque change bound per cycle", |p| Values::one(p.safety.dtau_max);
-    SafetyForceMax, "safety.force_max", "N", 1.0, 1e3, "force watchdog on the tared force", |p| Values::one(p.safety.force_max);
-    SafetyRawForceMax, "safety.raw_force_max", "N", 1.0, 1e3, "force watchdog on the raw (untared) force", |p| Values::one(p.safety.raw_force_max);
-    SafetyPeriod, "safety.period", "s", 1e-4, 0.1, "nominal loop period", |p| Values::one(p.safety.period);
+    ImageMuC, "pixel sum", 0.0, 1e15, |p| Values::one(p.image.mu_c);
+    ImageMuLeave, "pixel sum", 0.0, 1e15, |p| Values::one(p.image.mu_leave);
+    ImageDebounce, "frames", 0.0, 1000.0, |p| Values::one(f64::from(p.image.debounce));
+    ImageValidFraction, "1", 0.0, 0.99, |p| Values::one(p.image.valid_fraction);
+    ImageWidthDivisor, "1", 0.1, 100.0, |p| Values::one(p.image.width_divisor);
+    ImageDirection, "1", -1.0, 1.0, |p| Values::one(p.image.direction);
+    ImageEdgeFraction, "1", 0.01, 0.99, |p| Values::one(p.image.edge_fraction);
+    ImageEdgeHalfWidth, "rad", 0.0, 3.2, |p| Values::one(p.image.edge_half_width);
+    ImageEdgeLearnRate, "1", 0.001, 1.0, |p| Values::one(p.image.edge_learn_rate);
+    ProbeRadius, "m", 1e-3, 1.0, |p| Values::one(p.probe.radius);
+    ProbeSpan, "rad", 1e-3, 3.0, |p| Values::one(p.probe.span);
+    ProbeCentre, "m", -1.0, 1.0, |p| Values::many(&p.probe.e_c_p);
+    LawStiffness, "N/m, N m/rad", 0.0, 1e5, |p| Values::many(&p.law.stiffness);
+    LawInertia, "kg, kg m^2", 1e-6, 1e3, |p| Values::many(&p.law.inertia);
+    LawDampingRatio, "1", 0.0, 10.0, |p| Values::one(p.law.damping_ratio);
+    LawNullspaceStiffness, "N m/rad", 0.0, 1e3, |p| Values::one(p.law.nullspace_stiffness);
+    LawQNullspace, "rad", -3.2, 3.2, |p| Values::many(&p.law.q_nullspace);
+    LawFeedforwardForceMax, "N", 0.0, 1e3, |p| Values::one(p.law.feedforward_force_max);
+    LawFeedforwardMomentMax, "N m", 0.0, 1e3, |p| Values::one(p.law.feedforward_moment_max);
+    LawWrenchCutoff, "Hz", 0.1, 1e4, |p| Values::one(p.law.wrench_cutoff_hz);
+    TareWindow, "samples", 2.0, 1000.0, |p| Values::one(p.tare.window as f64);
+    TareDiscard, "samples", 0.0, 999.0, |p| Values::one(p.tare.discard as f64);
+    TareSettle, "s", 0.0, 60.0, |p| Values::one(p.tare.settle);
+    TareInitial, "N, N m", -1e3, 1e3, |p| Values::many(&p.tare.initial);
+    EstimatorOmega, "rad/s", 0.1, 1e3, |p| Values::one(p.estimator.omega);
+    EstimatorMaxRate, "rad/s", 1e-3, 100.0, |p| Values::one(p.estimator.max_rate);
+    EstimatorMaxAccel, "rad/s^2", 1e-3, 1e4, |p| Values::one(p.estimator.max_accel);
+    EstimatorStaleAfter, "s", 1e-3, 60.0, |p| Values::one(p.estimator.stale_after);
+    EstimatorSurfaceK, "points", 3.0, 32.0, |p| Values::one(p.estimator.surface_k as f64);
+    EstimatorBlend, "s", 0.0, 10.0, |p| Values::one(p.estimator.blend);
+    SafetyTauMax, "N m", 0.0, 87.0, |p| Values::many(&p.safety.tau_max);
+    SafetyDtauMax, "N m per cycle", 1e-3, 1.0, |p| Values::one(p.safety.dtau_max);
+    SafetyForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.force_max);
+    SafetyRawForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.raw_force_max);
+    SafetyPeriod, "s", 1e-4, 0.1, |p| Values::one(p.safety.period);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_has_one_entry_per_parameter_id_in_declaration_order() {
+        let ids: heapless::Vec<ParamId, 64> = PARAMS.iter().map(|s| s.id).collect();
+        assert_eq!(ids.as_slice(), ParamId::ALL);
+    }
 }

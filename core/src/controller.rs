@@ -1,9 +1,8 @@
-//! The controller: frame processing (any thread) and the 1 kHz `step`, composed from the
-//! stages of the method.
+//! The controller: the 1 kHz `step`, composed from the stages of the method.
 //!
 //! Two entry points:
-//! - [`FrameProcessor::process`] (any thread): a frame becomes a small `Copy` [`Measurement`]
-//!   (P1–P2, L1–L5).
+//! - [`FrameProcessor::process`] (any thread, defined with the frame side in
+//!   [`crate::measurement`]): a frame becomes a small `Copy` [`Measurement`] (P1–P2, L1–L5).
 //! - [`Controller::step`] (the 1 kHz callback): measurements handed over through a lock-free
 //!   single-producer single-consumer queue ([`MeasurementQueue`]) update the estimator; then
 //!   tare, potential contact point, geometry, the law (C1–C8) and the safety layer run on the
@@ -22,156 +21,22 @@
 //!
 //! In the baseline mode `theta_C = 0`, `thetadot_C = 0` and the tare keeps its initial offset.
 
-use crate::angle::column_to_angle;
-use crate::config::{Localizer, Mode, Params};
-use crate::contact::ContactDetector;
-use crate::edges::{EdgeTracker, coupled_half_angle, find_edges};
+use crate::config::{Mode, Params};
 use crate::error::Error;
 use crate::estimator::{Estimator, ThetaEstimate};
-use crate::fit::{FitParams, fit_parabola};
-use crate::frame::{ColumnProfile, FrameView, Pixel};
 use crate::geometry::{arc_velocity, contact_pose};
 use crate::law::{Gains, LawInput, impedance};
-use crate::record::{Localization, Measurement};
+use crate::measurement::Measurement;
+use crate::record::Telemetry;
 use crate::safety::{Fault, Safety};
 use crate::surface::Surface;
 use crate::tare::{Tare, TarePhase};
 use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
 
-/// Frame side of the controller: turns B-mode frames into [`Measurement`]s (P1–P2, L1–L5).
-/// Owns the contact-state machine of its stream; runs on any thread.
-#[derive(Clone, Copy, Debug)]
-pub struct FrameProcessor {
-    params: Params,
-    detector: ContactDetector,
-    edges: EdgeTracker,
-    indentation: Option<f64>,
-    seq: u32,
-}
-
-impl FrameProcessor {
-    /// A processor for the given (validated) parameters, starting out of contact.
-    #[must_use]
-    pub fn new(params: &Params) -> Self {
-        Self {
-            params: *params,
-            detector: ContactDetector::new(),
-            edges: EdgeTracker::new(),
-            indentation: None,
-            seq: 0,
-        }
-    }
-
-    /// Processes one frame acquired at time `t` (loop clock, s).
-    ///
-    /// # Errors
-    /// [`Error::NonFinitePixel`] for an f32 frame with a NaN or infinite pixel. The contact
-    /// state is left unchanged by a rejected frame.
-    pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement, Error> {
-        let profile = frame.profile()?;
-        self.process_profile(&profile, t)
-    }
-
-    /// Processes an already computed column profile.
-    ///
-    /// # Errors
-    /// [`Error::NonFinite`] if `t` is not finite.
-    pub fn process_profile(&mut self, profile: &ColumnProfile, t: f64) -> Result<Measurement, Error> {
-        if !t.is_finite() {
-            return Err(Error::NonFinite);
-        }
-        let image = &self.params.image;
-        let peak = profile.peak();
-        let contact = self.detector.update(peak, image);
-        let loc = if contact { self.localize(profile).ok() } else { None };
-        let m = Measurement { t, seq: self.seq, peak, contact, loc };
-        self.seq = self.seq.wrapping_add(1);
-        Ok(m)
-    }
-
-    fn localize(&mut self, profile: &ColumnProfile) -> Result<Localization, Error> {
-        let image = &self.params.image;
-        let n = profile.len();
-        let fit = fit_parabola(
-            profile.sums(),
-            FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor },
-        )?;
-        let b = match image.localizer {
-            Localizer::Parabola => fit.b,
-            Localizer::Edges => {
-                let edges = find_edges(profile.sums(), image.edge_fraction)?;
-                let half = (n as f64 - 1.0) / 2.0;
-                let to_cols = half / (0.5 * self.params.probe.span);
-                let geometric =
-                    self.indentation.map(|d| coupled_half_angle(d, self.params.probe.radius) * to_cols);
-                self.edges.centre(
-                    &edges,
-                    n,
-                    geometric,
-                    image.edge_half_width * to_cols,
-                    image.edge_learn_rate,
-                    fit.b,
-                )
-            }
-        };
-        Ok(Localization {
-            a: fit.a,
-            b,
-            residual: fit.residual,
-            valid: u16::try_from(fit.valid).unwrap_or(u16::MAX),
-            theta: column_to_angle(b, n, self.params.probe.span, image.direction),
-        })
-    }
-
-    /// Tells the frame side the current indentation of the arc into the surface model, m
-    /// ([`Diagnostics::indentation`] of the latest loop cycle), or `None`. Only the
-    /// `Edges` localizer uses it (see the `edges` module).
-    pub fn set_indentation(&mut self, delta: Option<f64>) {
-        self.indentation = delta.filter(|d| d.is_finite());
-    }
-
-    /// The frame side of the hand-off to the loop, the same wherever the loop runs: takes the
-    /// loop's latest indentation hint ([`Diagnostics::indentation`], for the `Edges`
-    /// localizer), processes the frame acquired at `t` (loop clock, s) and, when a queue is
-    /// given, queues the measurement for [`Controller::step_draining`]. Returns the
-    /// measurement and whether it was queued (a full queue hands it back: the loop is not
-    /// draining).
-    ///
-    /// # Errors
-    /// As [`FrameProcessor::process`]; nothing is queued then.
-    pub fn hand_off<P: Pixel>(
-        &mut self,
-        frame: &FrameView<'_, P>,
-        t: f64,
-        indentation: Option<f64>,
-        queue: Option<&mut MeasurementProducer<'_>>,
-    ) -> Result<(Measurement, bool), Error> {
-        self.set_indentation(indentation);
-        let m = self.process(frame, t)?;
-        let queued = queue.is_some_and(|q| q.enqueue(m).is_ok());
-        Ok((m, queued))
-    }
-
-    /// Current contact state of the stream.
-    #[must_use]
-    pub fn in_contact(&self) -> bool {
-        self.detector.in_contact()
-    }
-}
-
-/// Capacity of the measurement hand-off (holds `MEASUREMENT_QUEUE - 1` items).
-pub const MEASUREMENT_QUEUE: usize = 8;
-
-/// The lock-free single-producer single-consumer hand-off from the frame thread to the loop.
-/// Split it with `heapless::spsc::Queue::split`; a full queue hands the measurement back to
-/// the producer (the loop drains it every cycle, so this means the loop is not running).
-pub type MeasurementQueue = heapless::spsc::Queue<Measurement, MEASUREMENT_QUEUE>;
-
-/// Loop side of the hand-off.
-pub type MeasurementConsumer<'a> = heapless::spsc::Consumer<'a, Measurement>;
-
-/// Frame side of the hand-off.
-pub type MeasurementProducer<'a> = heapless::spsc::Producer<'a, Measurement>;
+// The frame side (`measurement`) and its hand-off to the loop, also reachable from here.
+pub use crate::measurement::{
+    FrameProcessor, MEASUREMENT_QUEUE, MeasurementConsumer, MeasurementProducer, MeasurementQueue,
+};
 
 /// Robot state for one cycle, all in the base frame O.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -259,6 +124,26 @@ pub struct StepOutput {
     pub tau: Vec7,
     /// Diagnostics.
     pub diag: Diagnostics,
+}
+
+impl From<&StepOutput> for Telemetry {
+    fn from(o: &StepOutput) -> Self {
+        let d = &o.diag;
+        Self {
+            t: d.t,
+            theta: d.theta,
+            theta_dot: d.theta_dot,
+            weight: d.estimate.weight,
+            contact: d.estimate.contact,
+            stale: d.estimate.stale,
+            o_p_c: d.o_p_c.into(),
+            x_p: d.x_p.into(),
+            x_r: d.x_r.into(),
+            o_f_tared: d.o_f_tared.into(),
+            tau: o.tau.into(),
+            fault: d.fault,
+        }
+    }
 }
 
 /// The loop side of the method, with a surface point set of capacity `S` for the potential

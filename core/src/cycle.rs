@@ -19,7 +19,8 @@
 //! measurement queue's consumer in, sends the [`Command`] and forwards the record. Nothing here
 //! allocates, locks or does I/O.
 
-use crate::controller::{MeasurementConsumer, Reference, RobotInput, StepOutput};
+use crate::controller::{Reference, RobotInput, StepOutput};
+use crate::measurement::MeasurementConsumer;
 use crate::plan::{Phase, Plan};
 use crate::record::Telemetry;
 use crate::safety::Fault;

@@ -25,7 +25,7 @@
 //!   one, it forgets it (the stream is stale until the next measurement, which is accepted).
 
 use crate::config::EstimatorParams;
-use crate::record::Measurement;
+use crate::measurement::Measurement;
 use crate::types::clampf;
 
 /// What the estimator hands the loop each cycle.

@@ -8,8 +8,9 @@
 //! The probe arc ([`geometry`], G1–G3) turns the angle into a contact frame, and the 1 kHz
 //! contact-aware impedance law ([`law`], C1–C8) regulates that frame, with a contact-conditioned
 //! force tare ([`tare`]), an estimator between the ~9 Hz frames and the loop ([`estimator`])
-//! and a safety layer ([`safety`]). [`controller`] composes them; [`record`] holds the
-//! postcard-serialisable records; [`config`] holds the parameters and the paper preset.
+//! and a safety layer ([`safety`]). [`measurement`] composes the frame side (P1–P2, L1–L5)
+//! and [`controller`] the 1 kHz loop side; [`record`] holds the postcard-serialisable
+//! records; [`config`] holds the parameters and the paper preset ([`param_id`] names them).
 //!
 //! Frames: `O` robot base, `E` end effector (probe mount, also the FCI stiffness frame `K`),
 //! `C` the instantaneous contact frame. Units are SI (m, rad, s, N, N m) unless a name says
@@ -45,6 +46,8 @@ pub mod fit;
 pub mod frame;
 pub mod geometry;
 pub mod law;
+pub mod measurement;
+pub mod param_id;
 pub mod plan;
 pub mod record;
 pub mod safety;
@@ -53,9 +56,10 @@ pub mod tare;
 pub mod types;
 
 pub use config::Params;
-pub use controller::{Controller, FrameProcessor, Reference, RobotInput, StepOutput};
+pub use controller::{Controller, Reference, RobotInput, StepOutput};
 pub use cycle::{ArmState, Command, CycleOut, CycleRecord, LoopBody};
-pub use plan::Plan;
 pub use error::Error;
 pub use frame::{FrameView, Layout};
-pub use record::{Measurement, Telemetry};
+pub use measurement::{FrameProcessor, Measurement};
+pub use plan::Plan;
+pub use record::Telemetry;

@@ -1,38 +1,13 @@
 //! Records: the image measurement handed to the loop and the per-cycle telemetry, both
 //! serde + postcard. The byte format is specified in `docs/records.md` with worked bytes.
+//!
+//! Data only: [`Measurement`] and [`Localization`] are defined with the frame side
+//! ([`crate::measurement`]) and re-exported here; [`Telemetry`] is filled from a
+//! `StepOutput` by the controller (`impl From<&StepOutput> for Telemetry`).
 
 use serde::{Deserialize, Serialize};
 
-/// Contact-centre estimate of one frame (L1–L5), present in contact.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Localization {
-    /// Parabola amplitude `a*` (normalised intensity; the parabola is always fitted).
-    pub a: f64,
-    /// Contact-centre column: the parabola vertex `b*` (`Localizer::Parabola`) or the edge
-    /// estimate (`Localizer::Edges`).
-    pub b: f64,
-    /// Parabola fit residual.
-    pub residual: f64,
-    /// Valid columns `|V|`.
-    pub valid: u16,
-    /// Contact angle `theta_C`, rad (L5).
-    pub theta: f64,
-}
-
-/// What one B-mode frame says: produced by [`crate::FrameProcessor`], consumed by the loop.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Measurement {
-    /// Acquisition time of the frame on the loop's clock, s.
-    pub t: f64,
-    /// Frame sequence number (wraps).
-    pub seq: u32,
-    /// Column-profile peak `A_c` (P2), pixel-sum units.
-    pub peak: f64,
-    /// Contact state `S_c` after hysteresis/debounce.
-    pub contact: bool,
-    /// Contact-centre estimate when in contact.
-    pub loc: Option<Localization>,
-}
+pub use crate::measurement::{Localization, Measurement};
 
 /// One cycle of the loop, flattened to plain arrays (frames and units as in
 /// [`crate::controller::Diagnostics`]).
@@ -62,26 +37,6 @@ pub struct Telemetry {
     pub tau: [f64; 7],
     /// Latched fault.
     pub fault: Option<crate::safety::Fault>,
-}
-
-impl From<&crate::controller::StepOutput> for Telemetry {
-    fn from(o: &crate::controller::StepOutput) -> Self {
-        let d = &o.diag;
-        Self {
-            t: d.t,
-            theta: d.theta,
-            theta_dot: d.theta_dot,
-            weight: d.estimate.weight,
-            contact: d.estimate.contact,
-            stale: d.estimate.stale,
-            o_p_c: d.o_p_c.into(),
-            x_p: d.x_p.into(),
-            x_r: d.x_r.into(),
-            o_f_tared: d.o_f_tared.into(),
-            tau: o.tau.into(),
-            fault: d.fault,
-        }
-    }
 }
 
 /// Largest postcard encoding of a [`Measurement`], bytes.
