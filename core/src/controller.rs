@@ -14,8 +14,9 @@
 //!    `(0, 10 period]`;
 //! 3. the estimator advances (`theta_C`, `thetadot_C`, image weight, contact, stale); out of
 //!    contact its geometric target is the potential contact point from the surface set;
-//! 4. the tare sees the raw wrench and the image contact state (frozen while the stream is
-//!    stale); the tared wrench is low-pass filtered, watched (force watchdog) and bounded;
+//! 4. the wrench stage ([`crate::wrench`]): the tare sees the raw wrench and the image contact
+//!    state (frozen while the stream is stale); the tared wrench is low-pass filtered, watched
+//!    (force watchdogs) and bounded;
 //! 5. the contact frame (G1–G3) and the law (C1–C8) give torques; the safety layer clamps and
 //!    rate-limits them.
 //!
@@ -30,8 +31,9 @@ use crate::measurement::Measurement;
 use crate::record::Telemetry;
 use crate::safety::{Fault, Safety};
 use crate::surface::Surface;
-use crate::tare::{Tare, TarePhase};
+use crate::tare::TarePhase;
 use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
+use crate::wrench::WrenchStage;
 
 // The frame side (`measurement`) and its hand-off to the loop, also reachable from here.
 pub use crate::measurement::{
@@ -153,16 +155,13 @@ pub struct Controller<const S: usize = 1024> {
     params: Params,
     gains: Gains,
     estimator: Estimator,
-    tare: Tare,
+    wrench: WrenchStage,
     safety: Safety,
     surface: Surface<S>,
-    f_filtered: Vec6,
     t_prev: f64,
     measurements: u32,
     indentation: Option<f64>,
     cycle: u32,
-    /// Set by a fault reset: the next cycle starts the wrench filter at the current sample.
-    reseed_filter: bool,
 }
 
 impl<const S: usize> Controller<S> {
@@ -176,15 +175,13 @@ impl<const S: usize> Controller<S> {
             params: *params,
             gains: Gains::new(&params.law),
             estimator: Estimator::new(),
-            tare: Tare::new(&params.tare),
+            wrench: WrenchStage::new(params),
             safety: Safety::new(),
             surface: Surface::new(),
-            f_filtered: Vec6::zeros(),
             t_prev: f64::NAN,
             measurements: 0,
             indentation: None,
             cycle: 0,
-            reseed_filter: false,
         })
     }
 
@@ -222,7 +219,7 @@ impl<const S: usize> Controller<S> {
     /// watchdog and the feed-forward do not act on the wrench from before the fault.
     pub fn reset_fault(&mut self) {
         if self.safety.fault().is_some() {
-            self.reseed_filter = true;
+            self.wrench.reseed();
         }
         self.safety.reset();
     }
@@ -301,37 +298,14 @@ impl<const S: usize> Controller<S> {
             Mode::Baseline => (0.0, 0.0),
         };
 
-        // Tare, filter, watchdog, bound.
-        let offset = match p.law.mode {
-            Mode::Proposed if !estimate.stale => {
-                self.tare.update(&p.tare, &input.o_f_ext, estimate.contact, input.t)
+        // Tare, filter, watchdogs, feed-forward bound (the wrench stage).
+        let wrench = match self.wrench.step(&p, &input.o_f_ext, estimate.contact, estimate.stale, input.t, dt)
+        {
+            Ok(w) => w,
+            Err(fault) => {
+                self.safety.trip(fault);
+                return self.faulted(input.t);
             }
-            Mode::Proposed => self.tare.offset(),
-            Mode::Baseline => Vec6::from(p.tare.initial),
-        };
-        let tared = input.o_f_ext - offset;
-        let alpha = {
-            let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
-            dt / (dt + tc)
-        };
-        if self.reseed_filter {
-            self.f_filtered = tared;
-            self.reseed_filter = false;
-        } else {
-            self.f_filtered += (tared - self.f_filtered) * alpha;
-        }
-        if self.f_filtered.fixed_rows::<3>(0).norm() > p.safety.force_max {
-            self.safety.trip(Fault::ForceLimit);
-            return self.faulted(input.t);
-        }
-        if input.o_f_ext.fixed_rows::<3>(0).norm() > p.safety.raw_force_max {
-            self.safety.trip(Fault::RawForceLimit);
-            return self.faulted(input.t);
-        }
-        let f_ff = if p.law.wrench_feedforward {
-            bound_wrench(&self.f_filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
-        } else {
-            Vec6::zeros()
         };
 
         // Geometry (G1–G3) and the law (C1–C8).
@@ -351,7 +325,7 @@ impl<const S: usize> Controller<S> {
                 o_p_d: &reference.o_p_d,
                 o_r_d: &reference.o_r_d,
                 o_twist_d: &reference.o_twist_d,
-                o_f_e: &f_ff,
+                o_f_e: &wrench.o_f_ff,
             },
         );
         let tau = self.safety.limit(&p.safety, &law.tau);
@@ -365,9 +339,9 @@ impl<const S: usize> Controller<S> {
                 o_p_c,
                 x_p: law.x_p,
                 x_r: law.x_r,
-                o_f_tared: self.f_filtered,
-                tare_offset: offset,
-                tare_phase: self.tare.phase(),
+                o_f_tared: wrench.o_f_tared,
+                tare_offset: wrench.offset,
+                tare_phase: self.wrench.tare_phase(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,
@@ -378,6 +352,7 @@ impl<const S: usize> Controller<S> {
     /// Output in a latched fault: the previous torque ramped to zero at the rate limit.
     fn faulted(&mut self, t: f64) -> StepOutput {
         let tau = self.safety.limit(&self.params.safety, &Vec7::zeros());
+        let filtered = self.wrench.filtered();
         StepOutput {
             tau,
             diag: Diagnostics {
@@ -388,9 +363,9 @@ impl<const S: usize> Controller<S> {
                 o_p_c: Vec3::zeros(),
                 x_p: Vec3::zeros(),
                 x_r: Vec3::zeros(),
-                o_f_tared: if all_finite(&self.f_filtered) { self.f_filtered } else { Vec6::zeros() },
-                tare_offset: self.tare.offset(),
-                tare_phase: self.tare.phase(),
+                o_f_tared: if all_finite(&filtered) { filtered } else { Vec6::zeros() },
+                tare_offset: self.wrench.tare_offset(),
+                tare_phase: self.wrench.tare_phase(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,
@@ -408,16 +383,4 @@ fn input_finite(i: &RobotInput) -> bool {
         && all_finite(&i.j_e)
         && all_finite(&i.o_f_ext)
         && all_finite(&i.coriolis)
-}
-
-/// Scales the force and moment parts of a wrench down to the given magnitudes.
-fn bound_wrench(w: &Vec6, f_max: f64, m_max: f64) -> Vec6 {
-    let f = w.fixed_rows::<3>(0).into_owned();
-    let m = w.fixed_rows::<3>(3).into_owned();
-    let scale = |v: Vec3, max: f64| {
-        let n = v.norm();
-        if n > max && n > 0.0 { v * (max / n) } else { v }
-    };
-    let (f, m) = (scale(f, f_max), scale(m, m_max));
-    Vec6::new(f.x, f.y, f.z, m.x, m.y, m.z)
 }

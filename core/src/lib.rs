@@ -7,7 +7,8 @@
 //! out of contact, a potential contact point comes from a known surface ([`surface`], S1–S2).
 //! The probe arc ([`geometry`], G1–G3) turns the angle into a contact frame, and the 1 kHz
 //! contact-aware impedance law ([`law`], C1–C8) regulates that frame, with a contact-conditioned
-//! force tare ([`tare`]), an estimator between the ~9 Hz frames and the loop ([`estimator`])
+//! force tare ([`tare`]) inside the wrench stage ([`wrench`]: tare, filter, force watchdogs,
+//! feed-forward bound), an estimator between the ~9 Hz frames and the loop ([`estimator`])
 //! and a safety layer ([`safety`]). [`measurement`] composes the frame side (P1–P2, L1–L5)
 //! and [`controller`] the 1 kHz loop side; [`record`] holds the postcard-serialisable
 //! records; [`config`] holds the parameters and the paper preset ([`param_id`] names them).
@@ -54,6 +55,7 @@ pub mod safety;
 pub mod surface;
 pub mod tare;
 pub mod types;
+pub mod wrench;
 
 pub use config::Params;
 pub use controller::{Controller, Reference, RobotInput, StepOutput};

@@ -1,0 +1,135 @@
+//! Wrench stage: tare, low-pass filter, force watchdogs, feed-forward bound (method.md §5
+//! feed-forward and its bound; §6 tare).
+//!
+//! ```text
+//! offset  = tare(f_raw, S_c, t)                  (§6; held while the stream is stale,
+//!                                                 the configured initial offset in the baseline)
+//! f_tared = f_raw - offset
+//! f_filt += alpha (f_tared - f_filt),  alpha = dt / (dt + 1 / (2 pi wrench_cutoff_hz))
+//!           (after a fault reset: f_filt = f_tared, once)
+//! |force of f_filt| > force_max      -> Fault::ForceLimit
+//! |force of f_raw|  > raw_force_max  -> Fault::RawForceLimit
+//! f_ff    = f_filt with force and moment scaled down to feedforward_{force,moment}_max
+//!           (zero without feed-forward): the F_ext fed forward in (C6)–(C7)
+//! ```
+//! All wrenches are `[f; m]` in O, N and N m, referred to the E origin, in the FCI
+//! `O_F_ext_hat_K` convention (K = E).
+
+use crate::config::{Mode, Params};
+use crate::safety::Fault;
+use crate::tare::{Tare, TarePhase};
+use crate::types::{Vec3, Vec6};
+
+/// What the wrench stage hands the law this cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WrenchOut {
+    /// Tare offset subtracted this cycle, `[f; m]` in O, N and N m.
+    pub offset: Vec6,
+    /// Tared, filtered wrench at E, `[f; m]` in O, N and N m.
+    pub o_f_tared: Vec6,
+    /// Bounded wrench to feed forward (C6–C7), `[f; m]` in O, N and N m; zero without
+    /// feed-forward.
+    pub o_f_ff: Vec6,
+}
+
+/// The wrench stage of the loop: the contact-conditioned tare and the first-order filter
+/// state, with the watchdogs and the feed-forward bound applied every cycle.
+#[derive(Clone, Debug)]
+pub struct WrenchStage {
+    tare: Tare,
+    filtered: Vec6,
+    /// Set by a fault reset: the next cycle starts the filter at the current tared sample.
+    reseed: bool,
+}
+
+impl WrenchStage {
+    /// A stage with the configured initial tare offset and a zero filter state.
+    #[must_use]
+    pub fn new(params: &Params) -> Self {
+        Self { tare: Tare::new(&params.tare), filtered: Vec6::zeros(), reseed: false }
+    }
+
+    /// One cycle: `o_f_ext` is the raw wrench (`O_F_ext_hat_K`, O, N and N m), `contact` and
+    /// `stale` the estimator's image state, `t` the robot time and `dt` the cycle's time
+    /// step, s.
+    ///
+    /// # Errors
+    /// The watchdog's [`Fault`] ([`Fault::ForceLimit`] on the filtered tared force,
+    /// [`Fault::RawForceLimit`] on the raw force); the filter state is updated before either
+    /// check, so it holds this cycle's sample.
+    pub fn step(
+        &mut self,
+        p: &Params,
+        o_f_ext: &Vec6,
+        contact: bool,
+        stale: bool,
+        t: f64,
+        dt: f64,
+    ) -> Result<WrenchOut, Fault> {
+        let offset = match p.law.mode {
+            Mode::Proposed if !stale => self.tare.update(&p.tare, o_f_ext, contact, t),
+            Mode::Proposed => self.tare.offset(),
+            Mode::Baseline => Vec6::from(p.tare.initial),
+        };
+        let tared = o_f_ext - offset;
+        let alpha = {
+            let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
+            dt / (dt + tc)
+        };
+        if self.reseed {
+            self.filtered = tared;
+            self.reseed = false;
+        } else {
+            self.filtered += (tared - self.filtered) * alpha;
+        }
+        if self.filtered.fixed_rows::<3>(0).norm() > p.safety.force_max {
+            return Err(Fault::ForceLimit);
+        }
+        if o_f_ext.fixed_rows::<3>(0).norm() > p.safety.raw_force_max {
+            return Err(Fault::RawForceLimit);
+        }
+        let o_f_ff = if p.law.wrench_feedforward {
+            bound_wrench(&self.filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
+        } else {
+            Vec6::zeros()
+        };
+        Ok(WrenchOut { offset, o_f_tared: self.filtered, o_f_ff })
+    }
+
+    /// Restart the filter at the next cycle's tared sample (after a fault, during which the
+    /// filter was frozen), so the watchdog and the feed-forward do not act on the wrench from
+    /// before the fault.
+    pub fn reseed(&mut self) {
+        self.reseed = true;
+    }
+
+    /// Tared, filtered wrench of the last cycle that ran the stage, `[f; m]` in O, N and N m.
+    #[must_use]
+    pub fn filtered(&self) -> Vec6 {
+        self.filtered
+    }
+
+    /// Current tare offset, `[f; m]` in O, N and N m.
+    #[must_use]
+    pub fn tare_offset(&self) -> Vec6 {
+        self.tare.offset()
+    }
+
+    /// Current tare phase.
+    #[must_use]
+    pub fn tare_phase(&self) -> TarePhase {
+        self.tare.phase()
+    }
+}
+
+/// Scales the force and moment parts of a wrench down to the given magnitudes.
+fn bound_wrench(w: &Vec6, f_max: f64, m_max: f64) -> Vec6 {
+    let f = w.fixed_rows::<3>(0).into_owned();
+    let m = w.fixed_rows::<3>(3).into_owned();
+    let scale = |v: Vec3, max: f64| {
+        let n = v.norm();
+        if n > max && n > 0.0 { v * (max / n) } else { v }
+    };
+    let (f, m) = (scale(f, f_max), scale(m, m_max));
+    Vec6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+}
