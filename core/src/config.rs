@@ -222,7 +222,7 @@ impl Params {
     ///
     /// # Errors
     /// [`crate::Error::InvalidParameter`] naming the first parameter out of range.
-    pub fn validate(&self) -> Result<(), crate::Error> {
+    pub fn validate(&self) -> crate::Result<()> {
         for spec in PARAMS {
             let ok = (spec.get)(self).iter().all(|&v| v.is_finite() && v >= spec.min && v <= spec.max);
             if !ok {

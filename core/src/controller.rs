@@ -23,7 +23,7 @@
 //! In the baseline mode `theta_C = 0`, `thetadot_C = 0` and the tare keeps its initial offset.
 
 use crate::config::{Mode, Params};
-use crate::error::Error;
+use crate::error::Result;
 use crate::estimator::{Estimator, ThetaEstimate};
 use crate::geometry::{arc_velocity, contact_pose};
 use crate::law::{Gains, LawInput, impedance};
@@ -168,8 +168,8 @@ impl<const S: usize> Controller<S> {
     /// A controller for validated parameters.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] from [`Params::validate`].
-    pub fn new(params: &Params) -> Result<Self, Error> {
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) from [`Params::validate`].
+    pub fn new(params: &Params) -> Result<Self> {
         params.validate()?;
         Ok(Self {
             params: *params,

@@ -29,7 +29,7 @@
 //!
 //! Work is bounded by `N` (two scans for the outermost crossings).
 
-use crate::error::Error;
+use crate::error::{Error, Result};
 
 /// The visible edges of the coupled region, in columns.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,7 +49,7 @@ pub struct Edges {
 /// # Errors
 /// [`Error::EmptyFrame`] for an empty profile, [`Error::NoSignal`] when the peak is not
 /// positive and finite.
-pub fn find_edges(sums: &[f64], fraction: f64) -> Result<Edges, Error> {
+pub fn find_edges(sums: &[f64], fraction: f64) -> Result<Edges> {
     let n = sums.len();
     if n == 0 {
         return Err(Error::EmptyFrame);

@@ -2,6 +2,9 @@
 
 use core::fmt;
 
+/// The result of a fallible operation of the core: [`Error`] unless said otherwise.
+pub type Result<T, E = Error> = core::result::Result<T, E>;
+
 /// Why an operation of the core could not produce a result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[non_exhaustive]

@@ -63,7 +63,7 @@
 //!   an absurd `width_divisor` (far outside the configuration range `[0.1, 100]`) overflow the
 //!   moments, the result is [`Error::NonFinite`].
 
-use crate::error::Error;
+use crate::error::{Error, Result};
 use crate::param_id::ParamId;
 
 /// Fit configuration (L2, L3).
@@ -108,7 +108,7 @@ const NEWTON_STEPS: usize = 5;
 /// [`Error::EmptyFrame`] if `profile` is empty; [`Error::InvalidParameter`] if `params` is out
 /// of range; [`Error::NoSignal`] if an entry is not finite or the peak is not positive;
 /// [`Error::NonFinite`] if an absurd `width_divisor` overflows the arithmetic.
-pub fn fit_parabola(profile: &[f64], params: FitParams) -> Result<ParabolaFit, Error> {
+pub fn fit_parabola(profile: &[f64], params: FitParams) -> Result<ParabolaFit> {
     let last = profile.len().checked_sub(1).ok_or(Error::EmptyFrame)?;
     let frac = params.valid_fraction;
     if !(0.0..1.0).contains(&frac) {
@@ -146,7 +146,7 @@ struct Geometry {
 
 /// (L1)–(L4) once the peak is known; `norm` says which columns are valid and what their
 /// `Ibar` is.
-fn fit_normalised(profile: &[f64], norm: impl Normalise, g: Geometry) -> Result<ParabolaFit, Error> {
+fn fit_normalised(profile: &[f64], norm: impl Normalise, g: Geometry) -> Result<ParabolaFit> {
     let nm1 = g.last as f64;
     let centre = 0.5 * nm1;
     let m = Moments::accumulate(profile, norm, centre, g.inv_w);

@@ -9,7 +9,7 @@
 //! Integer pixels are summed exactly in integer accumulators (narrow blocks flushed into u64,
 //! so any `M` is exact); f32 pixels are summed in f64 and a NaN or infinite pixel is an error.
 
-use crate::error::Error;
+use crate::error::{Error, Result};
 
 /// Largest number of columns (scan lines) a frame may have.
 pub const MAX_COLUMNS: usize = 256;
@@ -35,7 +35,7 @@ mod sealed {
 pub trait Pixel: Copy + sealed::Sealed {
     /// Adds every column of the frame into `out[..cols]` (which the caller zeroes).
     #[doc(hidden)]
-    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error>;
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<()>;
 }
 
 /// A borrowed B-mode frame of `rows x cols` pixels in a given [`Layout`].
@@ -53,7 +53,7 @@ impl<'a, P: Pixel> FrameView<'a, P> {
     /// # Errors
     /// [`Error::EmptyFrame`] if either size is zero, [`Error::TooManyColumns`] if
     /// `cols > MAX_COLUMNS`, [`Error::SizeMismatch`] if `data.len() != rows * cols`.
-    pub fn new(data: &'a [P], rows: usize, cols: usize, layout: Layout) -> Result<Self, Error> {
+    pub fn new(data: &'a [P], rows: usize, cols: usize, layout: Layout) -> Result<Self> {
         if rows == 0 || cols == 0 {
             return Err(Error::EmptyFrame);
         }
@@ -94,7 +94,7 @@ impl<'a, P: Pixel> FrameView<'a, P> {
     ///
     /// # Errors
     /// [`Error::NonFinitePixel`] for an f32 frame with a NaN or infinite pixel.
-    pub fn profile(&self) -> Result<ColumnProfile, Error> {
+    pub fn profile(&self) -> Result<ColumnProfile> {
         let mut profile = ColumnProfile { sums: [0.0; MAX_COLUMNS], len: self.cols };
         let out = profile.sums.get_mut(..self.cols).ok_or(Error::TooManyColumns)?;
         P::column_sums(self, out)?;
@@ -115,7 +115,7 @@ impl ColumnProfile {
     /// # Errors
     /// [`Error::EmptyFrame`], [`Error::TooManyColumns`], or [`Error::NonFinite`] for a NaN or
     /// infinite sum.
-    pub fn from_sums(sums: &[f64]) -> Result<Self, Error> {
+    pub fn from_sums(sums: &[f64]) -> Result<Self> {
         if sums.is_empty() {
             return Err(Error::EmptyFrame);
         }
@@ -221,7 +221,7 @@ where
 }
 
 impl Pixel for u8 {
-    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<()> {
         // 257 * 255 = 65535: u16 accumulators over blocks of 257 rows.
         integer_column_sums::<u8, u16, 64>(frame, 257, out);
         Ok(())
@@ -229,7 +229,7 @@ impl Pixel for u8 {
 }
 
 impl Pixel for u16 {
-    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<()> {
         // 65537 * 65535 = u32::MAX: u32 accumulators over blocks of 65537 rows.
         integer_column_sums::<u16, u32, 32>(frame, 65537, out);
         Ok(())
@@ -237,7 +237,7 @@ impl Pixel for u16 {
 }
 
 impl Pixel for f32 {
-    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<(), Error> {
+    fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<()> {
         let cols = frame.cols;
         match frame.layout {
             Layout::RowMajor => {

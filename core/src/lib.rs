@@ -60,7 +60,7 @@ pub mod wrench;
 pub use config::Params;
 pub use controller::{Controller, Reference, RobotInput, StepOutput};
 pub use cycle::{ArmState, Command, CycleOut, CycleRecord, LoopBody};
-pub use error::Error;
+pub use error::{Error, Result};
 pub use frame::{FrameView, Layout};
 pub use measurement::{FrameProcessor, Measurement};
 pub use plan::Plan;

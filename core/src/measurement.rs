@@ -20,7 +20,7 @@ use crate::angle::column_to_angle;
 use crate::config::{Localizer, Params};
 use crate::contact::ContactDetector;
 use crate::edges::{EdgeTracker, coupled_half_angle, find_edges};
-use crate::error::Error;
+use crate::error::{Error, Result};
 use crate::fit::{FitParams, fit_parabola};
 use crate::frame::{ColumnProfile, FrameView, Pixel};
 
@@ -84,7 +84,7 @@ impl FrameProcessor {
     /// # Errors
     /// [`Error::NonFinitePixel`] for an f32 frame with a NaN or infinite pixel. The contact
     /// state is left unchanged by a rejected frame.
-    pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement, Error> {
+    pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement> {
         let profile = frame.profile()?;
         self.process_profile(&profile, t)
     }
@@ -93,7 +93,7 @@ impl FrameProcessor {
     ///
     /// # Errors
     /// [`Error::NonFinite`] if `t` is not finite.
-    pub fn process_profile(&mut self, profile: &ColumnProfile, t: f64) -> Result<Measurement, Error> {
+    pub fn process_profile(&mut self, profile: &ColumnProfile, t: f64) -> Result<Measurement> {
         if !t.is_finite() {
             return Err(Error::NonFinite);
         }
@@ -106,7 +106,7 @@ impl FrameProcessor {
         Ok(m)
     }
 
-    fn localize(&mut self, profile: &ColumnProfile) -> Result<Localization, Error> {
+    fn localize(&mut self, profile: &ColumnProfile) -> Result<Localization> {
         let image = &self.params.image;
         let n = profile.len();
         let fit = fit_parabola(
@@ -162,7 +162,7 @@ impl FrameProcessor {
         t: f64,
         indentation: Option<f64>,
         queue: Option<&mut MeasurementProducer<'_>>,
-    ) -> Result<(Measurement, bool), Error> {
+    ) -> Result<(Measurement, bool)> {
         self.set_indentation(indentation);
         let m = self.process(frame, t)?;
         let queued = queue.is_some_and(|q| q.enqueue(m).is_ok());
