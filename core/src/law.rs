@@ -27,15 +27,17 @@ use crate::types::{Jac, Mat3, Mat6, Vec3, Vec6, Vec7};
 /// Gains derived once from [`LawParams`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
-    /// Stiffness diagonal.
+    /// Stiffness diagonal `K` (C7), in O, ordered `[x, y, z, rx, ry, rz]` like `[x_p; x_R]`:
+    /// N/m for the three translations, N m/rad for the three rotations.
     pub k: Vec6,
-    /// Damping diagonal.
+    /// Damping diagonal `D = 2 zeta sqrt(K M_d)` (C7), in O, ordered `[x, y, z, rx, ry, rz]`
+    /// like `e_v = [v; w]`: N s/m for the three translations, N m s/rad for the three rotations.
     pub d: Vec6,
-    /// Null-space stiffness.
+    /// Null-space joint stiffness `k_n`, the same for every joint, N m/rad.
     pub k_null: f64,
-    /// Null-space damping.
+    /// Null-space joint damping `2 sqrt(k_n)`, the same for every joint, N m s/rad.
     pub d_null: f64,
-    /// Null-space posture.
+    /// Null-space posture `q_n`, joint space, one entry per FR3 joint (1 to 7), rad.
     pub q_null: Vec7,
 }
 
