@@ -1,13 +1,16 @@
 //! Contact-conditioned force/torque tare (method.md §6).
 //!
 //! While the image says "no contact" (`S_c = 0`) every 1 kHz wrench sample enters a ring
-//! buffer of `window` samples (a full buffer overwrites its oldest sample). At the onset
-//! `S_c: 0 -> 1` the newest `discard` samples are dropped (they may already hold the contact
-//! onset, the image being late) and the offset becomes the mean of the rest; with
-//! `discard` samples or fewer the previous offset stays. The buffer is then emptied. After
-//! contact is lost, collection resumes once `settle` seconds have passed.
+//! buffer (`heapless::HistoryBuf`) of which the newest `window` samples count (a full window
+//! drops its oldest sample). At the onset `S_c: 0 -> 1` the newest `discard` samples are
+//! dropped (they may already hold the contact onset, the image being late) and the offset
+//! becomes the mean of the rest, summed oldest first; with `discard` samples or fewer the
+//! previous offset stays. The buffer is then emptied. After contact is lost, collection
+//! resumes once `settle` seconds have passed.
 //!
 //! The onset costs one pass over at most `window` samples; every other cycle is O(1).
+
+use heapless::HistoryBuf;
 
 use crate::config::TareParams;
 use crate::types::Vec6;
@@ -32,8 +35,12 @@ pub enum TarePhase {
 /// Ring-buffer tare.
 #[derive(Clone, Debug)]
 pub struct Tare {
-    buf: [[f64; 6]; TARE_CAPACITY],
-    head: usize,
+    /// The latest samples `[f; m]`, up to [`TARE_CAPACITY`]; a full buffer overwrites its
+    /// oldest.
+    buf: HistoryBuf<[f64; 6], TARE_CAPACITY>,
+    /// How many of the newest samples in `buf` are in the window: grows by one per sample
+    /// pushed, capped at that call's `window` (so a window shrunk between calls counts only
+    /// the newest samples).
     len: usize,
     offset: Vec6,
     phase: TarePhase,
@@ -45,8 +52,7 @@ impl Tare {
     #[must_use]
     pub fn new(params: &TareParams) -> Self {
         Self {
-            buf: [[0.0; 6]; TARE_CAPACITY],
-            head: 0,
+            buf: HistoryBuf::new(),
             len: 0,
             offset: Vec6::from(params.initial),
             phase: TarePhase::Collecting,
@@ -101,36 +107,35 @@ impl Tare {
         if !sample.iter().all(|v| v.is_finite()) {
             return;
         }
-        if let Some(slot) = self.buf.get_mut(self.head) {
-            for (s, v) in slot.iter_mut().zip(sample.iter()) {
-                *s = *v;
-            }
+        let mut slot = [0.0f64; 6];
+        for (s, v) in slot.iter_mut().zip(sample.iter()) {
+            *s = *v;
         }
-        self.head = (self.head + 1) % window;
+        self.buf.write(slot);
         self.len = (self.len + 1).min(window);
     }
 
     fn onset(&mut self, params: &TareParams) {
         let window = params.window.clamp(1, TARE_CAPACITY);
-        // Parameters come per call: never trust `len` or `head` beyond the current window.
+        // Parameters come per call: never trust `len` beyond the current window.
         let len = self.len.min(window);
         if len > params.discard {
             let keep = len - params.discard;
-            // The oldest sample sits at head - len (mod window).
-            let start = (self.head % window + window - len) % window;
+            // The window is the newest `len` samples; sum its oldest `keep`, oldest first, one
+            // sample at a time from zero (the summation order of the mean is part of the
+            // result: it must not change).
+            let older = self.buf.len().saturating_sub(len);
             let mut sum = [0.0f64; 6];
-            for i in 0..keep {
-                if let Some(s) = self.buf.get((start + i) % window) {
-                    for (a, v) in sum.iter_mut().zip(s.iter()) {
-                        *a += *v;
-                    }
+            for s in self.buf.oldest_ordered().skip(older).take(keep) {
+                for (a, v) in sum.iter_mut().zip(s.iter()) {
+                    *a += *v;
                 }
             }
             self.offset = Vec6::from(sum) / keep as f64;
             self.tares = self.tares.wrapping_add(1);
         }
         self.len = 0;
-        self.head = 0;
+        self.buf.clear();
         self.phase = TarePhase::InContact;
     }
 }
