@@ -8,42 +8,25 @@
 /// The generator polynomial without its x^64 term.
 pub const POLY: u64 = 0x42F0_E1EB_A9EA_3693;
 
-const TABLE: [u64; 256] = build_table();
-
-// `i < 256` indexes a 256-entry table: cannot go out of bounds.
-#[allow(clippy::indexing_slicing)]
-const fn build_table() -> [u64; 256] {
-    let mut table = [0u64; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut crc = (i as u64) << 56;
-        let mut bit = 0;
-        while bit < 8 {
-            crc = if crc & (1 << 63) != 0 { (crc << 1) ^ POLY } else { crc << 1 };
-            bit += 1;
-        }
-        table[i] = crc;
-        i += 1;
-    }
-    table
-}
+/// The `crc` crate's table-driven engine for the catalogued `CRC-64/ECMA-182` parameter set
+/// (the tests check its parameters against the ones above).
+static CRC64: crc::Crc<u64> = crc::Crc::<u64>::new(&crc::CRC_64_ECMA_182);
 
 /// CRC-64/ECMA-182 of `data`.
 #[must_use]
 pub fn crc64(data: &[u8]) -> u64 {
-    update(0, data)
+    CRC64.checksum(data)
 }
 
 /// Continues a CRC-64/ECMA-182 computation (start with 0) over more bytes.
+///
+/// With initial value 0, no reflection and no final XOR, the CRC register is the CRC itself,
+/// so a previous result is a valid starting register.
 #[must_use]
-// A `u8` index into a 256-entry table cannot go out of bounds.
-#[allow(clippy::indexing_slicing)]
-pub fn update(mut crc: u64, data: &[u8]) -> u64 {
-    for &byte in data {
-        let index = ((crc >> 56) as u8) ^ byte;
-        crc = (crc << 8) ^ TABLE[usize::from(index)];
-    }
-    crc
+pub fn update(crc: u64, data: &[u8]) -> u64 {
+    let mut digest = CRC64.digest_with_initial(crc);
+    digest.update(data);
+    digest.finalize()
 }
 
 #[cfg(test)]
@@ -60,6 +43,18 @@ mod tests {
             }
         }
         crc
+    }
+
+    #[test]
+    fn the_crc_crate_parameter_set_is_the_one_openigtlink_uses() {
+        let a = &crc::CRC_64_ECMA_182;
+        assert_eq!(a.width, 64);
+        assert_eq!(a.poly, POLY);
+        assert_eq!(a.init, 0);
+        assert!(!a.refin);
+        assert!(!a.refout);
+        assert_eq!(a.xorout, 0);
+        assert_eq!(a.check, 0x6C40_DF5F_0B49_7347);
     }
 
     #[test]
