@@ -1,9 +1,8 @@
-//! The controller: frame processing (any thread) and the 1 kHz `step`, composed from the
-//! stages of the method.
+//! The controller: the 1 kHz `step`, composed from the stages of the method.
 //!
 //! Two entry points:
-//! - [`FrameProcessor::process`] (any thread): a frame becomes a small `Copy` [`Measurement`]
-//!   (P1–P2, L1–L5).
+//! - [`FrameProcessor::process`] (any thread, defined with the frame side in
+//!   [`crate::measurement`]): a frame becomes a small `Copy` [`Measurement`] (P1–P2, L1–L5).
 //! - [`Controller::step`] (the 1 kHz callback): measurements handed over through a lock-free
 //!   single-producer single-consumer queue ([`MeasurementQueue`]) update the estimator; then
 //!   tare, potential contact point, geometry, the law (C1–C8) and the safety layer run on the
@@ -15,163 +14,31 @@
 //!    `(0, 10 period]`;
 //! 3. the estimator advances (`theta_C`, `thetadot_C`, image weight, contact, stale); out of
 //!    contact its geometric target is the potential contact point from the surface set;
-//! 4. the tare sees the raw wrench and the image contact state (frozen while the stream is
-//!    stale); the tared wrench is low-pass filtered, watched (force watchdog) and bounded;
+//! 4. the wrench stage ([`crate::wrench`]): the tare sees the raw wrench and the image contact
+//!    state (frozen while the stream is stale); the tared wrench is low-pass filtered, watched
+//!    (force watchdogs) and bounded;
 //! 5. the contact frame (G1–G3) and the law (C1–C8) give torques; the safety layer clamps and
 //!    rate-limits them.
 //!
 //! In the baseline mode `theta_C = 0`, `thetadot_C = 0` and the tare keeps its initial offset.
 
-use crate::angle::column_to_angle;
-use crate::config::{Localizer, Mode, Params};
-use crate::contact::ContactDetector;
-use crate::edges::{EdgeTracker, coupled_half_angle, find_edges};
-use crate::error::Error;
+use crate::config::{Mode, Params};
+use crate::error::Result;
 use crate::estimator::{Estimator, ThetaEstimate};
-use crate::fit::{FitParams, fit_parabola};
-use crate::frame::{ColumnProfile, FrameView, Pixel};
 use crate::geometry::{arc_velocity, contact_pose};
 use crate::law::{Gains, LawInput, impedance};
-use crate::record::{Localization, Measurement};
+use crate::measurement::Measurement;
+use crate::record::Telemetry;
 use crate::safety::{Fault, Safety};
 use crate::surface::Surface;
-use crate::tare::{Tare, TarePhase};
+use crate::tare::TarePhase;
 use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
+use crate::wrench::WrenchStage;
 
-/// Frame side of the controller: turns B-mode frames into [`Measurement`]s (P1–P2, L1–L5).
-/// Owns the contact-state machine of its stream; runs on any thread.
-#[derive(Clone, Copy, Debug)]
-pub struct FrameProcessor {
-    params: Params,
-    detector: ContactDetector,
-    edges: EdgeTracker,
-    indentation: Option<f64>,
-    seq: u32,
-}
-
-impl FrameProcessor {
-    /// A processor for the given (validated) parameters, starting out of contact.
-    #[must_use]
-    pub fn new(params: &Params) -> Self {
-        Self {
-            params: *params,
-            detector: ContactDetector::new(),
-            edges: EdgeTracker::new(),
-            indentation: None,
-            seq: 0,
-        }
-    }
-
-    /// Processes one frame acquired at time `t` (loop clock, s).
-    ///
-    /// # Errors
-    /// [`Error::NonFinitePixel`] for an f32 frame with a NaN or infinite pixel. The contact
-    /// state is left unchanged by a rejected frame.
-    pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement, Error> {
-        let profile = frame.profile()?;
-        self.process_profile(&profile, t)
-    }
-
-    /// Processes an already computed column profile.
-    ///
-    /// # Errors
-    /// [`Error::NonFinite`] if `t` is not finite.
-    pub fn process_profile(&mut self, profile: &ColumnProfile, t: f64) -> Result<Measurement, Error> {
-        if !t.is_finite() {
-            return Err(Error::NonFinite);
-        }
-        let image = &self.params.image;
-        let peak = profile.peak();
-        let contact = self.detector.update(peak, image);
-        let loc = if contact { self.localize(profile).ok() } else { None };
-        let m = Measurement { t, seq: self.seq, peak, contact, loc };
-        self.seq = self.seq.wrapping_add(1);
-        Ok(m)
-    }
-
-    fn localize(&mut self, profile: &ColumnProfile) -> Result<Localization, Error> {
-        let image = &self.params.image;
-        let n = profile.len();
-        let fit = fit_parabola(
-            profile.sums(),
-            FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor },
-        )?;
-        let b = match image.localizer {
-            Localizer::Parabola => fit.b,
-            Localizer::Edges => {
-                let edges = find_edges(profile.sums(), image.edge_fraction)?;
-                let half = (n as f64 - 1.0) / 2.0;
-                let to_cols = half / (0.5 * self.params.probe.span);
-                let geometric =
-                    self.indentation.map(|d| coupled_half_angle(d, self.params.probe.radius) * to_cols);
-                self.edges.centre(
-                    &edges,
-                    n,
-                    geometric,
-                    image.edge_half_width * to_cols,
-                    image.edge_learn_rate,
-                    fit.b,
-                )
-            }
-        };
-        Ok(Localization {
-            a: fit.a,
-            b,
-            residual: fit.residual,
-            valid: u16::try_from(fit.valid).unwrap_or(u16::MAX),
-            theta: column_to_angle(b, n, self.params.probe.span, image.direction),
-        })
-    }
-
-    /// Tells the frame side the current indentation of the arc into the surface model, m
-    /// ([`Diagnostics::indentation`] of the latest loop cycle), or `None`. Only the
-    /// `Edges` localizer uses it (see the `edges` module).
-    pub fn set_indentation(&mut self, delta: Option<f64>) {
-        self.indentation = delta.filter(|d| d.is_finite());
-    }
-
-    /// The frame side of the hand-off to the loop, the same wherever the loop runs: takes the
-    /// loop's latest indentation hint ([`Diagnostics::indentation`], for the `Edges`
-    /// localizer), processes the frame acquired at `t` (loop clock, s) and, when a queue is
-    /// given, queues the measurement for [`Controller::step_draining`]. Returns the
-    /// measurement and whether it was queued (a full queue hands it back: the loop is not
-    /// draining).
-    ///
-    /// # Errors
-    /// As [`FrameProcessor::process`]; nothing is queued then.
-    pub fn hand_off<P: Pixel>(
-        &mut self,
-        frame: &FrameView<'_, P>,
-        t: f64,
-        indentation: Option<f64>,
-        queue: Option<&mut MeasurementProducer<'_>>,
-    ) -> Result<(Measurement, bool), Error> {
-        self.set_indentation(indentation);
-        let m = self.process(frame, t)?;
-        let queued = queue.is_some_and(|q| q.enqueue(m).is_ok());
-        Ok((m, queued))
-    }
-
-    /// Current contact state of the stream.
-    #[must_use]
-    pub fn in_contact(&self) -> bool {
-        self.detector.in_contact()
-    }
-}
-
-/// Capacity of the measurement hand-off (holds `MEASUREMENT_QUEUE - 1` items).
-pub const MEASUREMENT_QUEUE: usize = 8;
-
-/// The lock-free single-producer single-consumer hand-off from the frame thread to the loop.
-/// Split it with `heapless::spsc::Queue::split`; a full queue hands the measurement back to
-/// the producer (the loop drains it every cycle, so this means the loop is not running).
-pub type MeasurementQueue = heapless::spsc::Queue<Measurement, MEASUREMENT_QUEUE>;
-
-/// Loop side of the hand-off.
-pub type MeasurementConsumer<'a> = heapless::spsc::Consumer<'a, Measurement>;
-
-/// Frame side of the hand-off.
-pub type MeasurementProducer<'a> = heapless::spsc::Producer<'a, Measurement>;
+// The frame side (`measurement`) and its hand-off to the loop, also reachable from here.
+pub use crate::measurement::{
+    FrameProcessor, MEASUREMENT_QUEUE, MeasurementConsumer, MeasurementProducer, MeasurementQueue,
+};
 
 /// Robot state for one cycle, all in the base frame O.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -261,6 +128,26 @@ pub struct StepOutput {
     pub diag: Diagnostics,
 }
 
+impl From<&StepOutput> for Telemetry {
+    fn from(o: &StepOutput) -> Self {
+        let d = &o.diag;
+        Self {
+            t: d.t,
+            theta: d.theta,
+            theta_dot: d.theta_dot,
+            weight: d.estimate.weight,
+            contact: d.estimate.contact,
+            stale: d.estimate.stale,
+            o_p_c: d.o_p_c.into(),
+            x_p: d.x_p.into(),
+            x_r: d.x_r.into(),
+            o_f_tared: d.o_f_tared.into(),
+            tau: o.tau.into(),
+            fault: d.fault,
+        }
+    }
+}
+
 /// The loop side of the method, with a surface point set of capacity `S` for the potential
 /// contact point.
 #[derive(Clone, Debug)]
@@ -268,38 +155,33 @@ pub struct Controller<const S: usize = 1024> {
     params: Params,
     gains: Gains,
     estimator: Estimator,
-    tare: Tare,
+    wrench: WrenchStage,
     safety: Safety,
     surface: Surface<S>,
-    f_filtered: Vec6,
     t_prev: f64,
     measurements: u32,
     indentation: Option<f64>,
     cycle: u32,
-    /// Set by a fault reset: the next cycle starts the wrench filter at the current sample.
-    reseed_filter: bool,
 }
 
 impl<const S: usize> Controller<S> {
     /// A controller for validated parameters.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] from [`Params::validate`].
-    pub fn new(params: &Params) -> Result<Self, Error> {
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) from [`Params::validate`].
+    pub fn new(params: &Params) -> Result<Self> {
         params.validate()?;
         Ok(Self {
             params: *params,
             gains: Gains::new(&params.law),
             estimator: Estimator::new(),
-            tare: Tare::new(&params.tare),
+            wrench: WrenchStage::new(params),
             safety: Safety::new(),
             surface: Surface::new(),
-            f_filtered: Vec6::zeros(),
             t_prev: f64::NAN,
             measurements: 0,
             indentation: None,
             cycle: 0,
-            reseed_filter: false,
         })
     }
 
@@ -337,7 +219,7 @@ impl<const S: usize> Controller<S> {
     /// watchdog and the feed-forward do not act on the wrench from before the fault.
     pub fn reset_fault(&mut self) {
         if self.safety.fault().is_some() {
-            self.reseed_filter = true;
+            self.wrench.reseed();
         }
         self.safety.reset();
     }
@@ -416,37 +298,14 @@ impl<const S: usize> Controller<S> {
             Mode::Baseline => (0.0, 0.0),
         };
 
-        // Tare, filter, watchdog, bound.
-        let offset = match p.law.mode {
-            Mode::Proposed if !estimate.stale => {
-                self.tare.update(&p.tare, &input.o_f_ext, estimate.contact, input.t)
+        // Tare, filter, watchdogs, feed-forward bound (the wrench stage).
+        let wrench = match self.wrench.step(&p, &input.o_f_ext, estimate.contact, estimate.stale, input.t, dt)
+        {
+            Ok(w) => w,
+            Err(fault) => {
+                self.safety.trip(fault);
+                return self.faulted(input.t);
             }
-            Mode::Proposed => self.tare.offset(),
-            Mode::Baseline => Vec6::from(p.tare.initial),
-        };
-        let tared = input.o_f_ext - offset;
-        let alpha = {
-            let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
-            dt / (dt + tc)
-        };
-        if self.reseed_filter {
-            self.f_filtered = tared;
-            self.reseed_filter = false;
-        } else {
-            self.f_filtered += (tared - self.f_filtered) * alpha;
-        }
-        if self.f_filtered.fixed_rows::<3>(0).norm() > p.safety.force_max {
-            self.safety.trip(Fault::ForceLimit);
-            return self.faulted(input.t);
-        }
-        if input.o_f_ext.fixed_rows::<3>(0).norm() > p.safety.raw_force_max {
-            self.safety.trip(Fault::RawForceLimit);
-            return self.faulted(input.t);
-        }
-        let f_ff = if p.law.wrench_feedforward {
-            bound_wrench(&self.f_filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
-        } else {
-            Vec6::zeros()
         };
 
         // Geometry (G1–G3) and the law (C1–C8).
@@ -466,7 +325,7 @@ impl<const S: usize> Controller<S> {
                 o_p_d: &reference.o_p_d,
                 o_r_d: &reference.o_r_d,
                 o_twist_d: &reference.o_twist_d,
-                o_f_e: &f_ff,
+                o_f_e: &wrench.o_f_ff,
             },
         );
         let tau = self.safety.limit(&p.safety, &law.tau);
@@ -480,9 +339,9 @@ impl<const S: usize> Controller<S> {
                 o_p_c,
                 x_p: law.x_p,
                 x_r: law.x_r,
-                o_f_tared: self.f_filtered,
-                tare_offset: offset,
-                tare_phase: self.tare.phase(),
+                o_f_tared: wrench.o_f_tared,
+                tare_offset: wrench.offset,
+                tare_phase: self.wrench.tare_phase(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,
@@ -493,6 +352,7 @@ impl<const S: usize> Controller<S> {
     /// Output in a latched fault: the previous torque ramped to zero at the rate limit.
     fn faulted(&mut self, t: f64) -> StepOutput {
         let tau = self.safety.limit(&self.params.safety, &Vec7::zeros());
+        let filtered = self.wrench.filtered();
         StepOutput {
             tau,
             diag: Diagnostics {
@@ -503,9 +363,9 @@ impl<const S: usize> Controller<S> {
                 o_p_c: Vec3::zeros(),
                 x_p: Vec3::zeros(),
                 x_r: Vec3::zeros(),
-                o_f_tared: if all_finite(&self.f_filtered) { self.f_filtered } else { Vec6::zeros() },
-                tare_offset: self.tare.offset(),
-                tare_phase: self.tare.phase(),
+                o_f_tared: if all_finite(&filtered) { filtered } else { Vec6::zeros() },
+                tare_offset: self.wrench.tare_offset(),
+                tare_phase: self.wrench.tare_phase(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,
@@ -523,16 +383,4 @@ fn input_finite(i: &RobotInput) -> bool {
         && all_finite(&i.j_e)
         && all_finite(&i.o_f_ext)
         && all_finite(&i.coriolis)
-}
-
-/// Scales the force and moment parts of a wrench down to the given magnitudes.
-fn bound_wrench(w: &Vec6, f_max: f64, m_max: f64) -> Vec6 {
-    let f = w.fixed_rows::<3>(0).into_owned();
-    let m = w.fixed_rows::<3>(3).into_owned();
-    let scale = |v: Vec3, max: f64| {
-        let n = v.norm();
-        if n > max && n > 0.0 { v * (max / n) } else { v }
-    };
-    let (f, m) = (scale(f, f_max), scale(m, m_max));
-    Vec6::new(f.x, f.y, f.z, m.x, m.y, m.z)
 }

@@ -2,6 +2,9 @@
 
 use core::fmt;
 
+/// The result of a fallible operation of the core: [`Error`] unless said otherwise.
+pub type Result<T, E = Error> = core::result::Result<T, E>;
+
 /// Why an operation of the core could not produce a result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[non_exhaustive]
@@ -17,7 +20,7 @@ pub enum Error {
     /// The column profile has a non-positive or non-finite peak: nothing to normalise by.
     NoSignal,
     /// A parameter is out of its documented range (see [`crate::config::Params::validate`]).
-    InvalidParameter(crate::config::ParamId),
+    InvalidParameter(crate::param_id::ParamId),
     /// A value that must be finite is not.
     NonFinite,
     /// The surface point set is full.

@@ -390,9 +390,11 @@ impl SurfaceFrame {
 }
 
 /// What the loop is asked to do.
-// A protocol is fixed-size data (no allocation in the core), so the variants differ in size.
-#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "core does not allocate: the protocol is held inline, the plan is built once before the loop"
+)]
 pub enum Plan {
     /// A fixed reference at every time.
     Hold(Reference),
