@@ -103,6 +103,10 @@ pub struct TareParams {
     pub settle: f64,
     /// Offset before the first tare, `[f; m]` in O, N and N m.
     pub initial: [f64; 6],
+    /// Largest magnitude of any component of a sample the tare collects, N and N m: a sample
+    /// outside it (a spike, a corrupt reading) is not collected, so the window's mean is
+    /// bounded and cannot overflow. Default 200.
+    pub sample_max: f64,
 }
 
 /// Estimator between frames and the loop (method.md §7; `estimator` module docs).
@@ -134,6 +138,8 @@ pub struct SafetyParams {
     /// Force watchdog on the raw (untared) force magnitude, N: catches a tare taken under load,
     /// which would blind the tared watchdog by its offset.
     pub raw_force_max: f64,
+    /// Moment watchdog on the raw moment magnitude at E, N m.
+    pub moment_max: f64,
     /// Nominal loop period, s (used when the robot time does not advance sanely).
     pub period: f64,
 }
@@ -199,7 +205,13 @@ impl Params {
                 wrench_cutoff_hz: 30.0,
                 mode: Mode::Proposed,
             },
-            tare: TareParams { window: 1000, discard: 400, settle: 0.5, initial: [0.0; 6] },
+            tare: TareParams {
+                window: 1000,
+                discard: 400,
+                settle: 0.5,
+                initial: [0.0; 6],
+                sample_max: 200.0,
+            },
             estimator: EstimatorParams {
                 omega: 25.0,
                 max_rate: 1.0,
@@ -211,8 +223,12 @@ impl Params {
             safety: SafetyParams {
                 tau_max: FR3_TAU_MAX,
                 dtau_max: 1.0,
-                force_max: 60.0,
-                raw_force_max: 80.0,
+                // Below the FR3's Cartesian reflex (70 N upper force set at connect), so the
+                // controller's ramped stop comes before the robot's reflex; above the paper's
+                // worst baseline peak (31.6 N). docs/design.md "Safety and fault output".
+                force_max: 40.0,
+                raw_force_max: 50.0,
+                moment_max: 10.0,
                 period: 0.001,
             },
         }
@@ -328,6 +344,7 @@ param_table! {
     TareDiscard, "samples", 0.0, 999.0, |p| Values::one(p.tare.discard as f64);
     TareSettle, "s", 0.0, 60.0, |p| Values::one(p.tare.settle);
     TareInitial, "N, N m", -1e3, 1e3, |p| Values::many(&p.tare.initial);
+    TareSampleMax, "N, N m", 1.0, 1e4, |p| Values::one(p.tare.sample_max);
     EstimatorOmega, "rad/s", 0.1, 1e3, |p| Values::one(p.estimator.omega);
     EstimatorMaxRate, "rad/s", 1e-3, 100.0, |p| Values::one(p.estimator.max_rate);
     EstimatorMaxAccel, "rad/s^2", 1e-3, 1e4, |p| Values::one(p.estimator.max_accel);
@@ -338,6 +355,7 @@ param_table! {
     SafetyDtauMax, "N m per cycle", 1e-3, 1.0, |p| Values::one(p.safety.dtau_max);
     SafetyForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.force_max);
     SafetyRawForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.raw_force_max);
+    SafetyMomentMax, "N m", 0.1, 1e3, |p| Values::one(p.safety.moment_max);
     SafetyPeriod, "s", 1e-4, 0.1, |p| Values::one(p.safety.period);
 }
 

@@ -59,6 +59,7 @@ param_ids! {
     TareDiscard, "tare.discard", "newest samples dropped at contact onset";
     TareSettle, "tare.settle", "wait after contact loss before collecting";
     TareInitial, "tare.initial", "offset before the first tare";
+    TareSampleMax, "tare.sample_max", "largest wrench component the tare collects";
     EstimatorOmega, "estimator.omega", "theta tracker natural frequency";
     EstimatorMaxRate, "estimator.max_rate", "bound on |thetadot_C|";
     EstimatorMaxAccel, "estimator.max_accel", "bound on |thetaddot_C|";
@@ -69,5 +70,6 @@ param_ids! {
     SafetyDtauMax, "safety.dtau_max", "per-joint torque change bound per cycle";
     SafetyForceMax, "safety.force_max", "force watchdog on the tared force";
     SafetyRawForceMax, "safety.raw_force_max", "force watchdog on the raw (untared) force";
+    SafetyMomentMax, "safety.moment_max", "moment watchdog on the raw moment at E";
     SafetyPeriod, "safety.period", "nominal loop period";
 }

@@ -4,7 +4,8 @@
 //! - The computed command is checked too ([`Fault::NonFiniteCommand`]).
 //! - The force watchdog trips when the tared force magnitude exceeds `force_max`
 //!   ([`Fault::ForceLimit`]), or the raw force magnitude exceeds `raw_force_max`
-//!   ([`Fault::RawForceLimit`]: a tare taken under load must not blind the watchdog).
+//!   ([`Fault::RawForceLimit`]: a tare taken under load must not blind the watchdog), or the
+//!   raw moment magnitude exceeds `moment_max` ([`Fault::MomentLimit`]).
 //! - Each joint torque is clamped to `+-tau_max[i]` and may change by at most `dtau_max` per
 //!   cycle relative to the previous output (1 N m per 1 ms = the FR3's 1000 N m/s).
 //!
@@ -30,6 +31,9 @@ pub enum Fault {
     /// The raw (untared) force exceeded its watchdog bound (e.g. after a tare taken under
     /// load).
     RawForceLimit,
+    /// The raw moment magnitude at E exceeded `safety.moment_max` (a collision of the probe's
+    /// side, or a corrupt reading: the force watchdogs do not look at moments).
+    MomentLimit,
 }
 
 impl Fault {
@@ -42,6 +46,7 @@ impl Fault {
             Fault::NonFiniteCommand => "non_finite_command",
             Fault::ForceLimit => "force_limit",
             Fault::RawForceLimit => "raw_force_limit",
+            Fault::MomentLimit => "moment_limit",
         }
     }
 }

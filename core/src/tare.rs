@@ -42,6 +42,8 @@ pub struct Tare {
     /// pushed, capped at that call's `window` (so a window shrunk between calls counts only
     /// the newest samples).
     len: usize,
+    /// Samples refused (non-finite or beyond `sample_max`) since start.
+    rejected: u32,
     offset: Vec6,
     phase: TarePhase,
     tares: u32,
@@ -54,6 +56,7 @@ impl Tare {
         Self {
             buf: HistoryBuf::new(),
             len: 0,
+            rejected: 0,
             offset: Vec6::from(params.initial),
             phase: TarePhase::Collecting,
             tares: 0,
@@ -70,6 +73,12 @@ impl Tare {
     #[must_use]
     pub fn phase(&self) -> TarePhase {
         self.phase
+    }
+
+    /// Samples refused since start: non-finite, or a component beyond `sample_max`.
+    #[must_use]
+    pub fn rejected(&self) -> u32 {
+        self.rejected
     }
 
     /// Samples currently buffered.
@@ -89,22 +98,25 @@ impl Tare {
     pub fn update(&mut self, params: &TareParams, sample: &Vec6, contact: bool, t: f64) -> Vec6 {
         let window = params.window.clamp(1, TARE_CAPACITY);
         match (self.phase, contact) {
-            (TarePhase::Collecting, false) => self.push(sample, window),
+            (TarePhase::Collecting, false) => self.push(sample, window, params.sample_max),
             (TarePhase::Collecting, true) | (TarePhase::Settling { .. }, true) => self.onset(params),
             (TarePhase::InContact, false) => self.phase = TarePhase::Settling { since: t },
             (TarePhase::InContact, true) => {}
             (TarePhase::Settling { since }, false) => {
                 if t - since >= params.settle || !(t - since).is_finite() {
                     self.phase = TarePhase::Collecting;
-                    self.push(sample, window);
+                    self.push(sample, window, params.sample_max);
                 }
             }
         }
         self.offset
     }
 
-    fn push(&mut self, sample: &Vec6, window: usize) {
-        if !sample.iter().all(|v| v.is_finite()) {
+    fn push(&mut self, sample: &Vec6, window: usize, sample_max: f64) {
+        // Non-finite or out-of-bound samples are not collected: the window's sum stays below
+        // TARE_CAPACITY * sample_max and cannot overflow.
+        if !sample.iter().all(|v| v.abs() <= sample_max) {
+            self.rejected = self.rejected.wrapping_add(1);
             return;
         }
         let mut slot = [0.0f64; 6];

@@ -9,6 +9,7 @@
 //!           (after a fault reset: f_filt = f_tared, once)
 //! |force of f_filt| > force_max      -> Fault::ForceLimit
 //! |force of f_raw|  > raw_force_max  -> Fault::RawForceLimit
+//! |moment of f_raw| > moment_max     -> Fault::MomentLimit
 //! f_ff    = f_filt with force and moment scaled down to feedforward_{force,moment}_max
 //!           (zero without feed-forward): the F_ext fed forward in (C6)–(C7)
 //! ```
@@ -55,7 +56,8 @@ impl WrenchStage {
     ///
     /// # Errors
     /// The watchdog's [`Fault`] ([`Fault::ForceLimit`] on the filtered tared force,
-    /// [`Fault::RawForceLimit`] on the raw force); the filter state is updated before either
+    /// [`Fault::RawForceLimit`] on the raw force, [`Fault::MomentLimit`] on the raw moment);
+    /// the filter state is updated before either
     /// check, so it holds this cycle's sample.
     pub fn step(
         &mut self,
@@ -87,6 +89,9 @@ impl WrenchStage {
         }
         if o_f_ext.fixed_rows::<3>(0).norm() > p.safety.raw_force_max {
             return Err(Fault::RawForceLimit);
+        }
+        if o_f_ext.fixed_rows::<3>(3).norm() > p.safety.moment_max {
+            return Err(Fault::MomentLimit);
         }
         let o_f_ff = if p.law.wrench_feedforward {
             bound_wrench(&self.filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)

@@ -333,10 +333,12 @@ fn a_reset_after_a_force_spike_does_not_trip_again_on_the_stale_filter() {
 
 #[test]
 fn a_tare_taken_under_load_cannot_blind_the_force_watchdog() {
-    // GIVEN a tare offset of 50 N (as if taken while pressing), WHEN the raw force reaches
-    // 90 N (tared: 40 N, under the tared bound), THEN the raw watchdog trips.
+    // GIVEN watchdogs at 60 N (tared) and 80 N (raw) and a tare offset of 50 N (as if taken
+    // while pressing), WHEN the raw force reaches 90 N (tared: 40 N, under the tared bound),
+    // THEN the raw watchdog trips.
     let mut p = P::paper();
     p.law.mode = Mode::Baseline;
+    (p.safety.force_max, p.safety.raw_force_max) = (60.0, 80.0);
     p.tare.initial = [0.0, 0.0, -50.0, 0.0, 0.0, 0.0];
     let mut ctrl: Controller<16> = Controller::new(&p).unwrap();
     let reference = Reference::hold(Vec3::new(0.3, 0.0, 0.45), rot_x(std::f64::consts::PI));
@@ -378,4 +380,50 @@ fn the_indentation_follows_the_surface_model_and_clears_when_it_cannot_be_estima
         last = ctrl.step(&moved, &reference).diag.indentation;
     }
     assert_eq!(last, None);
+}
+
+#[test]
+fn a_moment_beyond_its_bound_trips_the_moment_watchdog_while_the_forces_are_fine() {
+    // GIVEN zero force and a 1e308 N m moment (finite but absurd, as a corrupt reading), THEN
+    // the moment watchdog latches a fault and the output ramps to zero within the rate bound.
+    let p = P::paper();
+    let mut ctrl: Controller<16> = Controller::new(&p).unwrap();
+    let reference = Reference::hold(Vec3::new(0.3, 0.0, 0.45), rot_x(std::f64::consts::PI));
+    let mut prev = ctrl.step(&input(0.0), &reference).tau;
+    for k in 1..5 {
+        prev = ctrl.step(&input(k as f64 * 1e-3), &reference).tau;
+    }
+    let mut bad = input(0.005);
+    bad.o_f_ext = Vec6::new(0.0, 0.0, 0.0, 1e308, 0.0, 0.0);
+    let out = ctrl.step(&bad, &reference);
+    assert_eq!(out.diag.fault, Some(Fault::MomentLimit));
+    assert!(out.diag.o_f_tared.iter().all(|v| v.is_finite()), "{:?}", out.diag.o_f_tared);
+    for (a, b) in out.tau.iter().zip(prev.iter()) {
+        assert!((a - b).abs() <= p.safety.dtau_max + 1e-12);
+    }
+    // Just below the bound is fine.
+    let mut ctrl: Controller<16> = Controller::new(&p).unwrap();
+    let mut near = input(0.0);
+    near.o_f_ext = Vec6::new(0.0, 0.0, 0.0, 0.0, p.safety.moment_max * 0.99, 0.0);
+    assert_eq!(ctrl.step(&near, &reference).diag.fault, None);
+}
+
+#[test]
+fn the_tare_refuses_absurd_samples_and_its_offset_stays_finite_and_bounded() {
+    // GIVEN out-of-contact samples of which some carry a 1e308 N m moment (finite: the tare
+    // would have summed them to infinity), WHEN contact begins, THEN the offset is the mean of
+    // the plausible samples only, and the refused ones are counted.
+    use contactus_core::tare::Tare;
+    let p = P::paper().tare;
+    let mut tare = Tare::new(&p);
+    let good = Vec6::new(1.0, -2.0, 3.0, 0.1, 0.2, 0.3);
+    let mut absurd = good;
+    absurd[3] = 1e308;
+    for k in 0..900 {
+        let s = if k % 3 == 0 { absurd } else { good };
+        tare.update(&p, &s, false, k as f64 * 1e-3);
+    }
+    let offset = tare.update(&p, &good, true, 0.9);
+    assert_eq!(tare.rejected(), 300);
+    assert!((offset - good).norm() < 1e-12, "{offset:?}");
 }

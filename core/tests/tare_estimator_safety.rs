@@ -10,6 +10,11 @@ use contactus_core::tare::{Tare, TarePhase};
 use contactus_core::types::{Vec6, Vec7};
 use proptest::prelude::*;
 
+/// The paper's tare with a sample bound above the synthetic samples below (up to 7500).
+fn paper_tare() -> TareParams {
+    TareParams { sample_max: 1e4, ..Params::paper().tare }
+}
+
 fn sample(i: usize) -> Vec6 {
     // Distinct, exactly representable values: sample i has entry k = i + 1000 k.
     Vec6::from_fn(|k, _| (i + 1000 * k) as f64)
@@ -22,7 +27,7 @@ fn mean_of(range: std::ops::Range<usize>) -> Vec6 {
 
 #[test]
 fn onset_tares_to_the_mean_of_all_but_the_newest_400_of_the_last_1000() {
-    let p = Params::paper().tare;
+    let p = paper_tare();
     let mut tare = Tare::new(&p);
     for i in 0..2500 {
         tare.update(&p, &sample(i), false, i as f64 * 1e-3);
@@ -36,7 +41,7 @@ fn onset_tares_to_the_mean_of_all_but_the_newest_400_of_the_last_1000() {
 
 #[test]
 fn a_short_buffer_keeps_the_previous_offset() {
-    let p = TareParams { initial: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0], ..Params::paper().tare };
+    let p = TareParams { initial: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0], ..paper_tare() };
     let mut tare = Tare::new(&p);
     for i in 0..400 {
         tare.update(&p, &sample(i), false, 0.0);
@@ -47,7 +52,7 @@ fn a_short_buffer_keeps_the_previous_offset() {
 
 #[test]
 fn one_sample_beyond_the_discard_is_the_offset() {
-    let p = Params::paper().tare;
+    let p = paper_tare();
     let mut tare = Tare::new(&p);
     for i in 0..401 {
         tare.update(&p, &sample(i), false, 0.0);
@@ -57,7 +62,7 @@ fn one_sample_beyond_the_discard_is_the_offset() {
 
 #[test]
 fn after_contact_loss_collection_waits_for_the_settling_interval() {
-    let p = Params::paper().tare;
+    let p = paper_tare();
     let mut tare = Tare::new(&p);
     for i in 0..1000 {
         tare.update(&p, &sample(i), false, i as f64 * 1e-3);
@@ -79,7 +84,7 @@ fn after_contact_loss_collection_waits_for_the_settling_interval() {
 
 #[test]
 fn non_finite_samples_are_never_averaged() {
-    let p = Params::paper().tare;
+    let p = paper_tare();
     let mut tare = Tare::new(&p);
     for i in 0..900 {
         let s = if i % 7 == 0 { Vec6::repeat(f64::NAN) } else { Vec6::repeat(2.0) };
@@ -255,7 +260,7 @@ fn a_fault_ramps_the_torque_to_zero_at_the_rate_limit() {
 fn a_window_shrunk_between_calls_never_panics_at_onset() {
     // The tare takes its parameters per call; a smaller window than the buffered count must
     // not underflow the ring arithmetic.
-    let p = Params::paper().tare;
+    let p = paper_tare();
     let mut tare = Tare::new(&p);
     for i in 0..1500 {
         tare.update(&p, &sample(i), false, 0.0);

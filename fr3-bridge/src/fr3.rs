@@ -59,7 +59,8 @@ pub struct CollisionThresholds {
 
 impl Default for CollisionThresholds {
     /// libfranka's example defaults as lower thresholds, and upper thresholds that let the
-    /// probe press (the core's force watchdog trips at 60 N by default, below the 70 N here).
+    /// probe press (the core's watchdogs stop at 40 N tared and 50 N raw force and 10 N m raw
+    /// moment by default, below the 70 N and 40 N m here, so the controlled stop comes first).
     fn default() -> Self {
         Self {
             lower_torque: [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0],
