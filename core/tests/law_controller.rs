@@ -401,6 +401,24 @@ fn a_moment_beyond_its_bound_trips_the_moment_watchdog_while_the_forces_are_fine
     for (a, b) in out.tau.iter().zip(prev.iter()) {
         assert!((a - b).abs() <= p.safety.dtau_max + 1e-12);
     }
+    // WHEN the absurd samples keep coming for a while (out of contact: the tare would collect
+    // them), then the readings are sane again and the host resets the fault, THEN the
+    // controller recovers: no fault, every diagnostic finite, the tare offset untouched.
+    for k in 6..300 {
+        let mut i = input(k as f64 * 1e-3);
+        if k < 200 {
+            i.o_f_ext = bad.o_f_ext;
+        }
+        ctrl.step(&i, &reference);
+    }
+    ctrl.reset_fault();
+    for k in 300..400 {
+        let out = ctrl.step(&input(k as f64 * 1e-3), &reference);
+        assert_eq!(out.diag.fault, None, "cycle {k}");
+        let d = &out.diag;
+        assert!(d.o_f_tared.iter().chain(d.tare_offset.iter()).chain(out.tau.iter()).all(|v| v.is_finite()));
+        assert!(d.theta.is_finite() && d.x_p.iter().all(|v| v.is_finite()));
+    }
     // Just below the bound is fine.
     let mut ctrl: Controller<16> = Controller::new(&p).unwrap();
     let mut near = input(0.0);
