@@ -257,6 +257,8 @@ impl<const S: usize> Controller<S> {
         let p = self.params;
         if !input_finite(input) {
             self.safety.trip(Fault::NonFiniteInput);
+        } else if input.j_e.norm() < crate::safety::JACOBIAN_NORM_MIN {
+            self.safety.trip(Fault::DegenerateJacobian);
         }
         if !(all_finite(&reference.o_p_d) && all_finite(&reference.o_r_d) && all_finite(&reference.o_twist_d))
         {

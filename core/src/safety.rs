@@ -34,7 +34,16 @@ pub enum Fault {
     /// The raw moment magnitude at E exceeded `safety.moment_max` (a collision of the probe's
     /// side, or a corrupt reading: the force watchdogs do not look at moments).
     MomentLimit,
+    /// The zero Jacobian of E is (nearly) all zeros: the impedance would go limp without an
+    /// error (a libfranka release did this). Checked every cycle on its Frobenius norm, below
+    /// `JACOBIAN_NORM_MIN`.
+    DegenerateJacobian,
 }
+
+/// Smallest Frobenius norm of the zero Jacobian of E accepted every cycle, m/rad (the FR3's is
+/// about 1.5 anywhere in its workspace; the full rank check runs before motion,
+/// `crate::preflight`).
+pub const JACOBIAN_NORM_MIN: f64 = 1e-3;
 
 impl Fault {
     /// Stable snake-case name (logs, telemetry).
@@ -47,6 +56,7 @@ impl Fault {
             Fault::ForceLimit => "force_limit",
             Fault::RawForceLimit => "raw_force_limit",
             Fault::MomentLimit => "moment_limit",
+            Fault::DegenerateJacobian => "degenerate_jacobian",
         }
     }
 }

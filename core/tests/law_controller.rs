@@ -445,3 +445,23 @@ fn the_tare_refuses_absurd_samples_and_its_offset_stays_finite_and_bounded() {
     assert_eq!(tare.rejected(), 300);
     assert!((offset - good).norm() < 1e-12, "{offset:?}");
 }
+
+#[test]
+fn an_all_zero_jacobian_mid_run_latches_a_fault_instead_of_going_limp() {
+    let p = P::paper();
+    let mut ctrl: Controller<16> = Controller::new(&p).unwrap();
+    let reference = Reference::hold(Vec3::new(0.32, 0.01, 0.44), rot_x(std::f64::consts::PI));
+    let mut prev = [0.0; 7];
+    for k in 0..20 {
+        prev = ctrl.step(&input(k as f64 * 1e-3), &reference).tau.into();
+    }
+    assert!(prev.iter().any(|t| t.abs() > 0.1), "the law commands torque before: {prev:?}");
+    let mut limp = input(0.02);
+    limp.j_e = contactus_core::types::Jac::zeros();
+    let out = ctrl.step(&limp, &reference);
+    assert_eq!(out.diag.fault, Some(Fault::DegenerateJacobian));
+    let tau: [f64; 7] = out.tau.into();
+    for (a, b) in tau.iter().zip(prev.iter()) {
+        assert!((a - b).abs() <= p.safety.dtau_max + 1e-12, "ramped, not stepped: {b} -> {a}");
+    }
+}

@@ -21,6 +21,112 @@ use contactus_fr3::{ArmError, ArmState, Command, RunSummary, TorqueArm};
 use crate::bmode::Frame;
 use crate::sim::{Sim, SimConfig, SimError};
 
+/// A fault of the simulated robot at a time of the motion (the fault campaign; `contactus run
+/// --robot sim --sim-fault KIND@T[:VALUE]`). Times are robot seconds since the motion started.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SimFault {
+    /// The robot's Cartesian reflex ends the motion (`cartesian_reflex`).
+    Reflex,
+    /// The FCI ends the motion with `communication_constraints_violation`.
+    CommunicationViolation,
+    /// The connection times out (as a UDP receive timeout of franka-rs).
+    NetworkTimeout,
+    /// The state's zero Jacobian reads all zeros from then on.
+    JacobianZero,
+    /// The state's zero Jacobian reads NaN from then on.
+    JacobianNan,
+    /// `O_F_ext_hat_K` gets this many newtons more downwards (-z) for 20 ms.
+    WrenchSpike(f64),
+    /// `O_F_ext_hat_K` drifts by this many newtons per second along -z from then on.
+    BiasDrift(f64),
+    /// Robot time jumps this many seconds ahead (and stays ahead).
+    ClockJump(f64),
+    /// Robot time stands still for this many seconds (the reads repeat the same time).
+    ClockStall(f64),
+}
+
+/// A [`SimFault`] at `at` s of robot time since the motion started.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScriptedFault {
+    /// When, s since the start of the motion.
+    pub at: f64,
+    /// What.
+    pub fault: SimFault,
+}
+
+impl std::str::FromStr for ScriptedFault {
+    type Err = String;
+
+    /// `KIND@T[:VALUE]`: `reflex@3`, `communication_violation@3`, `network_timeout@3`,
+    /// `jacobian_zero@3`, `jacobian_nan@3`, `wrench_spike@3:100`, `bias_drift@3:2`,
+    /// `clock_jump@3:0.5`, `clock_stall@3:0.2`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (kind, rest) = s.split_once('@').ok_or_else(|| format!("`{s}`: expected KIND@T[:VALUE]"))?;
+        let (t, value) = match rest.split_once(':') {
+            Some((t, v)) => (t, Some(v)),
+            None => (rest, None),
+        };
+        let num = |x: &str, what: &str| -> Result<f64, String> {
+            x.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("`{s}`: bad {what} `{x}`"))
+        };
+        let at = num(t, "time")?;
+        let need = |name: &str| value.ok_or_else(|| format!("`{s}`: {name} needs a value (KIND@T:VALUE)"));
+        let fault = match kind {
+            "reflex" => SimFault::Reflex,
+            "communication_violation" => SimFault::CommunicationViolation,
+            "network_timeout" => SimFault::NetworkTimeout,
+            "jacobian_zero" => SimFault::JacobianZero,
+            "jacobian_nan" => SimFault::JacobianNan,
+            "wrench_spike" => SimFault::WrenchSpike(num(need(kind)?, "value")?),
+            "bias_drift" => SimFault::BiasDrift(num(need(kind)?, "value")?),
+            "clock_jump" => SimFault::ClockJump(num(need(kind)?, "value")?),
+            "clock_stall" => SimFault::ClockStall(num(need(kind)?, "value")?),
+            other => return Err(format!("`{s}`: unknown fault `{other}`")),
+        };
+        Ok(ScriptedFault { at, fault })
+    }
+}
+
+/// Applies the scripted faults to one state read `rel` s into the motion; `Err` ends it.
+fn apply_faults(
+    faults: &[ScriptedFault],
+    rel: f64,
+    input: &mut contactus_core::RobotInput,
+) -> Result<(), ArmError> {
+    let mut shift = 0.0;
+    for f in faults.iter().filter(|f| rel >= f.at) {
+        let since = rel - f.at;
+        match f.fault {
+            SimFault::Reflex => {
+                return Err(ArmError::Reflex {
+                    message: "Motion aborted by reflex! [\"cartesian_reflex\"]".into(),
+                    errors: vec!["cartesian_reflex"],
+                    recovered: false,
+                });
+            }
+            SimFault::CommunicationViolation => {
+                return Err(ArmError::Reflex {
+                    message: "Motion aborted by reflex! [\"communication_constraints_violation\"]".into(),
+                    errors: vec!["communication_constraints_violation"],
+                    recovered: false,
+                });
+            }
+            SimFault::NetworkTimeout => {
+                return Err(ArmError::Network("libfranka: UDP receive: Timeout".into()));
+            }
+            SimFault::JacobianZero => input.j_e.fill(0.0),
+            SimFault::JacobianNan => input.j_e.fill(f64::NAN),
+            SimFault::WrenchSpike(n) if since < 0.02 => input.o_f_ext[2] -= n,
+            SimFault::WrenchSpike(_) => {}
+            SimFault::BiasDrift(rate) => input.o_f_ext[2] -= rate * since,
+            SimFault::ClockJump(dt) => shift += dt,
+            SimFault::ClockStall(d) => shift -= since.min(d),
+        }
+    }
+    input.t += shift;
+    Ok(())
+}
+
 /// Instrumentation: when set, called with `true` right before and `false` right after every
 /// callback invocation of [`SimTorqueArm::run`], on the callback's thread. The end-to-end test
 /// of the host's callback arms its allocation counter with it; nothing else sets it.
@@ -32,6 +138,7 @@ pub struct SimTorqueArm<F: FnMut(Frame)> {
     on_frame: F,
     max_cycles: u64,
     speed: Option<f64>,
+    faults: Vec<ScriptedFault>,
 }
 
 impl<F: FnMut(Frame)> std::fmt::Debug for SimTorqueArm<F> {
@@ -48,7 +155,12 @@ impl<F: FnMut(Frame)> SimTorqueArm<F> {
     /// # Errors
     /// [`SimError`] if the arm or the core parameters are rejected.
     pub fn new(cfg: SimConfig, on_frame: F, max_cycles: u64) -> Result<Self, SimError> {
-        Ok(Self { sim: Sim::new(cfg)?, on_frame, max_cycles, speed: None })
+        Ok(Self { sim: Sim::new(cfg)?, on_frame, max_cycles, speed: None, faults: Vec::new() })
+    }
+
+    /// Scripts faults into the next motions (times since each motion's start).
+    pub fn set_faults(&mut self, faults: Vec<ScriptedFault>) {
+        self.faults = faults;
     }
 
     /// Paces the motion at `speed` times real time (`None` or a non-positive or non-finite
@@ -123,7 +235,9 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
             for frame in sensed.frames {
                 (self.on_frame)(frame);
             }
-            let state = ArmState { input: sensed.input, success_rate: 1.0 };
+            let mut input = sensed.input;
+            apply_faults(&self.faults, sensed.t - t0, &mut input)?;
+            let state = ArmState { input, success_rate: 1.0 };
             let observer = CALLBACK_OBSERVER.get();
             if let Some(f) = observer {
                 f(true);
