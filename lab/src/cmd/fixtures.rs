@@ -12,15 +12,15 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Args;
 use contactus_core::config::{Localizer, Mode};
+use contactus_core::plan::{HOVER_HEIGHT, INDENTATION, Phase, Protocol, Segment, Shape};
 use contactus_core::types::Vec3;
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement};
 use contactus_sim::bmode::ROWS;
-use contactus_sim::phantom::{LINES, lowest_point_theta};
 use contactus_sim::closed_loop::SimLoop;
+use contactus_sim::phantom::{LINES, lowest_point_theta};
 use contactus_sim::sim::SURFACE_CAPACITY;
 
 use crate::experiment::analysis::{LOCALIZERS, localizer_name};
-use contactus_core::plan::{HOVER_HEIGHT, INDENTATION, Phase, Protocol, Segment, Shape};
 use crate::experiment::runner::{RunConfig, protocol_plan, sim_config, surface_frame};
 
 /// Long help of `contactus fixtures`.
@@ -142,8 +142,8 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
     };
     let cfg = sim_config(&run);
     let params = cfg.core;
-    let mut sl =
-        SimLoop::new(cfg, |sim| protocol_plan(&proto, sim), None).map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
+    let mut sl = SimLoop::new(cfg, |sim| protocol_plan(&proto, sim), None)
+        .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     sl.set_frame_tap(true);
     let frame = surface_frame(sl.sim());
     let roll_start = proto.intervals(Phase::Roll).next().map_or(0.0, |iv| iv.0);

@@ -13,13 +13,13 @@
 
 use contactus_core::config::Localizer;
 use contactus_core::geometry::arc_point_e;
+use contactus_core::plan::Phase;
 use contactus_core::types::Vec3;
 use contactus_core::{FrameProcessor, FrameView, Layout};
 use contactus_sim::bmode::ROWS;
 use contactus_sim::phantom::{CALIBRATION_FORCE, LINES};
 use serde::Serialize;
 
-use contactus_core::plan::Phase;
 use super::runner::{Cycle, RunOutput};
 
 /// Mean and standard deviation across trials.

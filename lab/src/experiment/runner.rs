@@ -6,14 +6,13 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use contactus_core::config::{Localizer, Mode};
-use contactus_core::types::{Mat3, Vec3};
 use contactus_core::Plan;
+use contactus_core::config::{Localizer, Mode};
+use contactus_core::plan::{Phase, Protocol, SurfaceFrame};
+use contactus_core::types::{Mat3, Vec3};
 use contactus_sim::closed_loop::{SimLoop, TappedFrame};
 use contactus_sim::sim::{Sim, SimConfig};
 use indicatif::ProgressBar;
-
-use contactus_core::plan::{Phase, Protocol, SurfaceFrame};
 
 /// Controller configuration of one run.
 #[derive(Clone, Copy, Debug, PartialEq)]
