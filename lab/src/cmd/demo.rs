@@ -12,10 +12,12 @@ use std::time::Instant;
 
 use clap::Args;
 use contactus_core::config::Mode;
-use serde_json::json;
 
 use crate::experiment::analysis::{localizer_name, parse_localizer};
-use crate::experiment::{self, Axis, Options, Task, TrialOut};
+use crate::experiment::metrics::{DemoRun, PhantomMetrics};
+use crate::experiment::{
+    self, Axis, DemoMetrics, LocalizeMetrics, Options, ScanMetrics, StaticMetrics, Task, TrialOut,
+};
 
 /// Long help of `contactus demo`.
 pub const LONG_ABOUT: &str = "The paper's three experiments closed loop in the simulator: \
@@ -102,34 +104,42 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     // Measured alone after the pool, on one thread (the pool's own figure shares the cores
     // with the other worker and whatever else runs on the machine).
     let rtf = experiment::measure_realtime(if args.quick { 5.0 } else { 14.0 })?;
-    let faults: Vec<String> = outs.iter().filter_map(|t| t.fault.clone()).collect();
-    let mut metrics = json!({
-        "localize": experiment::localize_summary(&proposed, localizer),
-        "static": experiment::static_summary(&rolling),
-        "scan": experiment::scan_summary(&scans),
-        "phantom": {
-            "force_at_3mm_n": experiment::phantom_force_at_3mm()?,
-            "settled_plate_force_n": experiment::analysis::Stat::of(
-                &rolling.iter().filter_map(|t| t.statics.map(|s| s.settled_force_n)).collect::<Vec<_>>()).mean,
+    let (frames_processed, frames_lost) = experiment::metrics::frames(&outs);
+    let mut metrics = DemoMetrics {
+        localize: LocalizeMetrics::of(&proposed, localizer),
+        statics: StaticMetrics::of(&rolling),
+        scan: ScanMetrics::of(&scans),
+        phantom: PhantomMetrics {
+            force_at_3mm_n: experiment::phantom_force_at_3mm()?,
+            settled_plate_force_n: experiment::analysis::Stat::of(
+                &rolling.iter().filter_map(|t| t.statics.map(|s| s.settled_force_n)).collect::<Vec<_>>(),
+            )
+            .mean,
         },
-        "realtime_factor": rtf,
-        "run": {
-            "trials": o.trials, "seed": o.seed, "quick": args.quick, "threads": o.threads,
-            "localizer": localizer_name(localizer),
-            "roll_duration_s": o.roll_duration, "sweep_duration_s": o.sweep_duration,
-            "sim_seconds": sim_seconds, "simulation_wall_seconds": sim_wall,
-            "realtime_factor_all_threads": sim_seconds / sim_wall.max(1e-9),
-            "realtime_factor_per_pool_thread": rtf_pool,
-            "frames_processed": outs.iter().map(|t| t.frames.0).sum::<u64>(),
-            "frames_lost": outs.iter().map(|t| t.frames.1).sum::<u64>(),
-            "faults": faults,
+        realtime_factor: rtf,
+        run: DemoRun {
+            trials: o.trials,
+            seed: o.seed,
+            quick: args.quick,
+            threads: o.threads,
+            localizer: localizer_name(localizer),
+            roll_duration_s: o.roll_duration,
+            sweep_duration_s: o.sweep_duration,
+            sim_seconds,
+            simulation_wall_seconds: sim_wall,
+            realtime_factor_all_threads: sim_seconds / sim_wall.max(1e-9),
+            realtime_factor_per_pool_thread: rtf_pool,
+            frames_processed,
+            frames_lost,
+            faults: experiment::metrics::faults(&outs),
+            wall_seconds: f64::NAN,
         },
-    });
+    };
     experiment::write_csvs(&args.out, &outs)?;
     let plots = experiment::write_plots(&args.out, &outs)?;
     let rows = experiment::table(&metrics);
     let wall = start.elapsed().as_secs_f64();
-    metrics["run"]["wall_seconds"] = json!(wall);
+    metrics.run.wall_seconds = wall;
     experiment::write_json(&args.out.join("metrics.json"), &metrics)?;
     let text = experiment::table_text(&rows);
     println!("\n{text}");
@@ -167,8 +177,8 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     for p in &plots {
         let _ = writeln!(report, "![{p}]({p})\n");
     }
-    if !metrics["run"]["faults"].as_array().is_none_or(Vec::is_empty) {
-        let _ = writeln!(report, "\nFaults latched: {}\n", metrics["run"]["faults"]);
+    if !metrics.run.faults.is_empty() {
+        let _ = writeln!(report, "\nFaults latched: {}\n", serde_json::to_string(&metrics.run.faults)?);
     }
     std::fs::write(args.out.join("report.md"), report)?;
     println!("wrote {}/report.md, metrics.json, CSV and {} plots", args.out.display(), plots.len());

@@ -8,10 +8,10 @@ use std::time::Instant;
 use clap::{Args, ValueEnum};
 use contactus_core::config::Mode;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use serde_json::json;
 
 use crate::experiment::analysis::{localizer_name, parse_localizer};
-use crate::experiment::{self, Axis, Options, Task, TrialOut};
+use crate::experiment::metrics::{ExperimentMetrics, ExperimentRun};
+use crate::experiment::{self, Axis, LocalizeMetrics, Options, ScanMetrics, StaticMetrics, Task, TrialOut};
 
 /// Long help of `contactus experiment`.
 pub const LONG_ABOUT: &str = "One of the paper's experiments, closed loop in the simulator \
@@ -199,22 +199,42 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
     let outs = run_with_bars(&tasks, &o)?;
     let wall = start.elapsed().as_secs_f64();
     let refs: Vec<&TrialOut> = outs.iter().collect();
-    let mut metrics = match args.which {
-        Which::Localize => experiment::localize_summary(&refs, localizer),
-        Which::Static => experiment::static_summary(&refs),
-        Which::Scan => experiment::scan_summary(&refs),
+    let (frames_processed, frames_lost) = experiment::metrics::frames(&outs);
+    let run = ExperimentRun {
+        experiment: match args.which {
+            Which::Localize => "localize",
+            Which::Static => "static",
+            Which::Scan => "scan",
+        },
+        trials: o.trials,
+        seed: o.seed,
+        localizer: localizer_name(localizer),
+        roll_duration_s: o.roll_duration,
+        sweep_duration_s: o.sweep_duration,
+        realtime_factor: experiment::realtime_factor(&outs),
+        wall_seconds: wall,
+        frames_processed,
+        frames_lost,
+        faults: experiment::metrics::faults(&outs),
     };
-    let faults: Vec<String> = outs.iter().filter_map(|t| t.fault.clone()).collect();
-    metrics["run"] = json!({
-        "experiment": format!("{:?}", args.which).to_lowercase(),
-        "trials": o.trials, "seed": o.seed, "localizer": localizer_name(localizer),
-        "roll_duration_s": o.roll_duration, "sweep_duration_s": o.sweep_duration,
-        "realtime_factor": experiment::realtime_factor(&outs), "wall_seconds": wall,
-        "frames_processed": outs.iter().map(|t| t.frames.0).sum::<u64>(),
-        "frames_lost": outs.iter().map(|t| t.frames.1).sum::<u64>(),
-        "faults": faults,
-    });
-    experiment::write_json(&args.out.join("metrics.json"), &metrics)?;
+    let path = args.out.join("metrics.json");
+    let metrics = match args.which {
+        Which::Localize => {
+            let m = ExperimentMetrics { metrics: LocalizeMetrics::of(&refs, localizer), run };
+            experiment::write_json(&path, &m)?;
+            serde_json::to_value(&m)?
+        }
+        Which::Static => {
+            let m = ExperimentMetrics { metrics: StaticMetrics::of(&refs), run };
+            experiment::write_json(&path, &m)?;
+            serde_json::to_value(&m)?
+        }
+        Which::Scan => {
+            let m = ExperimentMetrics { metrics: ScanMetrics::of(&refs), run };
+            experiment::write_json(&path, &m)?;
+            serde_json::to_value(&m)?
+        }
+    };
     experiment::write_csvs(&args.out, &outs)?;
     let plots = experiment::write_plots(&args.out, &outs)?;
     println!("{}", serde_json::to_string_pretty(&strip(&metrics))?);

@@ -1,11 +1,19 @@
 //! The paper's three experiments (method.md §8): protocols ([`protocol`], independent of the
-//! executor), the simulator runner ([`runner`]), metrics ([`analysis`]), outputs (CSV, JSON,
-//! PNG plots) and the comparison table with the paper's numbers. Used by
+//! executor), the simulator runner ([`runner`]), per-trial metrics ([`analysis`]), their typed
+//! summaries across trials ([`metrics`], serialised as `metrics.json`), the paper's numbers
+//! ([`paper`]), outputs (CSV, JSON, PNG plots) and the comparison table ([`table`]). Used by
 //! `contactus experiment` and `contactus demo`.
 
 pub mod analysis;
+pub mod metrics;
+pub mod paper;
 pub mod plot;
 pub mod runner;
+pub mod table;
+
+pub use metrics::{DemoMetrics, LocalizeMetrics, ScanMetrics, StaticMetrics, realtime_factor};
+pub use paper::PAPER;
+pub use table::{Row, table, table_markdown, table_text};
 
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -13,13 +21,13 @@ use std::path::Path;
 
 use anyhow::Context as _;
 use contactus_core::config::{Localizer, Mode};
+use contactus_core::plan::{self as protocol, Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
 use contactus_core::types::Vec3;
 use indicatif::ProgressBar;
-use serde_json::{Value, json};
+use serde::Serialize;
 
-use analysis::{LOCALIZERS, LocalizeTrial, ScanTrial, Stat, StaticTrial, localizer_name};
+use analysis::{LOCALIZERS, LocalizeTrial, ScanTrial, StaticTrial, localizer_name};
 use plot::{COLORS, Panel, Series};
-use contactus_core::plan::{self as protocol, Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
 use runner::{Cycle, RunConfig};
 
 /// Scan direction.
@@ -113,7 +121,9 @@ impl Options {
 pub fn task_protocol(task: Task, o: &Options) -> Protocol {
     match task {
         Task::Rolling { mode, .. } => Protocol::rolling(mode_name(mode), o.roll_duration),
-        Task::Scan(a) => Protocol::scan(if a == Axis::X { "scan-x" } else { "scan-y" }, a.unit(), o.sweep_duration),
+        Task::Scan(a) => {
+            Protocol::scan(if a == Axis::X { "scan-x" } else { "scan-y" }, a.unit(), o.sweep_duration)
+        }
     }
 }
 
@@ -215,153 +225,6 @@ pub fn run_tasks(
     let mut outs = runner::run_parallel(jobs, o.threads).into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     outs.sort_by_key(|t| (tasks.iter().position(|x| *x == t.task), t.trial));
     Ok(outs)
-}
-
-fn stat_json(v: &[f64]) -> (f64, f64) {
-    let s = Stat::of(v);
-    (s.mean, s.sd)
-}
-
-/// The localisation summary: the controller's estimator at the top, every estimator under
-/// `estimators`.
-#[must_use]
-pub fn localize_summary(outs: &[&TrialOut], controller: Localizer) -> Value {
-    let trials: Vec<&LocalizeTrial> = outs.iter().filter_map(|t| t.localize.as_ref()).collect();
-    let mut estimators = serde_json::Map::new();
-    let mut best: Option<(&str, f64)> = None;
-    for (k, &l) in LOCALIZERS.iter().enumerate() {
-        let per: Vec<&analysis::EstimatorTrial> =
-            trials.iter().filter_map(|t| t.estimators.get(k).map(|e| &e.1)).collect();
-        let (rmse, rmse_sd) = stat_json(&per.iter().map(|e| e.rmse_mm).collect::<Vec<_>>());
-        let (ms, ms_sd) = stat_json(&per.iter().map(|e| e.mean_signed_mm).collect::<Vec<_>>());
-        let bins: Vec<Value> = (0..analysis::BINS)
-            .map(|b| {
-                let (s, n) = per.iter().fold((0.0, 0usize), |(s, n), e| (s + e.bins[b].0, n + e.bins[b].1));
-                json!({"roll_deg_from": analysis::BIN_MIN_DEG + b as f64, "mean_error_mm": if n > 0 { s / n as f64 } else { f64::NAN }, "frames": n})
-            })
-            .collect();
-        if best.is_none_or(|(_, r)| rmse < r) {
-            best = Some((localizer_name(l), rmse));
-        }
-        estimators.insert(
-            localizer_name(l).into(),
-            json!({"rmse_mm": rmse, "rmse_sd_mm": rmse_sd, "mean_signed_mm": ms, "mean_signed_sd_mm": ms_sd,
-                   "per_trial": per, "bins": bins}),
-        );
-    }
-    let own = estimators.get(localizer_name(controller)).cloned().unwrap_or(Value::Null);
-    json!({
-        "rmse_mm": own["rmse_mm"], "rmse_sd_mm": own["rmse_sd_mm"],
-        "mean_signed_mm": own["mean_signed_mm"], "mean_signed_sd_mm": own["mean_signed_sd_mm"],
-        "localizer": localizer_name(controller),
-        "best_estimator": best.map(|b| b.0),
-        "trials": trials.len(),
-        "estimators": estimators,
-        "paper": {"rmse_mm": 1.464, "rmse_sd_mm": 0.143, "mean_signed_mm": 1.036, "mean_signed_sd_mm": 0.130},
-    })
-}
-
-/// The static-rolling summary of each mode present, and the peak-force ratio.
-#[must_use]
-pub fn static_summary(outs: &[&TrialOut]) -> Value {
-    let mut m = serde_json::Map::new();
-    for (name, mode, tared) in [
-        ("proposed", Mode::Proposed, false),
-        ("baseline", Mode::Baseline, false),
-        ("baseline_static_tare", Mode::Baseline, true),
-    ] {
-        let per: Vec<StaticTrial> = outs
-            .iter()
-            .filter(|t| matches!(t.task, Task::Rolling { mode: x, static_tare: s, .. } if x == mode && s == tared))
-            .filter_map(|t| t.statics)
-            .collect();
-        if per.is_empty() {
-            continue;
-        }
-        let f = |g: fn(&StaticTrial) -> f64| stat_json(&per.iter().map(g).collect::<Vec<_>>());
-        let (pos, pos_sd) = f(|s| s.position_rmse_mm);
-        let (low, low_sd) = f(|s| s.lowest_point_rmse_mm);
-        let (roll, roll_sd) = f(|s| s.roll_rmse_deg);
-        let (peak, peak_sd) = f(|s| s.peak_force_n);
-        let (exc, exc_sd) = f(|s| s.peak_excess_n);
-        let (settled, _) = f(|s| s.settled_force_n);
-        let (depth, _) = f(|s| s.max_depth_mm);
-        m.insert(
-            name.into(),
-            json!({"position_rmse_mm": pos, "position_rmse_sd_mm": pos_sd,
-                   "lowest_point_rmse_mm": low, "lowest_point_rmse_sd_mm": low_sd,
-                   "roll_rmse_deg": roll, "roll_rmse_sd_deg": roll_sd,
-                   "peak_force_n": peak, "peak_force_sd_n": peak_sd,
-                   "peak_excess_n": exc, "peak_excess_sd_n": exc_sd,
-                   "settled_force_n": settled, "max_depth_mm": depth, "per_trial": per}),
-        );
-    }
-    let ratio = match (m.get("proposed"), m.get("baseline")) {
-        (Some(p), Some(b)) => json!(
-            p["peak_force_n"].as_f64().unwrap_or(f64::NAN) / b["peak_force_n"].as_f64().unwrap_or(f64::NAN)
-        ),
-        _ => Value::Null,
-    };
-    m.insert("peak_force_ratio".into(), ratio);
-    m.insert(
-        "paper".into(),
-        json!({"proposed": {"position_rmse_mm": 1.115, "roll_rmse_deg": 0.360, "peak_force_n": 20.09, "peak_excess_n": 5.09},
-               "baseline": {"position_rmse_mm": 1.210, "roll_rmse_deg": 0.369, "peak_force_n": 31.56, "peak_excess_n": 16.56},
-               "peak_force_ratio": 20.09 / 31.56}),
-    );
-    Value::Object(m)
-}
-
-fn errors_json(per: &[analysis::SweepErrors]) -> Value {
-    let (a, a_sd) = stat_json(&per.iter().map(|e| e.along_rmse_mm).collect::<Vec<_>>());
-    let (o, o_sd) = stat_json(&per.iter().map(|e| e.orth_rmse_mm).collect::<Vec<_>>());
-    let (n, n_sd) = stat_json(&per.iter().map(|e| e.normal_rmse_mm).collect::<Vec<_>>());
-    json!({"along_rmse_mm": a, "along_rmse_sd_mm": a_sd, "orth_rmse_mm": o, "orth_rmse_sd_mm": o_sd,
-           "normal_rmse_mm": n, "normal_rmse_sd_mm": n_sd})
-}
-
-/// The scan summary of each axis present (the controller's contact point at the top, the
-/// true lowest point under `lowest_point`).
-#[must_use]
-pub fn scan_summary(outs: &[&TrialOut]) -> Value {
-    let mut m = serde_json::Map::new();
-    for axis in [Axis::Y, Axis::X] {
-        let per: Vec<ScanTrial> =
-            outs.iter().filter(|t| t.task == Task::Scan(axis)).filter_map(|t| t.scan).collect();
-        if per.is_empty() {
-            continue;
-        }
-        let mut v = errors_json(&per.iter().map(|s| s.contact_point).collect::<Vec<_>>());
-        let max3 = |g: fn(&ScanTrial) -> [f64; 3]| {
-            let mut out = [0.0f64; 3];
-            for s in &per {
-                for (o, x) in out.iter_mut().zip(g(s)) {
-                    *o = o.max(x);
-                }
-            }
-            out
-        };
-        v["lowest_point"] = errors_json(&per.iter().map(|s| s.lowest_point).collect::<Vec<_>>());
-        v["transition_max_mm"] = json!(max3(|s| s.transition_max_mm));
-        v["transition_max_lowest_point_mm"] = json!(max3(|s| s.transition_max_lowest_mm));
-        v["peak_force_n"] = json!(Stat::of(&per.iter().map(|s| s.peak_force_n).collect::<Vec<_>>()).mean);
-        v["per_trial"] = json!(per);
-        m.insert(axis.name().into(), v);
-    }
-    m.insert(
-        "paper".into(),
-        json!({"y": {"along_rmse_mm": 0.93, "orth_rmse_mm": 1.76, "normal_rmse_mm": 0.40, "transition_max_mm": [3.12, 2.43, 2.03]},
-               "x": {"along_rmse_mm": 1.60, "orth_rmse_mm": 0.25, "normal_rmse_mm": 0.47, "transition_max_mm": [2.95, 2.63, 0.87]}}),
-    );
-    Value::Object(m)
-}
-
-/// Simulated seconds per wall second of one thread, over the trials.
-#[must_use]
-pub fn realtime_factor(outs: &[TrialOut]) -> f64 {
-    let sim: f64 = outs.iter().map(|t| t.sim_seconds).sum();
-    let wall: f64 = outs.iter().map(|t| t.wall_seconds).sum();
-    sim / wall.max(1e-9)
 }
 
 /// The closed loop's real-time factor on one thread, measured alone: `seconds` of the
@@ -646,220 +509,13 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
     Ok(written)
 }
 
-/// Writes pretty JSON.
+/// Writes `v` as pretty JSON.
 ///
 /// # Errors
 /// When the file cannot be written.
-pub fn write_json(path: &Path, v: &Value) -> anyhow::Result<()> {
+pub fn write_json(path: &Path, v: &impl Serialize) -> anyhow::Result<()> {
     let mut f = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     serde_json::to_writer_pretty(&mut f, v)?;
     f.write_all(b"\n")?;
     Ok(())
-}
-
-/// One row of the comparison table.
-#[derive(Clone, Debug)]
-pub struct Row {
-    /// Metric.
-    pub metric: String,
-    /// Ours.
-    pub ours: f64,
-    /// The paper's (NaN if none).
-    pub paper: f64,
-    /// The target in words.
-    pub target: String,
-    /// Met (None: no target).
-    pub met: Option<bool>,
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
-}
-
-/// The table of our numbers beside the paper's and the targets, from a demo's metrics.
-#[must_use]
-pub fn table(m: &Value) -> Vec<Row> {
-    let mut rows = Vec::new();
-    let mut row = |metric: &str, ours: f64, paper: f64, target: &str, met: Option<bool>| {
-        rows.push(Row { metric: metric.into(), ours, paper, target: target.into(), met });
-    };
-    let f3 = num(&m["phantom"]["force_at_3mm_n"]);
-    row("phantom force at 3 mm (N)", f3, 15.0, "15 +- 0.5", Some((f3 - 15.0).abs() <= 0.5));
-    let l = &m["localize"];
-    let ctl = l["localizer"].as_str().unwrap_or("?").to_string();
-    let mut best = f64::INFINITY;
-    for name in LOCALIZERS.iter().map(|&x| localizer_name(x)) {
-        let e = &l["estimators"][name];
-        let r = num(&e["rmse_mm"]);
-        best = best.min(r);
-        let tag = if name == ctl { " (controller)" } else { "" };
-        row(&format!("localize RMSE, {name}{tag} (mm)"), r, 1.464, "best <= 1.0", None);
-        row(&format!("localize mean signed, {name} (mm)"), num(&e["mean_signed_mm"]), 1.036, "", None);
-    }
-    row("localize RMSE, best estimator (mm)", best, 1.464, "<= 1.0", Some(best <= 1.0));
-    let s = &m["static"];
-    for mode in ["proposed", "baseline"] {
-        let x = &s[mode];
-        let pp = &s["paper"][mode];
-        let pos = num(&x["position_rmse_mm"]);
-        let target = if mode == "proposed" { "<= 1.0" } else { "" };
-        row(
-            &format!("static {mode}: position RMSE (mm)"),
-            pos,
-            num(&pp["position_rmse_mm"]),
-            target,
-            (mode == "proposed").then_some(pos <= 1.0),
-        );
-        row(
-            &format!("static {mode}: lowest point vs desired RMSE (mm)"),
-            num(&x["lowest_point_rmse_mm"]),
-            f64::NAN,
-            "",
-            None,
-        );
-        row(
-            &format!("static {mode}: roll RMSE (deg)"),
-            num(&x["roll_rmse_deg"]),
-            num(&pp["roll_rmse_deg"]),
-            "",
-            None,
-        );
-        row(
-            &format!("static {mode}: peak force (N)"),
-            num(&x["peak_force_n"]),
-            num(&pp["peak_force_n"]),
-            "",
-            None,
-        );
-        let exc = num(&x["peak_excess_n"]);
-        let target = if mode == "proposed" { "<= 3" } else { "" };
-        row(
-            &format!("static {mode}: peak excess over 15 N (N)"),
-            exc,
-            num(&pp["peak_excess_n"]),
-            target,
-            (mode == "proposed").then_some(exc <= 3.0),
-        );
-    }
-    let ratio = num(&s["peak_force_ratio"]);
-    row("static: peak force proposed / baseline", ratio, 20.09 / 31.56, "<= 0.7", Some(ratio <= 0.7));
-    let st = &s["baseline_static_tare"];
-    if st.is_object() {
-        row(
-            "static baseline, static tare: position RMSE (mm)",
-            num(&st["position_rmse_mm"]),
-            f64::NAN,
-            "",
-            None,
-        );
-        row(
-            "static baseline, static tare: settled force (N)",
-            num(&st["settled_force_n"]),
-            f64::NAN,
-            "",
-            None,
-        );
-        row("static baseline, static tare: peak force (N)", num(&st["peak_force_n"]), f64::NAN, "", None);
-        let r = num(&s["proposed"]["peak_force_n"]) / num(&st["peak_force_n"]);
-        row("static: peak force proposed / baseline with static tare", r, f64::NAN, "", None);
-    }
-    for axis in ["y", "x"] {
-        let x = &m["scan"][axis];
-        let p = &m["scan"]["paper"][axis];
-        let a = num(&x["along_rmse_mm"]);
-        let up = axis.to_uppercase();
-        row(
-            &format!("scan {up}: along-sweep RMSE (mm)"),
-            a,
-            num(&p["along_rmse_mm"]),
-            "<= 1.0",
-            Some(a <= 1.0),
-        );
-        row(
-            &format!("scan {up}: along-sweep RMSE, lowest arc point (mm)"),
-            num(&x["lowest_point"]["along_rmse_mm"]),
-            f64::NAN,
-            "",
-            None,
-        );
-        row(
-            &format!("scan {up}: orthogonal RMSE (mm)"),
-            num(&x["orth_rmse_mm"]),
-            num(&p["orth_rmse_mm"]),
-            "",
-            None,
-        );
-        row(
-            &format!("scan {up}: normal RMSE (mm)"),
-            num(&x["normal_rmse_mm"]),
-            num(&p["normal_rmse_mm"]),
-            "",
-            None,
-        );
-        for (k, c) in ["X", "Y", "Z"].iter().enumerate() {
-            row(
-                &format!("scan {up}: max transition excursion {c} (mm)"),
-                num(&x["transition_max_mm"][k]),
-                num(&p["transition_max_mm"][k]),
-                "",
-                None,
-            );
-        }
-    }
-    row(
-        "real-time factor (one thread)",
-        num(&m["realtime_factor"]),
-        f64::NAN,
-        ">= 20",
-        Some(num(&m["realtime_factor"]) >= 20.0),
-    );
-    rows
-}
-
-fn cell(v: f64) -> String {
-    if v.is_finite() { format!("{v:.3}") } else { "-".into() }
-}
-
-/// The table as plain text for the terminal.
-#[must_use]
-pub fn table_text(rows: &[Row]) -> String {
-    let w = rows.iter().map(|r| r.metric.len()).max().unwrap_or(10);
-    let mut s =
-        format!("{:<w$}  {:>9}  {:>9}  {:<12} {}\n", "metric", "ours", "paper", "target", "met", w = w);
-    for r in rows {
-        let met = match r.met {
-            Some(true) => "yes",
-            Some(false) => "NO",
-            None => "",
-        };
-        let _ = writeln!(
-            s,
-            "{:<w$}  {:>9}  {:>9}  {:<12} {}",
-            r.metric,
-            cell(r.ours),
-            cell(r.paper),
-            r.target,
-            met,
-            w = w
-        );
-    }
-    s
-}
-
-/// The table as Markdown.
-#[must_use]
-pub fn table_markdown(rows: &[Row]) -> String {
-    let mut s = String::from(
-        "| metric | ours (sim) | paper (FR3) | target | met |\n| --- | ---: | ---: | --- | --- |\n",
-    );
-    for r in rows {
-        let met = match r.met {
-            Some(true) => "yes",
-            Some(false) => "**no**",
-            None => "",
-        };
-        let _ =
-            writeln!(s, "| {} | {} | {} | {} | {} |", r.metric, cell(r.ours), cell(r.paper), r.target, met);
-    }
-    s
 }
