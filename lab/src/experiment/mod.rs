@@ -222,7 +222,7 @@ pub fn run_tasks(
             job
         })
         .collect();
-    let mut outs = runner::run_parallel(jobs, o.threads).into_iter().collect::<anyhow::Result<Vec<_>>>()?;
+    let mut outs = runner::run_parallel(jobs, o.threads)?.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     outs.sort_by_key(|t| (tasks.iter().position(|x| *x == t.task), t.trial));
     Ok(outs)
 }

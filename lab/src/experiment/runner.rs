@@ -1,9 +1,7 @@
 //! Executes a [`Protocol`] closed loop in the simulator (`contactus-sim`) and records every
-//! cycle; a parallel job pool that keeps results in job order (deterministic whatever the
-//! thread count).
+//! cycle; runs jobs in parallel on a rayon pool, started in the order given, with the results
+//! in job order (deterministic whatever the thread count).
 
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use contactus_core::Plan;
@@ -217,36 +215,68 @@ fn hover_offset(protocol: &Protocol, cfg: SimConfig) -> anyhow::Result<[f64; 6]>
 /// A job of the pool.
 pub type Job<'a, T> = Box<dyn FnOnce() -> T + Send + 'a>;
 
-/// Runs `jobs` on `threads` threads; the results come back in job order.
-pub fn run_parallel<'a, T: Send>(jobs: Vec<Job<'a, T>>, threads: usize) -> Vec<T> {
-    let n = jobs.len();
-    let queue: Mutex<Vec<Option<Job<'a, T>>>> = Mutex::new(jobs.into_iter().map(Some).collect());
-    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
-    let next = AtomicUsize::new(0);
-    std::thread::scope(|s| {
-        for _ in 0..threads.clamp(1, n.max(1)) {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    if i >= n {
-                        break;
-                    }
-                    let job = queue.lock().map(|mut q| q[i].take()).ok().flatten();
-                    if let Some(job) = job {
-                        let out = job();
-                        if let Ok(mut r) = results.lock() {
-                            r[i] = Some(out);
-                        }
-                    }
-                }
-            });
+/// Runs `jobs` on a rayon pool of `threads` threads of its own (at most one per job), started
+/// in job order (a FIFO scope: every thread takes the next job not yet started, so jobs given
+/// longest first balance the threads); the results come back in job order, whatever the
+/// thread count.
+///
+/// # Errors
+/// When the pool's threads cannot be started.
+pub fn run_parallel<'a, T: Send>(jobs: Vec<Job<'a, T>>, threads: usize) -> anyhow::Result<Vec<T>> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.clamp(1, jobs.len().max(1))).build()?;
+    let mut results: Vec<Option<T>> = std::iter::repeat_with(|| None).take(jobs.len()).collect();
+    pool.scope_fifo(|s| {
+        for (job, slot) in jobs.into_iter().zip(results.iter_mut()) {
+            s.spawn_fifo(move |_| *slot = Some(job()));
         }
     });
-    results.into_inner().unwrap_or_default().into_iter().flatten().collect()
+    Ok(results.into_iter().flatten().collect())
 }
 
 /// Threads to use: the machine's parallelism, at most 2 by default (a shared machine).
 #[must_use]
 pub fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get()).min(2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    #[test]
+    fn results_come_back_in_job_order_whatever_the_thread_count() {
+        for threads in [1, 2, 3, 8] {
+            // Earlier jobs take longer, so later ones finish first on more than one thread.
+            let jobs: Vec<Job<'_, usize>> = (0..6usize)
+                .map(|i| {
+                    let job: Job<'_, usize> = Box::new(move || {
+                        std::thread::sleep(std::time::Duration::from_millis(5 * (6 - i as u64)));
+                        i * 10
+                    });
+                    job
+                })
+                .collect();
+            assert_eq!(run_parallel(jobs, threads).unwrap(), [0, 10, 20, 30, 40, 50], "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn jobs_start_in_the_order_given() {
+        let started = Mutex::new(Vec::new());
+        let jobs: Vec<Job<'_, ()>> = (0..5)
+            .map(|i| {
+                let started = &started;
+                let job: Job<'_, ()> = Box::new(move || started.lock().unwrap().push(i));
+                job
+            })
+            .collect();
+        run_parallel(jobs, 1).unwrap();
+        assert_eq!(started.into_inner().unwrap(), [0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn no_jobs_is_no_results() {
+        assert!(run_parallel::<u8>(Vec::new(), 2).unwrap().is_empty());
+    }
 }
