@@ -3,9 +3,8 @@
 //! core's frame-processing outputs for every estimator, and a 200-cycle window of 1 kHz robot
 //! inputs with the core's step outputs. `fixtures/sim-rolling/README.md` (written here too)
 //! documents every column. Floats are written with Rust's shortest round-trip formatting
-//! (`{:?}`), so parsing them back gives the same bits.
+//! (`{:?}`), so parsing them back gives the same bits; the CSV files go through the csv crate.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -83,27 +82,25 @@ fn f(v: f64) -> String {
     format!("{v:?}")
 }
 
-fn join(v: impl IntoIterator<Item = f64>) -> String {
-    v.into_iter().map(f).collect::<Vec<_>>().join(",")
+/// The seven columns of a `Measurement` (empty when absent).
+fn measurement_cols(m: Option<&Measurement>) -> [String; 7] {
+    let Some(m) = m else { return Default::default() };
+    let (peak, contact) = (f(m.peak), u8::from(m.contact).to_string());
+    match m.loc {
+        Some(l) => [peak, contact, f(l.a), f(l.b), f(l.residual), l.valid.to_string(), f(l.theta)],
+        None => [peak, contact, String::new(), String::new(), String::new(), String::new(), String::new()],
+    }
 }
 
-fn measurement_cols(m: Option<&Measurement>) -> String {
-    match m {
-        None => ",,,,,,,".into(),
-        Some(m) => match m.loc {
-            Some(l) => format!(
-                "{},{},{},{},{},{},{}",
-                f(m.peak),
-                u8::from(m.contact),
-                f(l.a),
-                f(l.b),
-                f(l.residual),
-                l.valid,
-                f(l.theta)
-            ),
-            None => format!("{},{},,,,,", f(m.peak), u8::from(m.contact)),
-        },
-    }
+/// A CSV writer into memory. The csv crate's defaults (`\n` terminator, quotes only around
+/// fields with a comma, quote or line break, none of which the fixture's fields contain) keep
+/// the files byte for byte what they were when written by hand.
+fn csv_writer() -> csv::Writer<Vec<u8>> {
+    csv::Writer::from_writer(Vec::new())
+}
+
+fn csv_bytes(w: csv::Writer<Vec<u8>>) -> anyhow::Result<Vec<u8>> {
+    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {}", e.error()))
 }
 
 /// A PGM (P5, 8 bit) of a scan-line-major frame as an image of `LINES` columns and `ROWS`
@@ -184,58 +181,68 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
             FrameProcessor::new(&p)
         })
         .collect();
-    let mut csv =
-        String::from("index,file,t_acq_s,t_deliver_s,o_p_e_x_m,o_p_e_y_m,o_p_e_z_m,roll_rad,theta_low_rad");
+    let mut csv = csv_writer();
+    let mut header: Vec<String> = [
+        "index",
+        "file",
+        "t_acq_s",
+        "t_deliver_s",
+        "o_p_e_x_m",
+        "o_p_e_y_m",
+        "o_p_e_z_m",
+        "roll_rad",
+        "theta_low_rad",
+    ]
+    .map(String::from)
+    .into();
     for &l in &LOCALIZERS {
         let n = localizer_name(l);
-        let _ = write!(csv, ",{n}_peak,{n}_contact,{n}_a,{n}_b,{n}_residual,{n}_valid,{n}_theta_rad");
+        header.extend(
+            ["peak", "contact", "a", "b", "residual", "valid", "theta_rad"].map(|c| format!("{n}_{c}")),
+        );
     }
-    csv.push('\n');
+    csv.write_record(&header)?;
     let mut parabola = Vec::new();
     for (i, fr) in frames.iter().enumerate() {
         let name = format!("frame_{i:03}.pgm");
         write(&dir.join("frames"), &name, &pgm(&fr.pixels), &mut files)?;
         let k = (fr.t_acq / dt).round() as usize;
         let acq = &cycles[k.min(cycles.len() - 1)].0;
-        let _ = write!(
-            csv,
-            "{i},frames/{name},{},{},{},{},{},{},{}",
+        let mut row = vec![
+            i.to_string(),
+            format!("frames/{name}"),
             f(fr.t_acq),
             f(fr.t_deliver),
             f(acq.input.o_p_e.x),
             f(acq.input.o_p_e.y),
             f(acq.input.o_p_e.z),
             f(frame.roll_of(&acq.input.o_r_e)),
-            f(lowest_point_theta(&acq.input.o_r_e))
-        );
+            f(lowest_point_theta(&acq.input.o_r_e)),
+        ];
         let view = FrameView::new(&fr.pixels, ROWS, LINES, Layout::ScanLineMajor)?;
         for (j, p) in procs.iter_mut().enumerate() {
             let m = p.process(&view, fr.t_acq).ok();
             if j == 0 {
                 parabola.push(m);
             }
-            let _ = write!(csv, ",{}", measurement_cols(m.as_ref()));
+            row.extend(measurement_cols(m.as_ref()));
         }
-        csv.push('\n');
+        csv.write_record(&row)?;
     }
-    write(dir, "frames.csv", csv.as_bytes(), &mut files)?;
+    write(dir, "frames.csv", &csv_bytes(csv)?, &mut files)?;
     // The step window: a fresh controller (the paper's parabola estimator) fed from the
     // delivery cycle of frame STEP_START_FRAME.
     let start = window_start.context("step window start")?;
     let mut ctl = Controller::<SURFACE_CAPACITY>::new(&params).map_err(|e| anyhow::anyhow!("core: {e:?}"))?;
-    let mut surface = String::from("x_m,y_m,z_m\n");
+    let mut surface = csv_writer();
+    surface.write_record(["x_m", "y_m", "z_m"])?;
     for p in sl.sim().surface_points() {
         let _ = ctl.surface_mut().push(*p);
-        let _ = writeln!(surface, "{}", join(*p));
+        surface.write_record(p.map(f))?;
     }
-    write(dir, "surface.csv", surface.as_bytes(), &mut files)?;
-    let mut steps = String::from("k,frames");
-    let cols = |s: &mut String, name: &str, n: usize| {
-        for i in 0..n {
-            let _ = write!(s, ",{name}{i}");
-        }
-    };
-    steps.push_str(",t");
+    write(dir, "surface.csv", &csv_bytes(surface)?, &mut files)?;
+    let mut steps = csv_writer();
+    let mut header: Vec<String> = ["k", "frames", "t"].map(String::from).into();
     for (name, n) in [
         ("q", 7),
         ("dq", 7),
@@ -250,9 +257,10 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
         ("tau", 7),
         ("o_p_c", 3),
     ] {
-        cols(&mut steps, name, n);
+        header.extend((0..n).map(|i| format!("{name}{i}")));
     }
-    steps.push_str(",theta,theta_dot,weight,contact,fault\n");
+    header.extend(["theta", "theta_dot", "weight", "contact", "fault"].map(String::from));
+    steps.write_record(&header)?;
     for (k, (rec, reference, delivered)) in cycles.iter().enumerate().skip(start).take(STEP_CYCLES) {
         for &i in delivered {
             if let Some(m) = parabola[i] {
@@ -261,31 +269,37 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
         }
         let out = ctl.step(&rec.input, reference);
         let inp = &rec.input;
-        let ids = delivered.iter().map(usize::to_string).collect::<Vec<_>>().join(" ");
-        let _ = writeln!(
-            steps,
-            "{k},{ids},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        let mut row = vec![
+            k.to_string(),
+            delivered.iter().map(usize::to_string).collect::<Vec<_>>().join(" "),
             f(inp.t),
-            join(inp.q.iter().copied()),
-            join(inp.dq.iter().copied()),
-            join(inp.o_p_e.iter().copied()),
-            join(inp.o_r_e.iter().copied()),
-            join(inp.j_e.iter().copied()),
-            join(inp.o_f_ext.iter().copied()),
-            join(inp.coriolis.iter().copied()),
-            join(reference.o_p_d.iter().copied()),
-            join(reference.o_r_d.iter().copied()),
-            join(reference.o_twist_d.iter().copied()),
-            join(out.tau.iter().copied()),
-            join(out.diag.o_p_c.iter().copied()),
+        ];
+        for v in [
+            inp.q.as_slice(),
+            inp.dq.as_slice(),
+            inp.o_p_e.as_slice(),
+            inp.o_r_e.as_slice(),
+            inp.j_e.as_slice(),
+            inp.o_f_ext.as_slice(),
+            inp.coriolis.as_slice(),
+            reference.o_p_d.as_slice(),
+            reference.o_r_d.as_slice(),
+            reference.o_twist_d.as_slice(),
+            out.tau.as_slice(),
+            out.diag.o_p_c.as_slice(),
+        ] {
+            row.extend(v.iter().copied().map(f));
+        }
+        row.extend([
             f(out.diag.theta),
             f(out.diag.theta_dot),
             f(out.diag.estimate.weight),
-            u8::from(out.diag.estimate.contact),
-            out.diag.fault.map(|x| format!("{x:?}")).unwrap_or_default()
-        );
+            u8::from(out.diag.estimate.contact).to_string(),
+            out.diag.fault.map(|x| format!("{x:?}")).unwrap_or_default(),
+        ]);
+        steps.write_record(&row)?;
     }
-    write(dir, "steps.csv", steps.as_bytes(), &mut files)?;
+    write(dir, "steps.csv", &csv_bytes(steps)?, &mut files)?;
     let json = serde_json::to_string_pretty(&params)? + "\n";
     write(dir, "params.json", json.as_bytes(), &mut files)?;
     write(dir, "README.md", readme(start).as_bytes(), &mut files)?;

@@ -15,7 +15,6 @@ pub use metrics::{DemoMetrics, LocalizeMetrics, ScanMetrics, StaticMetrics, real
 pub use paper::PAPER;
 pub use table::{Row, table, table_markdown, table_text};
 
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
 
@@ -281,61 +280,105 @@ fn task_file(t: &TrialOut) -> String {
 pub fn write_csvs(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<()> {
     for t in outs {
         let path = dir.join(format!("{}.csv", task_file(t)));
-        let mut s = format!(
-            "# 100 Hz series, seed {}; S = surface frame (origin on the surface under the start contact point, z up), mm, deg, N\n\
-             t_s,phase,pd_x_mm,pd_y_mm,pd_z_mm,pc_x_mm,pc_y_mm,pc_z_mm,plow_x_mm,plow_y_mm,plow_z_mm,xp_norm_mm,roll_d_deg,roll_deg,theta_deg,plate_n,normal_n,image_contact\n",
+        let comment = format!(
+            "100 Hz series, seed {}; S = surface frame (origin on the surface under the start contact point, z up), mm, deg, N",
             t.seed
         );
-        for c in &t.series {
-            let _ = writeln!(
-                s,
-                "{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{}",
-                c.t,
-                c.phase.name(),
-                c.p_d.x * 1e3,
-                c.p_d.y * 1e3,
-                c.p_d.z * 1e3,
-                c.p_c.x * 1e3,
-                c.p_c.y * 1e3,
-                c.p_c.z * 1e3,
-                c.p_low.x * 1e3,
-                c.p_low.y * 1e3,
-                c.p_low.z * 1e3,
-                c.x_p.norm() * 1e3,
-                c.roll_d.to_degrees(),
-                c.roll.to_degrees(),
-                c.theta.to_degrees(),
-                c.plate,
-                c.normal_force,
-                u8::from(c.image_contact)
-            );
-        }
-        std::fs::write(&path, s).with_context(|| format!("writing {}", path.display()))?;
+        write_csv(&path, &comment, |w| {
+            w.write_record(SERIES_HEADER)?;
+            for c in &t.series {
+                let mm = |v: f64| format!("{:.4}", v * 1e3);
+                let deg = |v: f64| format!("{:.4}", v.to_degrees());
+                w.write_record([
+                    format!("{:.3}", c.t),
+                    c.phase.name().to_string(),
+                    mm(c.p_d.x),
+                    mm(c.p_d.y),
+                    mm(c.p_d.z),
+                    mm(c.p_c.x),
+                    mm(c.p_c.y),
+                    mm(c.p_c.z),
+                    mm(c.p_low.x),
+                    mm(c.p_low.y),
+                    mm(c.p_low.z),
+                    mm(c.x_p.norm()),
+                    deg(c.roll_d),
+                    deg(c.roll),
+                    deg(c.theta),
+                    format!("{:.3}", c.plate),
+                    format!("{:.3}", c.normal_force),
+                    u8::from(c.image_contact).to_string(),
+                ])?;
+            }
+            Ok(())
+        })?;
         if let Some(loc) = &t.localize {
             let path = dir.join(format!("localize_frames_trial{}.csv", t.trial));
-            let mut s = String::from(
-                "# one row per frame acquired during the roll; Y in S, mm; empty = no estimate\nt_acq_s,roll_deg,lowest_y_mm",
-            );
-            for (l, _) in &loc.estimators {
-                let _ = write!(s, ",{}_y_mm,{}_error_mm", localizer_name(*l), localizer_name(*l));
-            }
-            s.push('\n');
-            for r in &loc.rows {
-                let _ = write!(s, "{:.4},{:.4},{:.4}", r.t_acq, r.roll.to_degrees(), r.low_y * 1e3);
-                for y in &r.est_y {
-                    match y {
-                        Some(y) => {
-                            let _ = write!(s, ",{:.4},{:.4}", y * 1e3, (y - r.low_y) * 1e3);
-                        }
-                        None => s.push_str(",,"),
-                    }
+            let comment = "one row per frame acquired during the roll; Y in S, mm; empty = no estimate";
+            write_csv(&path, comment, |w| {
+                let mut header: Vec<String> = ["t_acq_s", "roll_deg", "lowest_y_mm"].map(String::from).into();
+                for (l, _) in &loc.estimators {
+                    let n = localizer_name(*l);
+                    header.extend([format!("{n}_y_mm"), format!("{n}_error_mm")]);
                 }
-                s.push('\n');
-            }
-            std::fs::write(&path, s).with_context(|| format!("writing {}", path.display()))?;
+                w.write_record(&header)?;
+                for r in &loc.rows {
+                    let mut row = vec![
+                        format!("{:.4}", r.t_acq),
+                        format!("{:.4}", r.roll.to_degrees()),
+                        format!("{:.4}", r.low_y * 1e3),
+                    ];
+                    for y in &r.est_y {
+                        match y {
+                            Some(y) => {
+                                row.extend([format!("{:.4}", y * 1e3), format!("{:.4}", (y - r.low_y) * 1e3)])
+                            }
+                            None => row.extend([String::new(), String::new()]),
+                        }
+                    }
+                    w.write_record(&row)?;
+                }
+                Ok(())
+            })?;
         }
     }
     Ok(())
+}
+
+/// Columns of the 100 Hz series.
+const SERIES_HEADER: [&str; 18] = [
+    "t_s",
+    "phase",
+    "pd_x_mm",
+    "pd_y_mm",
+    "pd_z_mm",
+    "pc_x_mm",
+    "pc_y_mm",
+    "pc_z_mm",
+    "plow_x_mm",
+    "plow_y_mm",
+    "plow_z_mm",
+    "xp_norm_mm",
+    "roll_d_deg",
+    "roll_deg",
+    "theta_deg",
+    "plate_n",
+    "normal_n",
+    "image_contact",
+];
+
+/// Writes a CSV file: a `# comment` line, then whatever `rows` writes (the header first).
+fn write_csv(
+    path: &Path,
+    comment: &str,
+    rows: impl FnOnce(&mut csv::Writer<std::fs::File>) -> csv::Result<()>,
+) -> anyhow::Result<()> {
+    let mut f = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    writeln!(f, "# {comment}").with_context(|| format!("writing {}", path.display()))?;
+    let mut w = csv::Writer::from_writer(f);
+    rows(&mut w)
+        .and_then(|()| w.flush().map_err(csv::Error::from))
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Writes the plots of whatever `outs` holds; returns the file names written.
@@ -364,26 +407,29 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                 s
             })
             .collect();
-        let mut csv = String::from(
-            "# mean contact-point Y error (estimate minus lowest arc point) per 1-deg roll bin, all trials, mm\nroll_from_deg",
-        );
-        for &l in &LOCALIZERS {
-            let _ = write!(csv, ",{0}_error_mm,{0}_frames", localizer_name(l));
-        }
-        csv.push('\n');
-        for b in 0..analysis::BINS {
-            let _ = write!(csv, "{}", analysis::BIN_MIN_DEG + b as f64);
-            for k in 0..LOCALIZERS.len() {
-                let (s, n) = loc.iter().fold((0.0, 0usize), |(s, n), t| {
-                    let e = &t.estimators[k].1.bins[b];
-                    (s + e.0, n + e.1)
-                });
-                let mean = if n > 0 { format!("{:.4}", s / n as f64) } else { String::new() };
-                let _ = write!(csv, ",{mean},{n}");
+        let comment =
+            "mean contact-point Y error (estimate minus lowest arc point) per 1-deg roll bin, all trials, mm";
+        write_csv(&dir.join("localize_error_by_roll.csv"), comment, |w| {
+            let mut header = vec!["roll_from_deg".to_string()];
+            for &l in &LOCALIZERS {
+                let n = localizer_name(l);
+                header.extend([format!("{n}_error_mm"), format!("{n}_frames")]);
             }
-            csv.push('\n');
-        }
-        std::fs::write(dir.join("localize_error_by_roll.csv"), csv)?;
+            w.write_record(&header)?;
+            for b in 0..analysis::BINS {
+                let mut row = vec![(analysis::BIN_MIN_DEG + b as f64).to_string()];
+                for k in 0..LOCALIZERS.len() {
+                    let (s, n) = loc.iter().fold((0.0, 0usize), |(s, n), t| {
+                        let e = &t.estimators[k].1.bins[b];
+                        (s + e.0, n + e.1)
+                    });
+                    row.push(if n > 0 { format!("{:.4}", s / n as f64) } else { String::new() });
+                    row.push(n.to_string());
+                }
+                w.write_record(&row)?;
+            }
+            Ok(())
+        })?;
         let name = "localize_error_by_roll.png";
         plot::draw(
             &dir.join(name),
