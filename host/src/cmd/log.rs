@@ -6,7 +6,6 @@
 //! truncated log exports what it holds and says where reading stopped (exit status 1).
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -82,16 +81,19 @@ pub fn export(file: &Path, dir: &Path) -> Result<ExportReport, String> {
     for (topic, rows) in &log.topics {
         let name = topic.rsplit('/').next().unwrap_or("topic");
         let path = dir.join(format!("{name}.csv"));
-        let text = to_csv(rows);
+        let text = to_csv(rows)?;
         std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         report.lines.push(format!("{}: {} rows ({topic})", path.display(), rows.len()));
     }
     Ok(report)
 }
 
-/// Rows of JSON objects as CSV text with the union of their flattened columns.
-#[must_use]
-pub fn to_csv(rows: &[(u64, Value)]) -> String {
+/// Rows of JSON objects as CSV text with the union of their flattened columns (the csv crate:
+/// `\n` line ends, a field quoted only when it holds a comma, a quote or a line break).
+///
+/// # Errors
+/// The CSV writer fails (it writes to memory, so only on a bug here).
+pub fn to_csv(rows: &[(u64, Value)]) -> Result<String, String> {
     let flat: Vec<BTreeMap<String, String>> = rows
         .iter()
         .map(|(_, v)| {
@@ -111,23 +113,16 @@ pub fn to_csv(rows: &[(u64, Value)]) -> String {
     // Leading columns in a fixed order, then the rest as first seen (sorted by key within a row).
     let lead = ["cycle", "t", "seq"];
     cols.sort_by_key(|c| lead.iter().position(|l| l == c).unwrap_or(lead.len()));
-    let mut out = String::from("log_time_ns");
-    for c in &cols {
-        out.push(',');
-        out.push_str(&quote(c));
-    }
-    out.push('\n');
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let csv_err = |e: csv::Error| format!("csv: {e}");
+    w.write_record(std::iter::once("log_time_ns").chain(cols.iter().map(String::as_str))).map_err(csv_err)?;
     for ((t, _), m) in rows.iter().zip(&flat) {
-        let _ = write!(out, "{t}");
-        for c in &cols {
-            out.push(',');
-            if let Some(v) = m.get(c) {
-                out.push_str(&quote(v));
-            }
-        }
-        out.push('\n');
+        let t = t.to_string();
+        let fields = cols.iter().map(|c| m.get(c).map_or("", String::as_str));
+        w.write_record(std::iter::once(t.as_str()).chain(fields)).map_err(csv_err)?;
     }
-    out
+    let bytes = w.into_inner().map_err(|e| format!("csv: {}", e.error()))?;
+    String::from_utf8(bytes).map_err(|e| format!("csv: {e}"))
 }
 
 fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
@@ -156,10 +151,6 @@ fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
     }
 }
 
-fn quote(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,11 +162,19 @@ mod tests {
             (1, json!({"t": 0.5, "seq": 1, "contact": true, "loc": {"theta": 0.1}})),
             (2, json!({"t": 0.6, "seq": 2, "contact": false, "loc": null, "v": [1, 2]})),
         ];
-        let csv = to_csv(&rows);
+        let csv = to_csv(&rows).unwrap();
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines[0], "log_time_ns,t,seq,contact,loc.theta,v_0,v_1");
         assert_eq!(lines[1], "1,0.5,1,1,0.1,,");
         assert_eq!(lines[2], "2,0.6,2,0,,1,2");
-        assert_eq!(quote("a,\"b\""), "\"a,\"\"b\"\"\"");
+        assert!(csv.ends_with("2,0.6,2,0,,1,2\n"));
+    }
+
+    #[test]
+    fn a_text_value_with_a_comma_or_quote_is_quoted_and_its_quotes_doubled() {
+        let rows =
+            vec![(7, json!({"t": 1.0, "reason": "a,\"b\""})), (8, json!({"t": 2.0, "reason": "plain"}))];
+        let csv = to_csv(&rows).unwrap();
+        assert_eq!(csv, "log_time_ns,t,reason\n7,1.0,\"a,\"\"b\"\"\"\n8,2.0,plain\n");
     }
 }
