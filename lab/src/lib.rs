@@ -1,9 +1,11 @@
 //! contactus-lab: the lab side of contactus — the paper's three experiments closed loop on the
 //! simulator (the robot's own loop body, `contactus_sim::closed_loop::SimLoop`), their metrics,
 //! CSV series, PNG plots and the report beside the paper's numbers; the demo; the generator of
-//! `fixtures/sim-rolling/`; and the timing bench. The `contactus` binary dispatches to
-//! [`cmd`] when built with its `lab` feature (the default).
+//! `fixtures/sim-rolling/`; the timing bench and the benches' random inputs
+//! ([`bench_inputs`]). The `contactus` binary dispatches to [`cmd`] when built with its `lab`
+//! feature (the default).
 #![forbid(unsafe_code)]
 
+pub mod bench_inputs;
 pub mod cmd;
 pub mod experiment;

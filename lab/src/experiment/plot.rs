@@ -5,10 +5,13 @@ use std::sync::Once;
 
 use plotters::prelude::*;
 
-/// DejaVu Sans Mono (Bitstream Vera licence, `host/assets/DejaVu-LICENSE.txt`).
+/// DejaVu Sans Mono (Bitstream Vera licence, `lab/assets/DejaVu-LICENSE.txt`).
 const FONT: &[u8] = include_bytes!("../../assets/DejaVuSansMono.ttf");
 
-fn register() {
+/// Registers the bundled font as plotters' `sans-serif` (once per process). The workspace
+/// builds plotters with `ab_glyph` and no system font lookup, so anything else drawing with
+/// plotters in the same build, such as criterion's plots in `lab/benches/`, needs it too.
+pub fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bundled font is a valid TrueType file; a failure would only lose the labels.
@@ -81,7 +84,7 @@ fn range(series: &[Series], f: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
 /// # Errors
 /// When the file cannot be written.
 pub fn draw(path: &Path, panels: &[Panel], width: u32, panel_height: u32) -> anyhow::Result<()> {
-    register();
+    register_font();
     let rows = panels.len().max(1);
     let height = panel_height * u32::try_from(rows).unwrap_or(1);
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();

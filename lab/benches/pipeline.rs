@@ -1,17 +1,17 @@
 //! Criterion benches of the real-time paths: the frame pipeline (P1–P2, L1–L5) per pixel type
 //! and layout, the fit (L4) alone, the impedance law (C1–C8) alone and the full 1 kHz
-//! `Controller::step`. Everything goes through the public API.
+//! `Controller::step`. Everything goes through the core's public API; the inputs come from
+//! `contactus_lab::bench_inputs`, as for `contactus bench` (robot states on the simulator's
+//! FR3 model).
 //!
 //! Inputs vary from call to call (pre-generated sets cycled, `black_box`), so no work can be
 //! hoisted out of the loop. Run (short, on a shared machine):
 //!
 //! ```text
-//! cargo bench -p contactus-core --bench pipeline -- --warm-up-time 1 --measurement-time 3
+//! cargo bench -p contactus-lab --bench pipeline -- --warm-up-time 1 --measurement-time 3
 //! ```
 //!
 //! See `docs/performance.md` for the numbers and what they mean.
-
-mod support;
 
 use std::hint::black_box;
 
@@ -22,9 +22,9 @@ use contactus_core::law::{Gains, LawInput, impedance};
 use contactus_core::tare::Tare;
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Params};
+use contactus_lab::bench_inputs::{self, COLS, GenPixel, ROWS, RobotSim};
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use rand::Rng;
-use support::{COLS, GenPixel, ROWS, RobotSim};
+use rand::Rng as _;
 
 /// Distinct frames cycled by the in-cache benches (at most 1 MiB in all, inside L2).
 const HOT_FRAMES: usize = 4;
@@ -46,8 +46,8 @@ fn bench_frames_of<P: GenPixel>(c: &mut Criterion, type_name: &str) {
     let mut group = c.benchmark_group("frame_512x128");
     group.throughput(Throughput::Bytes((ROWS * COLS * size_of::<P>()) as u64));
     for layout in [Layout::RowMajor, Layout::ScanLineMajor] {
-        let mut r = support::rng(1);
-        let frames: Vec<Vec<P>> = (0..HOT_FRAMES).map(|_| support::frame::<P>(&mut r, layout)).collect();
+        let mut r = bench_inputs::rng(1);
+        let frames: Vec<Vec<P>> = (0..HOT_FRAMES).map(|_| bench_inputs::frame::<P>(&mut r, layout)).collect();
         let views: Vec<FrameView<'_, P>> =
             frames.iter().map(|f| FrameView::new(f, ROWS, COLS, layout).expect("frame")).collect();
         let mut fp = FrameProcessor::new(&params);
@@ -72,8 +72,9 @@ fn bench_profile(c: &mut Criterion) {
     let mut group = c.benchmark_group("profile_512x128");
     group.throughput(Throughput::Bytes((ROWS * COLS) as u64));
     for layout in [Layout::RowMajor, Layout::ScanLineMajor] {
-        let mut r = support::rng(1);
-        let frames: Vec<Vec<u8>> = (0..HOT_FRAMES).map(|_| support::frame::<u8>(&mut r, layout)).collect();
+        let mut r = bench_inputs::rng(1);
+        let frames: Vec<Vec<u8>> =
+            (0..HOT_FRAMES).map(|_| bench_inputs::frame::<u8>(&mut r, layout)).collect();
         let views: Vec<FrameView<'_, u8>> =
             frames.iter().map(|f| FrameView::new(f, ROWS, COLS, layout).expect("frame")).collect();
         let mut k = 0usize;
@@ -106,7 +107,7 @@ fn bench_frame_cold(c: &mut Criterion) {
     group.throughput(Throughput::Bytes((ROWS * COLS) as u64));
     group.bench_function(BenchmarkId::new("u8", format!("row_{mib}MiB")), |b| {
         let frames = pool.get_or_insert_with(|| {
-            let frames = support::frame_pool_u8(&mut support::rng(2), count);
+            let frames = bench_inputs::frame_pool_u8(&mut bench_inputs::rng(2), count);
             for f in frames.iter().take(8) {
                 let v = FrameView::new(f, ROWS, COLS, Layout::RowMajor).expect("frame");
                 assert!(
@@ -126,10 +127,10 @@ fn bench_frame_cold(c: &mut Criterion) {
 }
 
 fn bench_fit(c: &mut Criterion) {
-    let mut r = support::rng(3);
+    let mut r = bench_inputs::rng(3);
     let profiles: Vec<Vec<f64>> = (0..64)
         .map(|_| {
-            let f = support::frame::<u8>(&mut r, Layout::RowMajor);
+            let f = bench_inputs::frame::<u8>(&mut r, Layout::RowMajor);
             let view = FrameView::new(&f, ROWS, COLS, Layout::RowMajor).expect("frame");
             view.profile().expect("profile").sums().to_vec()
         })
@@ -164,8 +165,8 @@ struct LawCase {
 fn bench_law(c: &mut Criterion) {
     let params = Params::paper();
     let gains = Gains::new(&params.law);
-    let mut r = support::rng(4);
-    let sim = RobotSim::random(&mut r);
+    let mut r = bench_inputs::rng(4);
+    let sim = RobotSim::random(&mut r).expect("FR3 model");
     let cases: Vec<LawCase> = (0..1024)
         .map(|i| {
             let input = sim.input(&mut r, i as f64 * 0.0137, i % 2 == 0);
@@ -224,11 +225,14 @@ fn bench_law(c: &mut Criterion) {
 fn bench_step_with(c: &mut Criterion, name: &str, surface: usize) {
     let params = Params::paper();
     let mut ctrl: Box<Controller<1024>> = Box::new(Controller::new(&params).expect("params"));
-    let mut r = support::rng(5);
-    for p in support::phantom_points(&mut r, surface) {
+    let mut r = bench_inputs::rng(5);
+    let sim = RobotSim::random(&mut r).expect("FR3 model");
+    // A gently curved phantom a little below the probe at the ready posture.
+    let (p0, r0) = sim.ready_pose();
+    let below = p0 + r0 * Vec3::new(0.0, 0.0, params.probe.radius + 0.01);
+    for p in bench_inputs::surface_points(&mut r, surface, &below) {
         ctrl.surface_mut().push(p).expect("surface capacity");
     }
-    let sim = RobotSim::random(&mut r);
     // Pressing and hovering wrenches alternate; the tare sees both.
     let mut inputs: Vec<(RobotInput, Reference)> = (0..1024)
         .map(|i| {
@@ -238,7 +242,7 @@ fn bench_step_with(c: &mut Criterion, name: &str, surface: usize) {
             (input, reference)
         })
         .collect();
-    let measurements: Vec<_> = (0..4096u32).map(|k| support::measurement(&mut r, k, 0.0)).collect();
+    let measurements: Vec<_> = (0..4096u32).map(|k| bench_inputs::measurement(&mut r, k, 0.0)).collect();
     let mut queue = MeasurementQueue::new();
     let (mut producer, mut consumer) = queue.split();
     let mut cycle = 0u64;
@@ -265,7 +269,7 @@ fn bench_step_with(c: &mut Criterion, name: &str, surface: usize) {
 /// samples (window 1000, discard 400: 600 samples averaged). Every other cycle is O(1).
 fn bench_tare_onset(c: &mut Criterion) {
     let params = Params::paper().tare;
-    let mut r = support::rng(6);
+    let mut r = bench_inputs::rng(6);
     let mut full = Tare::new(&params);
     for i in 0..params.window {
         let w = Vec6::from_fn(|_, _| r.random_range(-1.0..1.0));
@@ -287,6 +291,21 @@ fn bench_step(c: &mut Criterion) {
     bench_step_with(c, "step/surface_1000", 1000);
 }
 
-criterion_group!(frames, bench_profile, bench_frames, bench_frame_cold);
-criterion_group!(parts, bench_fit, bench_law, bench_tare_onset, bench_step);
+/// Criterion's defaults, with the lab's font registered for its plots (plotters is built with
+/// `ab_glyph` and no system font lookup in this workspace).
+fn config() -> Criterion {
+    contactus_lab::experiment::plot::register_font();
+    Criterion::default()
+}
+
+criterion_group! {
+    name = frames;
+    config = config();
+    targets = bench_profile, bench_frames, bench_frame_cold
+}
+criterion_group! {
+    name = parts;
+    config = config();
+    targets = bench_fit, bench_law, bench_tare_onset, bench_step
+}
 criterion_main!(frames, parts);
