@@ -13,6 +13,7 @@
 
 use contactus_core::config::Localizer;
 use contactus_core::geometry::arc_point_e;
+use contactus_core::plan::Phase;
 use contactus_core::types::Vec3;
 use contactus_core::{FrameProcessor, FrameView, Layout};
 use contactus_sim::bmode::ROWS;
@@ -20,7 +21,6 @@ use contactus_sim::phantom::{CALIBRATION_FORCE, LINES};
 use serde::Serialize;
 
 use super::runner::{Cycle, RunOutput};
-use contactus_core::plan::Phase;
 
 /// Mean and standard deviation across trials.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
