@@ -192,3 +192,49 @@ fn a_health_check_on_the_simulator_passes_without_motion() {
     let (cycle, _) = export(&log, dir.path());
     assert_eq!(cycle.rows.len(), 0, "no motion: no cycle records");
 }
+
+/// Runs the approach at real time, sends `signals` (0.1 s apart) 3.5 s in, and checks the ramp
+/// to zero, exit 0 and the log.
+fn stop_with(signals: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("every.toml"), "[telemetry]\ndecimation = 1\n").unwrap();
+    let log = dir.path().join("run.mcap");
+    let mut child = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--task", "approach", "--duration", "60", "--speed", "1"])
+        .args(["--config", "every.toml", "--log", log.to_str().unwrap()])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(3500));
+    for sig in signals {
+        assert!(Command::new("kill").arg(sig).arg(child.id().to_string()).status().unwrap().success());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "{signals:?}: no exit");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{signals:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let (cycle, event) = export(&log, dir.path());
+    let n = cycle.rows.len();
+    for j in 0..7 {
+        let tau = cycle.f64s(&format!("tau_{j}"));
+        assert_eq!(tau[n - 1], 0.0, "{signals:?}: joint {j} at the end");
+        assert!(tau.windows(2).all(|w| (w[1] - w[0]).abs() <= 1.0 + 1e-9), "{signals:?}: joint {j} stepped");
+    }
+    assert!(event.col("message").iter().any(|m| m.starts_with("run ended")), "{signals:?}");
+}
+
+#[test]
+fn sigterm_mid_run_ramps_to_zero_like_ctrl_c() {
+    stop_with(&["-TERM"]);
+}
+
+#[test]
+fn ctrl_c_twice_still_ramps_to_zero_and_finishes_the_log() {
+    stop_with(&["-INT", "-INT"]);
+}

@@ -124,6 +124,12 @@ pub struct RunArgs {
     /// simulator's own B-mode stream).
     #[arg(long, value_name = "igtl://HOST:PORT|replay:DIR", value_parser = parse_probe)]
     pub probe: Option<ProbeSpec>,
+    /// With `--robot sim`: a scripted robot fault at T s into the motion (repeatable):
+    /// reflex, communication_violation, network_timeout, jacobian_zero, jacobian_nan,
+    /// wrench_spike:N, bias_drift:N_PER_S, clock_jump:S, clock_stall:S (e.g. `reflex@3`,
+    /// `wrench_spike@2.5:100`). For rehearsing the reactions to faults; see docs/robot.md.
+    #[arg(long = "sim-fault", value_name = "KIND@T[:VALUE]")]
+    pub sim_faults: Vec<contactus_sim::torque_arm::ScriptedFault>,
     /// With `--robot sim`: robot time per wall-clock time (1 = real time), or `max`.
     #[arg(long, value_name = "X|max", value_parser = parse_speed, default_value = "1")]
     pub speed: Speed,
@@ -333,6 +339,9 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         return Err(RunError::Usage("--robot is required".into()));
     };
     let probe = args.probe.as_ref();
+    if !args.sim_faults.is_empty() && !matches!(robot, RobotSpec::Sim(_)) {
+        return Err(RunError::Usage("--sim-fault needs --robot sim".into()));
+    }
     if probe.is_none() && !matches!(robot, RobotSpec::Sim(_)) {
         return Err(RunError::Usage(
             "--probe is required with a real robot (igtl://HOST:PORT or replay:DIR)".into(),
@@ -467,6 +476,7 @@ fn session<'s, 'e>(
             let budget = args.duration.map_or(u64::MAX, |d| (d * 2000.0) as u64 + 600_000);
             let mut sim = SimTorqueArm::new(sc, sink, budget)
                 .map_err(|e| RunError::Usage(format!("simulator: {e}")))?;
+            sim.set_faults(args.sim_faults.clone());
             sim.set_speed(match args.speed {
                 Speed::Times(x) => Some(x),
                 Speed::Max => None,
