@@ -104,7 +104,10 @@ fn a_robot_clock_that_jumps_or_stalls_is_ridden_out_without_a_torque_step() {
         assert_eq!(o.code, Some(0), "{fault}: {}", o.stderr);
         assert!(o.events.contains("run ended"), "{fault}: {}", o.events);
         // (the export has no fault column when no record carries one)
-        assert!(!o.cycle.has("fault") || o.cycle.col("fault").iter().all(|f| f.is_empty()), "{fault}: no fault");
+        assert!(
+            !o.cycle.has("fault") || o.cycle.col("fault").iter().all(|f| f.is_empty()),
+            "{fault}: no fault"
+        );
         assert_torques_bounded_and_rate_limited(fault, &o.cycle);
     }
 }

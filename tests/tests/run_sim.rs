@@ -80,52 +80,19 @@ fn every_task_runs_on_the_simulator_and_follows_its_plan() {
 
 #[test]
 fn ctrl_c_mid_run_ramps_the_torques_to_zero_and_leaves_an_intact_log() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("every.toml"), "[telemetry]\ndecimation = 1\n").unwrap();
-    let log = dir.path().join("run.mcap");
-    // The approach presses into the phantom, so the torques at Ctrl-C are far from zero.
-    let mut child = Command::new(BIN)
-        .args(["run", "--robot", "sim", "--task", "approach", "--duration", "60", "--speed", "1"])
-        .args(["--config", "every.toml", "--log", log.to_str().unwrap()])
-        .current_dir(dir.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(3500));
-    assert!(child.try_wait().unwrap().is_none(), "the run ended before Ctrl-C");
-    let sent = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    assert!(sent.success());
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(10), "no exit 10 s after Ctrl-C");
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let o = child.wait_with_output().unwrap();
-    assert!(status.success(), "exit {:?}: {}", status.code(), String::from_utf8_lossy(&o.stderr));
-    let (cycle, event) = export(&log, dir.path());
+    let (cycle, _) = stop_with(&["-INT"]);
     let n = cycle.rows.len();
     assert!(n > 2000, "{n} records");
-    let taus: Vec<Vec<f64>> = (0..7).map(|j| cycle.f64s(&format!("tau_{j}"))).collect();
-    // Every cycle was logged, and no torque changed faster than safety.dtau_max = 1 N m/cycle.
+    // Every cycle was logged, in order.
     for (i, c) in cycle.f64s("cycle").iter().enumerate() {
         assert_eq!(*c as usize, i + 1, "cycle records out of order at row {i}");
     }
-    for (j, tau) in taus.iter().enumerate() {
-        for w in tau.windows(2) {
-            assert!((w[1] - w[0]).abs() <= 1.0 + 1e-9, "joint {j}: {} -> {}", w[0], w[1]);
-        }
-    }
-    // It ended at zero torque after a ramp from a pressing command.
-    assert!(taus.iter().all(|t| t[n - 1] == 0.0), "last command not zero");
-    let before: f64 = taus.iter().map(|t| t[n.saturating_sub(200)].abs()).fold(0.0, f64::max);
+    // The ramp started from a pressing command, and the motion stopped well before its end.
+    let before: f64 =
+        (0..7).map(|j| cycle.f64s(&format!("tau_{j}"))[n.saturating_sub(200)].abs()).fold(0.0, f64::max);
     assert!(before > 0.5, "the torques before the stop were already zero ({before})");
     let elapsed = cycle.f64s("elapsed")[n - 1];
     assert!(elapsed > 2.0 && elapsed < 59.0, "stopped at {elapsed} s of robot time");
-    assert!(event.col("message").iter().any(|m| m.starts_with("run ended")));
 }
 
 #[test]
@@ -193,9 +160,11 @@ fn a_health_check_on_the_simulator_passes_without_motion() {
     assert_eq!(cycle.rows.len(), 0, "no motion: no cycle records");
 }
 
-/// Runs the approach at real time, sends `signals` (0.1 s apart) 3.5 s in, and checks the ramp
-/// to zero, exit 0 and the log.
-fn stop_with(signals: &[&str]) {
+/// Runs the approach at real time (every cycle logged), sends `signals` (0.1 s apart) 3.5 s in
+/// (it presses into the phantom then, so the torques are far from zero), and checks: exit 0,
+/// no torque step above `safety.dtau_max` = 1 N m, the last command zero, the end in the log.
+/// Returns the exported cycle and event records.
+fn stop_with(signals: &[&str]) -> (Csv, Csv) {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("every.toml"), "[telemetry]\ndecimation = 1\n").unwrap();
     let log = dir.path().join("run.mcap");
@@ -227,14 +196,15 @@ fn stop_with(signals: &[&str]) {
         assert!(tau.windows(2).all(|w| (w[1] - w[0]).abs() <= 1.0 + 1e-9), "{signals:?}: joint {j} stepped");
     }
     assert!(event.col("message").iter().any(|m| m.starts_with("run ended")), "{signals:?}");
+    (cycle, event)
 }
 
 #[test]
 fn sigterm_mid_run_ramps_to_zero_like_ctrl_c() {
-    stop_with(&["-TERM"]);
+    let _ = stop_with(&["-TERM"]);
 }
 
 #[test]
 fn ctrl_c_twice_still_ramps_to_zero_and_finishes_the_log() {
-    stop_with(&["-INT", "-INT"]);
+    let _ = stop_with(&["-INT", "-INT"]);
 }
