@@ -10,7 +10,8 @@
 //! stop asked    (Ctrl-C, end of the plan or of the duration): ramp the last command to
 //!               zero at safety.dtau_max per cycle (StopRamp), then Command::Finish
 //! core fault    the safety layer ramps to zero itself; Command::Finish once it is zero, and
-//!               the fault is kept for the caller to report
+//!               the fault is kept for the caller to report (during a stop ramp the stop ramp
+//!               goes on: it started from the torque sent)
 //! otherwise     Command::Torques(out.tau)
 //! telemetry     every `decimation` cycles (and on the last) a fixed-size CycleRecord
 //! ```
@@ -205,7 +206,15 @@ impl<const S: usize> LoopBody<S> {
         let mut finish = false;
         if let Some(f) = output.diag.fault {
             self.fault.get_or_insert(f);
-            finish = tau.iter().all(|x| *x == 0.0);
+            if let Some(ramp) = self.ramp.as_mut() {
+                // A stop ramp under way started from the torque sent, which the controller's
+                // own fault ramp does not know (it starts from the law's last output): keep
+                // ramping from what was sent.
+                tau = ramp.next_torques();
+                finish = ramp.done();
+            } else {
+                finish = tau.iter().all(|x| *x == 0.0);
+            }
         } else if stop || self.ramp.is_some() {
             let (last, step) = (self.last_tau, self.dtau_max);
             let ramp = self.ramp.get_or_insert_with(|| StopRamp::new(last, step));

@@ -1,7 +1,7 @@
 //! The paper's three experiments (method.md §8): protocols ([`protocol`], independent of the
 //! executor), the simulator runner ([`runner`]), per-trial metrics ([`analysis`]), their typed
 //! summaries across trials ([`metrics`], serialised as `metrics.json`), the paper's numbers
-//! ([`paper`]), outputs (CSV, JSON, PNG plots) and the comparison table ([`table`]). Used by
+//! ([`paper`]), outputs (CSV, JSON, PNG plots) and the comparison table ([`table`](mod@table)). Used by
 //! `contactus experiment` and `contactus demo`.
 
 pub mod analysis;
