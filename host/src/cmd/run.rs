@@ -342,7 +342,7 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     if !args.sim_faults.is_empty() && !matches!(robot, RobotSpec::Sim(_)) {
         return Err(RunError::Usage("--sim-fault needs --robot sim".into()));
     }
-    if probe.is_none() && !matches!(robot, RobotSpec::Sim(_)) {
+    if probe.is_none() && !matches!(robot, RobotSpec::Sim(_)) && !args.check {
         return Err(RunError::Usage(
             "--probe is required with a real robot (igtl://HOST:PORT or replay:DIR)".into(),
         ));
