@@ -443,8 +443,16 @@ fn check_extra(x: &Extra) -> Result<(), ConfigError> {
 /// The file and line of the first bad line; more than [`SURFACE_CAPACITY`] points.
 pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, ConfigError> {
     let key = "surface.points";
-    let text = std::fs::read_to_string(path)
+    // Bounded: 1024 points of three numbers fit in far less; a device such as /dev/zero
+    // named by mistake must not hang or exhaust memory.
+    const MAX_SURFACE_FILE: u64 = 4 << 20;
+    let (bytes, _) = crate::image_io::read_bounded(path, MAX_SURFACE_FILE)
         .map_err(|e| err(key, format!("cannot read {}: {e}", path.display())))?;
+    if bytes.len() as u64 > MAX_SURFACE_FILE {
+        return Err(err(key, format!("{} is larger than {MAX_SURFACE_FILE} bytes", path.display())));
+    }
+    let text =
+        String::from_utf8(bytes).map_err(|_| err(key, format!("{} is not UTF-8 text", path.display())))?;
     let mut out = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
@@ -642,5 +650,12 @@ mod tests {
         std::fs::write(dir.path().join("bad.xyz"), "0.5 0\n").unwrap();
         let e = parse("[surface]\npoints = \"bad.xyz\"\n", dir.path()).unwrap_err();
         assert!(e.message.contains(":1:"), "{e}");
+    }
+
+    #[test]
+    fn a_surface_file_that_never_ends_is_refused_not_read_forever() {
+        let e = read_points(std::path::Path::new("/dev/zero")).unwrap_err();
+        assert_eq!(e.key, "surface.points");
+        assert!(e.message.contains("larger than"), "{}", e.message);
     }
 }
