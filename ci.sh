@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The project's one check script: what CI runs, and what a contributor runs locally.
 #   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, the one-torque-computation check,
-#                      rustdoc (-D warnings), tests (incl. doctests and the end-to-end runs), the
-#                      embedded build of the core, and a check with the pinned MSRV toolchain
+#                      rustdoc (-D warnings), tests (incl. doctests and the end-to-end runs), a fuzz
+#                      smoke run, the embedded build of the core, and a check with the pinned MSRV
+#                      toolchain
 # Environment:
 #   CONTACTUS_SKIP_EMBEDDED=1   continue (loudly) when the thumbv7em target cannot be installed
 set -euo pipefail
@@ -60,6 +61,11 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
 step "cargo test --workspace"
 cargo test --workspace
+
+step "fuzz smoke: every cargo-fuzz target for ${FUZZ_SECONDS:-10} s (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"
+# 10 s per target keeps the whole run near 15 minutes on 2 cores; `tools/fuzz_smoke.sh` alone
+# defaults to 30 s. Installs cargo-fuzz when missing; SKIPs loudly without a nightly toolchain.
+CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" FUZZ_SECONDS="${FUZZ_SECONDS:-10}" tools/fuzz_smoke.sh
 
 if rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; then
   step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"

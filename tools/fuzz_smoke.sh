@@ -8,7 +8,7 @@
 # prints a loud SKIP and exits 0. Installs cargo-fuzz (cargo install cargo-fuzz --locked) when
 # missing. A crash input is kept in fuzz/artifacts/<target>/ (reproduce:
 # cargo +nightly fuzz run --fuzz-dir fuzz <target> fuzz/artifacts/<target>/crash-...).
-# Not part of ci.sh.
+# ci.sh runs it with FUZZ_SECONDS=10.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
