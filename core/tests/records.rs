@@ -1,6 +1,9 @@
-//! The records' postcard bytes are exactly those written in docs/records.md.
+//! The records' postcard bytes are exactly those written in docs/records.md, and a
+//! `CycleRecord` decodes back (the real-time thread -> log writer path).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
+use contactus_core::CycleRecord;
+use contactus_core::cycle::CYCLE_RECORD_MAX_BYTES;
 use contactus_core::record::{Localization, Measurement, Telemetry, encode_measurement, encode_telemetry};
 use contactus_core::safety::Fault;
 
@@ -38,11 +41,12 @@ fn measurement_bytes_match_the_spec() {
     assert_eq!(bytes.len(), 8 + 2 + 8 + 2);
 }
 
-#[test]
-fn telemetry_bytes_match_the_spec() {
+/// The `Telemetry` of the worked example in docs/records.md: all numbers zero except
+/// `t = 1.5` and `tau[6] = -0.0625`, `contact = true`, `fault = Some(ForceLimit)`.
+fn telemetry_example() -> Telemetry {
     let mut tau = [0.0; 7];
     tau[6] = -0.0625;
-    let t = Telemetry {
+    Telemetry {
         t: 1.5,
         theta: 0.0,
         theta_dot: 0.0,
@@ -55,7 +59,12 @@ fn telemetry_bytes_match_the_spec() {
         o_f_tared: [0.0; 6],
         tau,
         fault: Some(Fault::ForceLimit),
-    };
+    }
+}
+
+#[test]
+fn telemetry_bytes_match_the_spec() {
+    let t = telemetry_example();
     let mut buf = [0u8; contactus_core::record::TELEMETRY_MAX_BYTES];
     let bytes = encode_telemetry(&t, &mut buf).unwrap().to_vec();
     let mut expected = vec![0, 0, 0, 0, 0, 0, 0xF8, 0x3F];
@@ -68,4 +77,47 @@ fn telemetry_bytes_match_the_spec() {
     assert_eq!(bytes, expected);
     let none = Telemetry { fault: None, ..t };
     assert_eq!(encode_telemetry(&none, &mut buf).unwrap().len(), 211);
+}
+
+#[test]
+fn cycle_record_bytes_match_the_spec_and_decode_back() {
+    let r = CycleRecord {
+        cycle: 300,
+        elapsed: 0.25,
+        success_rate: 1.0,
+        o_p_d: [0.5, 0.0, 0.25],
+        tel: telemetry_example(),
+    };
+    let mut buf = [0u8; CYCLE_RECORD_MAX_BYTES];
+    let bytes = r.encode(&mut buf).unwrap().to_vec();
+    let mut expected = vec![0xAC, 0x02];
+    for v in [0.25f64, 1.0, 0.5, 0.0, 0.25] {
+        expected.extend(v.to_le_bytes());
+    }
+    // The Telemetry example of docs/records.md, written out.
+    expected.extend([0, 0, 0, 0, 0, 0, 0xF8, 0x3F]);
+    expected.extend([0u8; 24]);
+    expected.extend([1, 0]);
+    expected.extend([0u8; 168]);
+    expected.extend([0, 0, 0, 0, 0, 0, 0xB0, 0xBF]);
+    expected.extend([1, 3]);
+    assert_eq!(bytes.len(), 254);
+    assert_eq!(bytes, expected);
+    assert_eq!(CycleRecord::decode(&bytes).unwrap(), r);
+}
+
+#[test]
+fn the_largest_cycle_record_fits_the_bound() {
+    let big = CycleRecord {
+        cycle: u64::MAX,
+        elapsed: f64::MAX,
+        success_rate: 1.0,
+        o_p_d: [f64::MAX; 3],
+        tel: Telemetry { fault: Some(Fault::RawForceLimit), ..telemetry_example() },
+    };
+    let mut buf = [0u8; CYCLE_RECORD_MAX_BYTES];
+    let n = big.encode(&mut buf).unwrap().len();
+    assert!(n <= CYCLE_RECORD_MAX_BYTES, "{n}");
+    assert_eq!(n, 10 + 5 * 8 + 212);
+    assert!(CycleRecord::decode(&buf[..n - 1]).is_err(), "a truncated record is an error");
 }

@@ -66,16 +66,23 @@ fn check(f: &ReceivedFrame) -> u32 {
     n
 }
 
-fn frames(client: &IgtlClient, count: usize) -> Vec<u32> {
+/// The next `count` frames (each checked against the server's pattern), within 20 s.
+fn received(client: &IgtlClient, count: usize) -> Vec<ReceivedFrame> {
     let deadline = Instant::now() + Duration::from_secs(20);
     let mut seen = Vec::new();
     while seen.len() < count {
         assert!(Instant::now() < deadline, "only {} frames; stats {:?}", seen.len(), client.stats());
         if let Some(f) = client.recv_timeout(Duration::from_millis(200)) {
-            seen.push(check(&f));
+            check(&f);
+            seen.push(f);
         }
     }
     seen
+}
+
+/// The indices n of the next `count` frames.
+fn frames(client: &IgtlClient, count: usize) -> Vec<u32> {
+    received(client, count).iter().map(check).collect()
 }
 
 #[test]
@@ -125,19 +132,6 @@ fn serve_plus_like(python: &std::path::Path, port: u16) -> KillOnDrop {
     KillOnDrop(child)
 }
 
-fn last_frames(client: &IgtlClient, count: usize) -> Vec<ReceivedFrame> {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let mut seen = Vec::new();
-    while seen.len() < count {
-        assert!(Instant::now() < deadline, "only {} frames; stats {:?}", seen.len(), client.stats());
-        if let Some(f) = client.recv_timeout(Duration::from_millis(200)) {
-            check(&f);
-            seen.push(f);
-        }
-    }
-    seen
-}
-
 #[test]
 fn a_server_that_answers_in_the_clients_version_sends_version_2_with_metadata_after_the_hello() {
     let Some(python) = common::venv_python() else {
@@ -154,7 +148,7 @@ fn a_server_that_answers_in_the_clients_version_sends_version_2_with_metadata_af
         config.queue_capacity = 256;
         config.hello = hello;
         let client = IgtlClient::spawn(config).unwrap();
-        let got = last_frames(&client, 12);
+        let got = received(&client, 12);
         let last = got.last().unwrap();
         if hello {
             // The server saw the client's version-2 STATUS (its own parser) ...
