@@ -43,6 +43,8 @@ pub enum SimFault {
     ClockJump(f64),
     /// Robot time stands still for this many seconds (the reads repeat the same time).
     ClockStall(f64),
+    /// `control_command_success_rate` reads this value from then on (a lossy network).
+    SuccessRate(f64),
 }
 
 /// A [`SimFault`] at `at` s of robot time since the motion started.
@@ -59,7 +61,7 @@ impl std::str::FromStr for ScriptedFault {
 
     /// `KIND@T[:VALUE]`: `reflex@3`, `communication_violation@3`, `network_timeout@3`,
     /// `jacobian_zero@3`, `jacobian_nan@3`, `wrench_spike@3:100`, `bias_drift@3:2`,
-    /// `clock_jump@3:0.5`, `clock_stall@3:0.2`.
+    /// `clock_jump@3:0.5`, `clock_stall@3:0.2`, `success_rate@3:0.5`.
     fn from_str(s: &str) -> Result<Self, String> {
         let (kind, rest) = s.split_once('@').ok_or_else(|| format!("`{s}`: expected KIND@T[:VALUE]"))?;
         let (t, value) = match rest.split_once(':') {
@@ -81,18 +83,21 @@ impl std::str::FromStr for ScriptedFault {
             "bias_drift" => SimFault::BiasDrift(num(need(kind)?, "value")?),
             "clock_jump" => SimFault::ClockJump(num(need(kind)?, "value")?),
             "clock_stall" => SimFault::ClockStall(num(need(kind)?, "value")?),
+            "success_rate" => SimFault::SuccessRate(num(need(kind)?, "value")?.clamp(0.0, 1.0)),
             other => return Err(format!("`{s}`: unknown fault `{other}`")),
         };
         Ok(ScriptedFault { at, fault })
     }
 }
 
-/// Applies the scripted faults to one state read `rel` s into the motion; `Err` ends it.
+/// Applies the scripted faults to one state read `rel` s into the motion and returns the
+/// command success rate to report; `Err` ends the motion.
 fn apply_faults(
     faults: &[ScriptedFault],
     rel: f64,
     input: &mut contactus_core::RobotInput,
-) -> Result<(), ArmError> {
+) -> Result<f64, ArmError> {
+    let mut success = 1.0;
     let mut shift = 0.0;
     for f in faults.iter().filter(|f| rel >= f.at) {
         let since = rel - f.at;
@@ -121,10 +126,11 @@ fn apply_faults(
             SimFault::BiasDrift(rate) => input.o_f_ext[2] -= rate * since,
             SimFault::ClockJump(dt) => shift += dt,
             SimFault::ClockStall(d) => shift -= since.min(d),
+            SimFault::SuccessRate(v) => success = v,
         }
     }
     input.t += shift;
-    Ok(())
+    Ok(success)
 }
 
 /// Instrumentation: when set, called with `true` right before and `false` right after every
@@ -236,8 +242,13 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
                 (self.on_frame)(frame);
             }
             let mut input = sensed.input;
-            apply_faults(&self.faults, sensed.t - t0, &mut input)?;
-            let state = ArmState { input, success_rate: 1.0 };
+            let success_rate = apply_faults(&self.faults, sensed.t - t0, &mut input)?;
+            // As the FR3 arm reports it: the last value, and the minimum after 100 cycles.
+            summary.last_success_rate = success_rate;
+            if summary.cycles >= 100 {
+                summary.min_success_rate = summary.min_success_rate.min(success_rate);
+            }
+            let state = ArmState { input, success_rate };
             let observer = CALLBACK_OBSERVER.get();
             if let Some(f) = observer {
                 f(true);

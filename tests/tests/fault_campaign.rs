@@ -134,3 +134,16 @@ fn a_scripted_fault_needs_the_simulator_and_a_known_kind() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// A lossy network (the success rate falls to 0.5): the run goes on (the FCI, not the host,
+/// stops a robot that loses 20 commands in a row), and the log warns with the cause.
+#[test]
+fn a_low_command_success_rate_is_warned_about_in_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_with("success_rate@2:0.5", dir.path());
+    assert_eq!(o.code, Some(0), "{}", o.stderr);
+    assert!(o.events.contains("command success rate fell to 0.50"), "{}", o.events);
+    let sr = o.cycle.f64s("success_rate");
+    assert!(sr.contains(&0.5) && sr.first() == Some(&1.0), "the log records the success rate");
+    assert_torques_bounded_and_rate_limited("success_rate@2:0.5", &o.cycle);
+}

@@ -126,7 +126,7 @@ pub struct RunArgs {
     pub probe: Option<ProbeSpec>,
     /// With `--robot sim`: a scripted robot fault at T s into the motion (repeatable):
     /// reflex, communication_violation, network_timeout, jacobian_zero, jacobian_nan,
-    /// wrench_spike:N, bias_drift:N_PER_S, clock_jump:S, clock_stall:S (e.g. `reflex@3`,
+    /// wrench_spike:N, bias_drift:N_PER_S, clock_jump:S, clock_stall:S, success_rate:X (e.g. `reflex@3`,
     /// `wrench_spike@2.5:100`). For rehearsing the reactions to faults; see docs/robot.md.
     #[arg(long = "sim-fault", value_name = "KIND@T[:VALUE]")]
     pub sim_faults: Vec<contactus_sim::torque_arm::ScriptedFault>,
@@ -510,7 +510,7 @@ fn session<'s, 'e>(
         };
         probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes);
     });
-    let status_thread = s.spawn(move || status_loop(status));
+    let status_thread = s.spawn(move || status_loop(status, wall, notes));
 
     let outcome = (|| {
         if let RobotSpec::Fr3(address) = target.robot {
@@ -598,6 +598,16 @@ fn session<'s, 'e>(
     match r {
         Ok(sum) => {
             let line = summary_line(&sum, wall_s, &counts);
+            if sum.min_success_rate < SUCCESS_WARN {
+                let _ = notes.send(Note::Event(Event {
+                    wall_ns: wall.now_ns(),
+                    level: "warn",
+                    message: format!(
+                        "command success rate fell to {:.2} during the motion (below {SUCCESS_WARN})",
+                        sum.min_success_rate
+                    ),
+                }));
+            }
             if let Some(f) = fault {
                 Err(RunError::Failed(format!("core safety fault {f:?}; torques ramped to zero; {line}")))
             } else {
@@ -829,14 +839,39 @@ impl HostLoop<'_> {
     }
 }
 
-fn status_loop(status: &Status) {
+/// Below this `control_command_success_rate` the status thread logs a warning (once, until it
+/// is back above [`SUCCESS_OK`]): the FCI stops the robot after 20 lost commands in a row.
+const SUCCESS_WARN: f64 = 0.9;
+/// The success rate at which a warning is cleared.
+const SUCCESS_OK: f64 = 0.95;
+
+fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>) {
     let tty = std::io::stderr().is_terminal();
+    let mut warned = false;
     let period = Duration::from_millis(if tty { 250 } else { 1000 });
     let mut last = (Instant::now(), 0u64);
     let mut next = Instant::now() + period;
     while !status.over.load(Ordering::Relaxed) {
         // Short sleeps, so the end of the run is never waiting for this thread.
         std::thread::sleep(Duration::from_millis(20));
+        let success = load_f64(&status.success);
+        if status.cycles.load(Ordering::Relaxed) > 100 && (success < SUCCESS_WARN) != warned {
+            warned = !warned;
+            let (level, message) = if warned {
+                (
+                    "warn",
+                    format!(
+                        "command success rate {success:.2} below {SUCCESS_WARN}: commands are lost on the way to the robot, which stops after 20 lost in a row (communication_constraints_violation); check the network link and the realtime kernel"
+                    ),
+                )
+            } else if success >= SUCCESS_OK {
+                ("info", format!("command success rate back at {success:.2}"))
+            } else {
+                warned = true;
+                continue;
+            };
+            let _ = notes.send(Note::Event(Event { wall_ns: wall.now_ns(), level, message }));
+        }
         if Instant::now() < next {
             continue;
         }
