@@ -62,6 +62,21 @@ pub struct RobotInput {
     pub coriolis: Vec7,
 }
 
+impl RobotInput {
+    /// True when every field (time, joints, pose, Jacobian, wrench, Coriolis) is finite.
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.t.is_finite()
+            && all_finite(&self.q)
+            && all_finite(&self.dq)
+            && all_finite(&self.o_p_e)
+            && all_finite(&self.o_r_e)
+            && all_finite(&self.j_e)
+            && all_finite(&self.o_f_ext)
+            && all_finite(&self.coriolis)
+    }
+}
+
 /// What the loop should do this cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reference {
@@ -255,7 +270,7 @@ impl<const S: usize> Controller<S> {
     /// One 1 kHz cycle; see the module docs for its stages.
     pub fn step(&mut self, input: &RobotInput, reference: &Reference) -> StepOutput {
         let p = self.params;
-        if !input_finite(input) {
+        if !input.is_finite() {
             self.safety.trip(Fault::NonFiniteInput);
         } else if input.j_e.norm() < crate::safety::JACOBIAN_NORM_MIN {
             self.safety.trip(Fault::DegenerateJacobian);
@@ -374,15 +389,4 @@ impl<const S: usize> Controller<S> {
             },
         }
     }
-}
-
-fn input_finite(i: &RobotInput) -> bool {
-    i.t.is_finite()
-        && all_finite(&i.q)
-        && all_finite(&i.dq)
-        && all_finite(&i.o_p_e)
-        && all_finite(&i.o_r_e)
-        && all_finite(&i.j_e)
-        && all_finite(&i.o_f_ext)
-        && all_finite(&i.coriolis)
 }

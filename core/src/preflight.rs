@@ -15,7 +15,7 @@
 use nalgebra::SymmetricEigen;
 
 use crate::controller::RobotInput;
-use crate::types::{Mat6, Vec3, Vec6, all_finite};
+use crate::types::{Mat6, Vec3, Vec6};
 
 /// Smallest singular value of `J_E` accepted, m/rad (or rad/rad): far below any pose the FR3
 /// reaches away from its singularities (about 0.1 at the ready pose), far above rounding.
@@ -69,15 +69,7 @@ impl core::fmt::Display for PreflightError {
 /// # Errors
 /// The first check that fails, as [`PreflightError`].
 pub fn preflight(input: &RobotInput, o_f_bias: &Vec6, rest_force_max: f64) -> Result<(), PreflightError> {
-    let finite = input.t.is_finite()
-        && all_finite(&input.q)
-        && all_finite(&input.dq)
-        && all_finite(&input.o_p_e)
-        && all_finite(&input.o_r_e)
-        && all_finite(&input.j_e)
-        && all_finite(&input.o_f_ext)
-        && all_finite(&input.coriolis);
-    if !finite {
+    if !input.is_finite() {
         return Err(PreflightError::NonFiniteState);
     }
     if input.j_e.iter().all(|v| *v == 0.0) {
