@@ -239,6 +239,13 @@ impl<const S: usize> Controller<S> {
         self.safety.reset();
     }
 
+    /// Measurements the estimator dropped so far (out of order, duplicate or non-finite;
+    /// wrapping).
+    #[must_use]
+    pub fn dropped_measurements(&self) -> u32 {
+        self.estimator.dropped()
+    }
+
     /// Hands one measurement to the estimator (when not using the queue). Only measurements
     /// the estimator keeps (not out of order, finite) count in [`Diagnostics::measurements`].
     pub fn accept(&mut self, m: &Measurement) {

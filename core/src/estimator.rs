@@ -13,8 +13,8 @@
 //!   `+-Psi_p/2`. With the default `omega = 25 rad/s` the step response settles (2 %) in about
 //!   0.23 s, two frame periods, and a 9 Hz staircase becomes a smooth ramp. `thetadot_C`
 //!   handed to the law (G3) is the tracker's rate, never a finite difference of frames.
-//! - **Timestamps.** Measurements carry their acquisition time; older-than-latest measurements
-//!   (out of order) are dropped and counted. Between frames the target is held (zero-order
+//! - **Timestamps.** Measurements carry their acquisition time; measurements not newer than
+//!   the latest (out of order, or a duplicate of it) are dropped and counted. Between frames the target is held (zero-order
 //!   hold); no extrapolation.
 //! - **Stale stream.** With no measurement for `stale_after` seconds (or none yet) the stream is
 //!   stale: the image is ignored (`w -> 0`, so the geometric estimate takes over smoothly), the
@@ -78,7 +78,7 @@ impl Estimator {
         }
     }
 
-    /// Measurements dropped as out of order or non-finite.
+    /// Measurements dropped as out of order, duplicate or non-finite.
     #[must_use]
     pub fn dropped(&self) -> u32 {
         self.dropped
@@ -93,7 +93,7 @@ impl Estimator {
     /// Accepts one measurement.
     pub fn on_measurement(&mut self, m: &Measurement) {
         let theta_ok = m.loc.is_none_or(|l| l.theta.is_finite());
-        if !m.t.is_finite() || m.t < self.last_t || !theta_ok {
+        if !m.t.is_finite() || m.t <= self.last_t || !theta_ok {
             self.dropped = self.dropped.wrapping_add(1);
             return;
         }

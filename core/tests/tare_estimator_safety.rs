@@ -200,6 +200,16 @@ fn out_of_order_and_non_finite_measurements_are_dropped() {
     e.on_measurement(&meas(2.0, true, f64::INFINITY));
     assert_eq!(e.dropped(), 3);
     assert_eq!(e.last_measurement_time(), 1.0);
+    // A duplicate of the latest (same acquisition time, other content) is dropped too: the
+    // target stays the first one's.
+    e.on_measurement(&meas(1.0, true, 0.4));
+    assert_eq!(e.dropped(), 4);
+    let p = Params::paper().estimator;
+    let mut theta = 0.0;
+    for i in 0..400 {
+        theta = e.update(&p, 1.0 + f64::from(i) * 1e-3, 1e-3, None, 0.5).theta;
+    }
+    assert!((theta - 0.1).abs() < 1e-3, "theta {theta}");
 }
 
 proptest! {

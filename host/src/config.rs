@@ -29,6 +29,7 @@
 //!
 //! [telemetry]
 //! decimation = 10                 # one cycle record every 10 cycles
+//! on_write_error = "stop"         # or "continue": what a failed log write (disk full) does
 //!
 //! [stream]
 //! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
@@ -165,12 +166,28 @@ impl RobotSection {
 pub struct TelemetrySection {
     /// Write one cycle record every `decimation` cycles (1 = every cycle).
     pub decimation: u32,
+    /// What a failed log write (a full disk, a file-size limit) does to the motion.
+    pub on_write_error: OnWriteError,
 }
 
 impl Default for TelemetrySection {
     fn default() -> Self {
-        Self { decimation: 10 }
+        Self { decimation: 10, on_write_error: OnWriteError::Stop }
     }
+}
+
+/// The reaction to a failed log write. Either way the log keeps what was written before the
+/// failure (readable up to its last complete chunk), nothing more is written to it, the error
+/// is printed at once, and the run exits with status 1.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnWriteError {
+    /// Stop the motion as Ctrl-C does (torques ramped to zero): an unrecorded scan is not a
+    /// measurement. The default.
+    #[default]
+    Stop,
+    /// Go on with the motion unrecorded.
+    Continue,
 }
 
 /// Which clock stamps a probe frame.

@@ -212,22 +212,28 @@ impl LogWriter {
     /// I/O or MCAP errors, as text.
     pub fn create(path: &Path, metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let f = File::create(path).map_err(|e| format!("cannot create log {}: {e}", path.display()))?;
+        Self::start(f, metadata).map_err(|e| format!("cannot write log {}: {e}", path.display()))
+    }
+
+    fn start(f: File, metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let opts = mcap::WriteOptions::new().compression(None).profile("").chunk_size(Some(256 * 1024));
-        let mut w = opts.create(BufWriter::new(f)).map_err(|e| e.to_string())?;
+        let mut w = opts.create(BufWriter::new(f)).map_err(|e| error_chain(&e))?;
         let mut chan = |name: &str, schema: &str, topic: &str| -> Result<u16, String> {
-            let s = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| e.to_string())?;
-            w.add_channel(s, topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())
+            let s = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| error_chain(&e))?;
+            w.add_channel(s, topic, "json", &BTreeMap::new()).map_err(|e| error_chain(&e))
         };
         let cycle = chan("contactus.Cycle", CYCLE_SCHEMA, TOPIC_CYCLE)?;
         let measurement = chan("contactus.Measurement", MEASUREMENT_SCHEMA, TOPIC_MEASUREMENT)?;
         let event = chan("contactus.Event", EVENT_SCHEMA, TOPIC_EVENT)?;
         w.write_metadata(&mcap::records::Metadata { name: "contactus.run".into(), metadata })
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| error_chain(&e))?;
+        // On the disk now: a disk that is already full refuses the run before any motion.
+        w.flush().map_err(|e| error_chain(&e))?;
         Ok(Self { w, cycle, measurement, event, seq: 0 })
     }
 
     fn put<T: Serialize>(&mut self, channel: u16, log_time: u64, v: &T) -> Result<(), String> {
-        let data = serde_json::to_vec(v).map_err(|e| e.to_string())?;
+        let data = serde_json::to_vec(v).map_err(|e| error_chain(&e))?;
         self.seq = self.seq.wrapping_add(1);
         let h = mcap::records::MessageHeader {
             channel_id: channel,
@@ -235,7 +241,7 @@ impl LogWriter {
             log_time,
             publish_time: log_time,
         };
-        self.w.write_to_known_channel(&h, &data).map_err(|e| e.to_string())
+        self.w.write_to_known_channel(&h, &data).map_err(|e| error_chain(&e))
     }
 
     /// Writes a cycle record.
@@ -268,7 +274,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn flush(&mut self) -> Result<(), String> {
-        self.w.flush().map_err(|e| e.to_string())?;
+        self.w.flush().map_err(|e| error_chain(&e))?;
         Ok(())
     }
 
@@ -277,10 +283,22 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn finish(mut self) -> Result<(), String> {
-        self.w.finish().map_err(|e| e.to_string())?;
+        self.w.finish().map_err(|e| error_chain(&e))?;
         let mut inner = self.w.into_inner();
-        inner.flush().map_err(|e| e.to_string())
+        inner.flush().map_err(|e| error_chain(&e))
     }
+}
+
+/// An error and its sources (`mcap`'s I/O error carries the OS error as its source).
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
 }
 
 /// Counters the writer shares with the rest of the run.
@@ -292,11 +310,15 @@ pub struct WriterShared {
     pub dropped: AtomicU64,
     /// Cycle records written.
     pub written: AtomicU64,
+    /// Set at the first failed write; nothing is written after it.
+    pub failed: AtomicBool,
 }
 
 /// The writer thread's body: drains the cycle queue and the notes until `shared.done`, then
-/// finishes the file. Returns the first write error, if any (it keeps draining after one, so
-/// the producers never block).
+/// finishes the file. At the first write error it sets `shared.failed`, prints the error at
+/// once, and from then on only drains (the producers never block) without touching the file:
+/// after a partial write the file ends in a truncated chunk, and readers read up to the last
+/// complete one (`read_log`). Returns that first error.
 pub fn run_writer(
     mut log: LogWriter,
     mut cycles: heapless::spsc::Consumer<'_, CycleRecord>,
@@ -305,33 +327,45 @@ pub fn run_writer(
 ) -> Result<(), String> {
     let mut first_err: Option<String> = None;
     let mut keep = |r: Result<(), String>| {
-        if let Err(e) = r {
-            first_err.get_or_insert(e);
+        if let Err(e) = r
+            && first_err.is_none()
+        {
+            eprintln!("error: log write failed: {e}; nothing more is written to the log");
+            shared.failed.store(true, Ordering::SeqCst);
+            first_err = Some(e);
         }
     };
     let mut last_flush = Instant::now();
     loop {
         let done = shared.done.load(Ordering::Acquire);
+        let ok = !shared.failed.load(Ordering::Relaxed);
         let mut n = 0u64;
         while let Some(r) = cycles.dequeue() {
-            keep(log.cycle(&r));
-            n += 1;
+            if ok {
+                keep(log.cycle(&r));
+                n += 1;
+            }
         }
         shared.written.fetch_add(n, Ordering::Relaxed);
         while let Ok(note) = notes.try_recv() {
-            keep(match &note {
-                Note::Measurement(w, m) => log.measurement(*w, m),
-                Note::Event(e) => log.event(e),
-            });
+            if ok {
+                keep(match &note {
+                    Note::Measurement(w, m) => log.measurement(*w, m),
+                    Note::Event(e) => log.event(e),
+                });
+            }
         }
         if done {
             break;
         }
-        if last_flush.elapsed() >= Duration::from_secs(1) {
+        if ok && last_flush.elapsed() >= Duration::from_secs(1) {
             keep(log.flush());
             last_flush = Instant::now();
         }
         std::thread::sleep(Duration::from_millis(5));
+    }
+    if shared.failed.load(Ordering::Relaxed) {
+        return first_err.map_or(Ok(()), Err);
     }
     let dropped = shared.dropped.load(Ordering::Relaxed);
     if dropped > 0 {

@@ -45,6 +45,38 @@ pub enum SimFault {
     ClockStall(f64),
     /// `control_command_success_rate` reads this value from then on (a lossy network).
     SuccessRate(f64),
+    /// Probe side: no frame is delivered for this many seconds (the frames are lost).
+    ProbeStall(f64),
+    /// Probe side: the frames due in the next this-many seconds are held back and then
+    /// delivered together, each with its acquisition time.
+    ProbeBurst(f64),
+    /// Probe side: for this many seconds every frame is delivered twice.
+    ProbeDuplicate(f64),
+    /// Probe side: for this many seconds frames are delivered in swapped pairs (the newer one
+    /// first).
+    ProbeReorder(f64),
+    /// Probe side: from then on frames have half the scan lines (every second line), as if the
+    /// scanner's line density were changed mid-run.
+    ProbeResize,
+    /// Probe side: the next frame is delivered this many seconds late (with its acquisition
+    /// time); the frames after it flow as before.
+    ProbeLate(f64),
+}
+
+impl SimFault {
+    /// True for the faults of the probe stream (applied to the frames, not the robot state).
+    #[must_use]
+    pub fn is_probe_side(&self) -> bool {
+        matches!(
+            self,
+            Self::ProbeStall(_)
+                | Self::ProbeBurst(_)
+                | Self::ProbeDuplicate(_)
+                | Self::ProbeReorder(_)
+                | Self::ProbeResize
+                | Self::ProbeLate(_)
+        )
+    }
 }
 
 /// A [`SimFault`] at `at` s of robot time since the motion started.
@@ -61,7 +93,9 @@ impl std::str::FromStr for ScriptedFault {
 
     /// `KIND@T[:VALUE]`: `reflex@3`, `communication_violation@3`, `network_timeout@3`,
     /// `jacobian_zero@3`, `jacobian_nan@3`, `wrench_spike@3:100`, `bias_drift@3:2`,
-    /// `clock_jump@3:0.5`, `clock_stall@3:0.2`, `success_rate@3:0.5`.
+    /// `clock_jump@3:0.5`, `clock_stall@3:0.2`, `success_rate@3:0.5`; probe side (values in
+    /// seconds): `probe_stall@3:1.5`, `probe_burst@3:1`, `probe_duplicate@3:1`,
+    /// `probe_reorder@3:1`, `probe_resize@3`, `probe_late@3:5`.
     fn from_str(s: &str) -> Result<Self, String> {
         let (kind, rest) = s.split_once('@').ok_or_else(|| format!("`{s}`: expected KIND@T[:VALUE]"))?;
         let (t, value) = match rest.split_once(':') {
@@ -84,6 +118,12 @@ impl std::str::FromStr for ScriptedFault {
             "clock_jump" => SimFault::ClockJump(num(need(kind)?, "value")?),
             "clock_stall" => SimFault::ClockStall(num(need(kind)?, "value")?),
             "success_rate" => SimFault::SuccessRate(num(need(kind)?, "value")?.clamp(0.0, 1.0)),
+            "probe_stall" => SimFault::ProbeStall(num(need(kind)?, "value")?),
+            "probe_burst" => SimFault::ProbeBurst(num(need(kind)?, "value")?),
+            "probe_duplicate" => SimFault::ProbeDuplicate(num(need(kind)?, "value")?),
+            "probe_reorder" => SimFault::ProbeReorder(num(need(kind)?, "value")?),
+            "probe_resize" => SimFault::ProbeResize,
+            "probe_late" => SimFault::ProbeLate(num(need(kind)?, "value")?),
             other => return Err(format!("`{s}`: unknown fault `{other}`")),
         };
         Ok(ScriptedFault { at, fault })
@@ -127,10 +167,85 @@ fn apply_faults(
             SimFault::ClockJump(dt) => shift += dt,
             SimFault::ClockStall(d) => shift -= since.min(d),
             SimFault::SuccessRate(v) => success = v,
+            _ => {}
         }
     }
     input.t += shift;
     Ok(success)
+}
+
+/// The probe-side faults between the simulated scanner and the frame sink: frames held back
+/// (burst, late) with the robot time (since the motion's start) they are released at, and the
+/// first frame of a swapped pair.
+#[derive(Debug, Default)]
+struct ProbeFaults {
+    held: Vec<(f64, Frame)>,
+    swap: Option<Frame>,
+    late_used: Vec<bool>,
+}
+
+impl ProbeFaults {
+    /// Passes one frame, delivered `rel` s into the motion, through the probe faults.
+    fn deliver(&mut self, faults: &[ScriptedFault], rel: f64, mut frame: Frame, out: &mut dyn FnMut(Frame)) {
+        self.late_used.resize(faults.len(), false);
+        let within = |f: &ScriptedFault, d: f64| rel >= f.at && rel < f.at + d;
+        let mut duplicate = false;
+        let mut reorder = false;
+        for (i, f) in faults.iter().enumerate() {
+            match f.fault {
+                SimFault::ProbeResize if rel >= f.at => frame.pixels = every_second_line(&frame.pixels),
+                SimFault::ProbeStall(d) if within(f, d) => return,
+                SimFault::ProbeLate(d) if rel >= f.at && !self.late_used[i] => {
+                    self.late_used[i] = true;
+                    self.held.push((rel + d, frame));
+                    return;
+                }
+                SimFault::ProbeBurst(d) if within(f, d) => {
+                    self.held.push((f.at + d, frame));
+                    return;
+                }
+                SimFault::ProbeDuplicate(d) if within(f, d) => duplicate = true,
+                SimFault::ProbeReorder(d) if within(f, d) => reorder = true,
+                _ => {}
+            }
+        }
+        if reorder {
+            match self.swap.take() {
+                None => self.swap = Some(frame),
+                Some(first) => {
+                    out(frame);
+                    out(first);
+                }
+            }
+            return;
+        }
+        if let Some(first) = self.swap.take() {
+            out(first);
+        }
+        if duplicate {
+            out(frame.clone());
+        }
+        out(frame);
+    }
+
+    /// Releases the held frames that are due `rel` s into the motion, in acquisition order.
+    fn release(&mut self, rel: f64, out: &mut dyn FnMut(Frame)) {
+        if self.held.iter().all(|(at, _)| *at > rel) {
+            return;
+        }
+        let (mut due, keep): (Vec<_>, Vec<_>) = self.held.drain(..).partition(|(at, _)| *at <= rel);
+        self.held = keep;
+        due.sort_by(|a, b| a.1.t_acq.total_cmp(&b.1.t_acq));
+        for (_, f) in due {
+            out(f);
+        }
+    }
+}
+
+/// A scan-line-major frame of [`crate::bmode::ROWS`]-sample lines with every second line
+/// dropped.
+fn every_second_line(pixels: &[u8]) -> Vec<u8> {
+    pixels.chunks(crate::bmode::ROWS).step_by(2).flatten().copied().collect()
 }
 
 /// Instrumentation: when set, called with `true` right before and `false` right after every
@@ -230,6 +345,7 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
             RunSummary { min_success_rate: 1.0, last_success_rate: 1.0, ..RunSummary::default() };
         let t0 = self.sim.time();
         let wall0 = std::time::Instant::now();
+        let mut probe = ProbeFaults::default();
         loop {
             if summary.cycles >= self.max_cycles {
                 return Err(ArmError::Control(format!(
@@ -238,9 +354,12 @@ impl<F: FnMut(Frame)> TorqueArm for SimTorqueArm<F> {
                 )));
             }
             let sensed = self.sim.sense();
+            let rel = sensed.t - t0;
+            let sink = &mut self.on_frame;
             for frame in sensed.frames {
-                (self.on_frame)(frame);
+                probe.deliver(&self.faults, rel, frame, sink);
             }
+            probe.release(rel, sink);
             let mut input = sensed.input;
             let success_rate = apply_faults(&self.faults, sensed.t - t0, &mut input)?;
             // As the FR3 arm reports it: the last value, and the minimum after 100 cycles.

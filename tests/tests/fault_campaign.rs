@@ -19,10 +19,15 @@ struct Outcome {
 }
 
 fn run_with(fault: &str, dir: &Path) -> Outcome {
+    run_task(&["--task", "approach"], fault, dir)
+}
+
+fn run_task(task: &[&str], fault: &str, dir: &Path) -> Outcome {
     std::fs::write(dir.join("every.toml"), "[telemetry]\ndecimation = 1\n").unwrap();
     let log = dir.join("run.mcap");
     let o = Command::new(BIN)
-        .args(["run", "--robot", "sim:5", "--task", "approach", "--speed", "max", "--config", "every.toml"])
+        .args(["run", "--robot", "sim:5", "--speed", "max", "--config", "every.toml"])
+        .args(task)
         .args(["--sim-fault", fault, "--log"])
         .arg(&log)
         .current_dir(dir)
@@ -146,4 +151,127 @@ fn a_low_command_success_rate_is_warned_about_in_the_log() {
     let sr = o.cycle.f64s("success_rate");
     assert!(sr.contains(&0.5) && sr.first() == Some(&1.0), "the log records the success rate");
     assert_torques_bounded_and_rate_limited("success_rate@2:0.5", &o.cycle);
+}
+
+/// Probe-side faults while rolling in contact (`--task localize`, 4 s in): the motion goes on,
+/// the torques stay bounded and rate limited, and the log says what the loop saw.
+#[test]
+fn probe_side_faults_are_ridden_out_and_named_in_the_log() {
+    let task = ["--task", "localize", "--duration", "10"];
+    for (fault, expect) in [
+        // No frame for 1.5 s: stale, then fresh again.
+        ("probe_stall@4:1.5", &["probe stream stale", "probe stream fresh again"][..]),
+        // 1 s of frames held, then delivered at once: stale while held, all taken in order.
+        ("probe_burst@4:1", &["probe stream stale", "probe stream fresh again"][..]),
+        // Every frame twice for 1 s: the copies are dropped.
+        ("probe_duplicate@4:1", &["dropped by the loop as out of order, duplicate"][..]),
+        // Swapped pairs for 1 s: the older of each pair is dropped.
+        ("probe_reorder@4:1", &["dropped by the loop as out of order, duplicate"][..]),
+        // Half the scan lines from 4 s on: refused, named once; the stream goes stale.
+        ("probe_resize@4", &["frame size changed from 512x128 to 512x64", "probe stream stale"][..]),
+        // One frame 5 s late: dropped as out of order when it arrives.
+        ("probe_late@4:5", &["1 measurement(s) dropped by the loop"][..]),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let o = run_task(&task, fault, dir.path());
+        assert_eq!(o.code, Some(0), "{fault}: {}", o.stderr);
+        assert!(
+            o.events.contains("probe stream fresh: the loop has its first measurement"),
+            "{fault}: {}",
+            o.events
+        );
+        for e in expect {
+            assert!(o.events.contains(e), "{fault}: no `{e}` in the events:\n{}", o.events);
+        }
+        assert!(o.events.contains("run ended"), "{fault}: {}", o.events);
+        assert!(o.cycle.rows.len() >= 9900, "{fault}: {} records", o.cycle.rows.len());
+        assert_torques_bounded_and_rate_limited(fault, &o.cycle);
+        let stale = o.cycle.col("stale");
+        let stale_rows = stale.iter().filter(|s| **s == "1").count();
+        match fault {
+            f if f.starts_with("probe_stall") || f.starts_with("probe_resize") => {
+                assert!(stale_rows > 500, "{fault}: {stale_rows} stale cycles")
+            }
+            f if f.starts_with("probe_duplicate") || f.starts_with("probe_reorder") => {
+                assert!(!o.events.contains("probe stream stale"), "{fault}: {}", o.events)
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The log's disk fills mid-run (a file-size limit of 400 kB, which fails writes as a full disk
+/// does; SIGXFSZ ignored so the write returns the error): with the default
+/// `on_write_error = "stop"` the motion stops like Ctrl-C, exit 1 names the OS error, and the
+/// file exports up to its last complete chunk. With "continue" the motion runs to its end.
+#[test]
+fn a_full_log_disk_stops_the_motion_and_leaves_what_was_written_readable() {
+    for (policy, stopped) in [("stop", true), ("continue", false)] {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = format!("[telemetry]\ndecimation = 1\non_write_error = \"{policy}\"\n");
+        std::fs::write(dir.path().join("every.toml"), cfg).unwrap();
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap '' XFSZ; exec prlimit --fsize=400000 {BIN} run --robot sim:5 --speed 1 --task hold --duration 3 --config every.toml --log run.mcap"
+            ))
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(1), "{policy}: {stderr}");
+        assert!(stderr.contains("write failed") && stderr.contains("File too large"), "{policy}: {stderr}");
+        let reaction = if stopped { "the motion was stopped" } else { "the motion went on unrecorded" };
+        assert!(stderr.contains(reaction), "{policy}: {stderr}");
+        // The summary line: robot time of the motion.
+        let robot_time: f64 = stdout
+            .split("robot time ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or_else(|| panic!("{policy}: no summary in {stdout}"));
+        if stopped {
+            assert!(robot_time < 2.0, "{policy}: the motion ran {robot_time} s");
+        } else {
+            assert!(robot_time > 2.99, "{policy}: the motion ran {robot_time} s");
+        }
+        let e = Command::new(BIN)
+            .args(["log", "export", "run.mcap", "--csv", "csv"])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(e.status.code(), Some(1), "a truncated log exports with a warning");
+        assert!(String::from_utf8_lossy(&e.stderr).contains("reading stopped early"));
+        let c = Csv::read(&dir.path().join("csv/cycle.csv"));
+        assert!(c.rows.len() > 100, "{policy}: {} records readable", c.rows.len());
+        assert_torques_bounded_and_rate_limited(policy, &c);
+    }
+}
+
+/// A disk that is full before the start (`/dev/full`) refuses the run before any motion.
+#[test]
+fn a_log_that_cannot_be_written_at_start_refuses_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(BIN)
+        .args([
+            "run",
+            "--robot",
+            "sim:5",
+            "--speed",
+            "max",
+            "--task",
+            "hold",
+            "--duration",
+            "1",
+            "--log",
+            "/dev/full",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot write log /dev/full") && stderr.contains("No space left"), "{stderr}");
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("cycles"), "no motion");
 }

@@ -127,7 +127,9 @@ pub struct RunArgs {
     /// With `--robot sim`: a scripted robot fault at T s into the motion (repeatable):
     /// reflex, communication_violation, network_timeout, jacobian_zero, jacobian_nan,
     /// wrench_spike:N, bias_drift:N_PER_S, clock_jump:S, clock_stall:S, success_rate:X (e.g. `reflex@3`,
-    /// `wrench_spike@2.5:100`). For rehearsing the reactions to faults; see docs/robot.md.
+    /// `wrench_spike@2.5:100`); or a probe-stream fault (without `--probe`): probe_stall:S,
+    /// probe_burst:S, probe_duplicate:S, probe_reorder:S, probe_resize, probe_late:S. For
+    /// rehearsing the reactions to faults; see docs/robot.md.
     #[arg(long = "sim-fault", value_name = "KIND@T[:VALUE]")]
     pub sim_faults: Vec<contactus_sim::torque_arm::ScriptedFault>,
     /// With `--robot sim`: robot time per wall-clock time (1 = real time), or `max`.
@@ -264,6 +266,8 @@ struct Status {
     rejected: AtomicU64,
     lost: AtomicU64,
     handoff_full: AtomicU64,
+    /// Measurements the loop's estimator dropped (out of order, duplicate or non-finite).
+    dropped: AtomicU64,
     /// Robot time minus monotonic seconds since `WallClock` pairing, f64 bits; NaN before the loop.
     clock_offset: AtomicU64,
     /// The loop's indentation into the surface model, m, f64 bits; NaN when unknown. The probe
@@ -342,6 +346,12 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     if !args.sim_faults.is_empty() && !matches!(robot, RobotSpec::Sim(_)) {
         return Err(RunError::Usage("--sim-fault needs --robot sim".into()));
     }
+    if probe.is_some() && args.sim_faults.iter().any(|f| f.fault.is_probe_side()) {
+        return Err(RunError::Usage(
+            "--sim-fault probe_*: the probe faults act on the simulator's own frame stream; drop --probe"
+                .into(),
+        ));
+    }
     if probe.is_none() && !matches!(robot, RobotSpec::Sim(_)) && !args.check {
         return Err(RunError::Usage(
             "--probe is required with a real robot (igtl://HOST:PORT or replay:DIR)".into(),
@@ -410,20 +420,34 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         (r, w)
     });
     let (r, w) = result;
-    match (&r, &w) {
-        (_, Err(e)) => eprintln!("error: log {}: {e}", log_path.display()),
-        _ => eprintln!(
-            "log: {} ({} cycle records)",
-            log_path.display(),
-            shared.written.load(Ordering::Relaxed)
-        ),
+    let written = shared.written.load(Ordering::Relaxed);
+    if w.is_ok() {
+        eprintln!("log: {} ({written} cycle records)", log_path.display());
     }
-    match r {
-        Ok(line) => {
+    let log_failed = |e: &str| {
+        let reaction = match cfg.telemetry.on_write_error {
+            crate::config::OnWriteError::Stop => "the motion was stopped (torques ramped to zero)",
+            crate::config::OnWriteError::Continue => "the motion went on unrecorded",
+        };
+        format!(
+            "log {}: write failed: {e}; {reaction}; the file keeps what was written before (at most {written} cycle records, readable up to its last complete chunk)",
+            log_path.display()
+        )
+    };
+    match (r, w) {
+        (Ok(line), Ok(())) => {
             println!("{line}");
-            w.map_err(|e| RunError::Failed(format!("log: {e}")))
+            Ok(())
         }
-        Err(e) => Err(e),
+        (Ok(line), Err(e)) => {
+            println!("{line}");
+            Err(RunError::Failed(log_failed(&e)))
+        }
+        (Err(e), Ok(())) => Err(e),
+        (Err(e), Err(le)) => {
+            eprintln!("error: {}", log_failed(&le));
+            Err(e)
+        }
     }
 }
 
@@ -574,6 +598,7 @@ fn session<'s, 'e>(
             status,
             wall,
             shared,
+            stop_on_log_error: cfg.telemetry.on_write_error == crate::config::OnWriteError::Stop,
         };
         let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx));
         let wall_s = t0.elapsed().as_secs_f64();
@@ -590,10 +615,11 @@ fn session<'s, 'e>(
         Outcome::Motion(r, fault, wall_s) => (r, fault, wall_s),
     };
     let counts = format!(
-        "frames {}, rejected {}, lost {}",
+        "frames {}, rejected {}, lost {}, dropped by the loop {}",
         status.frames.load(Ordering::Relaxed),
         status.rejected.load(Ordering::Relaxed),
-        status.lost.load(Ordering::Relaxed)
+        status.lost.load(Ordering::Relaxed) + status.handoff_full.load(Ordering::Relaxed),
+        status.dropped.load(Ordering::Relaxed)
     );
     match r {
         Ok(sum) => {
@@ -808,6 +834,8 @@ struct HostLoop<'a> {
     status: &'a Status,
     wall: &'a WallClock,
     shared: &'a WriterShared,
+    /// `telemetry.on_write_error = "stop"`: a failed log write stops the motion like Ctrl-C.
+    stop_on_log_error: bool,
 }
 
 impl HostLoop<'_> {
@@ -821,7 +849,9 @@ impl HostLoop<'_> {
         let now = Instant::now();
         let status = self.status;
         store_f64(&status.clock_offset, a.input.t - self.wall.secs(now));
-        let c = self.body.cycle(a, m_rx, STOP.load(Ordering::Relaxed));
+        let stop = STOP.load(Ordering::Relaxed)
+            || (self.stop_on_log_error && self.shared.failed.load(Ordering::Relaxed));
+        let c = self.body.cycle(a, m_rx, stop);
         if let Some(rec) = c.record
             && CycleRecord::encode(self.wall.at_ns(now), &rec).is_none_or(|r| cycle_tx.enqueue(r).is_err())
         {
@@ -834,6 +864,7 @@ impl HostLoop<'_> {
         store_f64(&status.success, a.success_rate);
         status.contact.store(d.estimate.contact, Ordering::Relaxed);
         status.stale.store(d.estimate.stale, Ordering::Relaxed);
+        status.dropped.store(u64::from(self.body.controller().dropped_measurements()), Ordering::Relaxed);
         store_f64(&status.indentation, d.indentation.unwrap_or(f64::NAN));
         c.command
     }
@@ -851,9 +882,13 @@ fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>) {
     let period = Duration::from_millis(if tty { 250 } else { 1000 });
     let mut last = (Instant::now(), 0u64);
     let mut next = Instant::now() + period;
+    let mut stream = StreamWatch::default();
     while !status.over.load(Ordering::Relaxed) {
         // Short sleeps, so the end of the run is never waiting for this thread.
         std::thread::sleep(Duration::from_millis(20));
+        for (level, message) in stream.watch(status) {
+            let _ = notes.send(Note::Event(Event { wall_ns: wall.now_ns(), level, message }));
+        }
         let success = load_f64(&status.success);
         if status.cycles.load(Ordering::Relaxed) > 100 && (success < SUCCESS_WARN) != warned {
             warned = !warned;
@@ -903,6 +938,64 @@ fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>) {
     }
     if tty {
         eprintln!();
+    }
+}
+
+/// What the status thread says about the probe stream as the loop sees it: the stale and
+/// fresh transitions, and the measurements and hand-offs lost since the last report.
+#[derive(Debug, Default)]
+struct StreamWatch {
+    /// The loop has seen a fresh stream since the start.
+    seen: bool,
+    stale: bool,
+    dropped: u64,
+    full: u64,
+}
+
+impl StreamWatch {
+    fn watch(&mut self, status: &Status) -> Vec<(&'static str, String)> {
+        let mut out = Vec::new();
+        if status.cycles.load(Ordering::Relaxed) == 0 {
+            return out;
+        }
+        let stale = status.stale.load(Ordering::Relaxed);
+        if !stale && !self.seen {
+            self.seen = true;
+            out.push(("info", "probe stream fresh: the loop has its first measurement".to_string()));
+        } else if self.seen && stale != self.stale {
+            out.push(if stale {
+                (
+                    "warn",
+                    "probe stream stale: no new measurement within estimator.stale_after; the image is ignored (geometric contact point) and the tare is frozen".to_string(),
+                )
+            } else {
+                ("info", "probe stream fresh again".to_string())
+            });
+        }
+        self.stale = stale;
+        let dropped = status.dropped.load(Ordering::Relaxed);
+        if dropped > self.dropped {
+            out.push((
+                "warn",
+                format!(
+                    "probe stream: {} measurement(s) dropped by the loop as out of order, duplicate or non-finite ({dropped} in all)",
+                    dropped - self.dropped
+                ),
+            ));
+            self.dropped = dropped;
+        }
+        let full = status.handoff_full.load(Ordering::Relaxed);
+        if full > self.full {
+            out.push((
+                "warn",
+                format!(
+                    "probe stream: {} measurement(s) not handed to the loop, its queue was full ({full} in all)",
+                    full - self.full
+                ),
+            ));
+            self.full = full;
+        }
+        out
     }
 }
 
@@ -959,45 +1052,77 @@ fn probe_loop(
 ) {
     // `t_robot`: the acquisition time on the robot clock when the source knows it (the
     // simulator); otherwise the arrival instant is mapped onto the robot clock.
-    let mut hand_off =
-        |processor: &mut FrameProcessor, frame: FrameData<'_>, at: Instant, t_robot: Option<f64>| {
-            let offset = load_f64(&status.clock_offset);
-            let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
-            let hint = Some(load_f64(&status.indentation)).filter(|d| d.is_finite());
-            // Before the loop runs there is no robot clock to put the frame on: process, do not queue.
-            let queue = if offset.is_nan() { None } else { Some(&mut tx) };
-            let r = match frame.pixels {
-                PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                    .and_then(|v| processor.hand_off(&v, t, hint, queue)),
-                PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                    .and_then(|v| processor.hand_off(&v, t, hint, queue)),
-                PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
-                    .and_then(|v| processor.hand_off(&v, t, hint, queue)),
-            };
-            status.frames.fetch_add(1, Ordering::Relaxed);
-            match r {
-                Ok((m, queued)) => {
-                    if !queued && !offset.is_nan() {
-                        status.handoff_full.fetch_add(1, Ordering::Relaxed);
-                    }
-                    let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
-                }
-                Err(e) => {
-                    status.rejected.fetch_add(1, Ordering::Relaxed);
-                    let _ = notes.send(Note::Event(Event {
+    // The first frame's size is the stream's: the contact threshold (a column sum) and the
+    // column-to-angle map hold for it only, so frames of another size are refused and counted,
+    // with one event per change (a depth or line-density change on the scanner mid-run).
+    let mut shape: Option<(usize, usize)> = None;
+    let mut refused_shape: Option<(usize, usize)> = None;
+    let mut hand_off = |processor: &mut FrameProcessor,
+                        frame: FrameData<'_>,
+                        at: Instant,
+                        t_robot: Option<f64>| {
+        let this = (frame.rows, frame.cols);
+        let first = *shape.get_or_insert(this);
+        if this != first {
+            status.rejected.fetch_add(1, Ordering::Relaxed);
+            if refused_shape != Some(this) {
+                refused_shape = Some(this);
+                let _ = notes.send(Note::Event(Event {
                         wall_ns: wall.at_ns(at),
                         level: "warn",
-                        message: format!("frame rejected by the core: {e:?}"),
+                        message: format!(
+                            "frame size changed from {}x{} to {}x{} (rows x columns): frames of the new size are refused (the contact threshold and the column-to-angle map hold for the first size); restart the run after changing the scanner's depth or line density",
+                            first.0, first.1, this.0, this.1
+                        ),
                     }));
-                }
             }
+            return;
+        }
+        if refused_shape.take().is_some() {
+            let _ = notes.send(Note::Event(Event {
+                wall_ns: wall.at_ns(at),
+                level: "info",
+                message: format!("frame size back at {}x{}: frames accepted again", first.0, first.1),
+            }));
+        }
+        let offset = load_f64(&status.clock_offset);
+        let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
+        let hint = Some(load_f64(&status.indentation)).filter(|d| d.is_finite());
+        // Before the loop runs there is no robot clock to put the frame on: process, do not queue.
+        let queue = if offset.is_nan() { None } else { Some(&mut tx) };
+        let r = match frame.pixels {
+            PixelsRef::U8(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+            PixelsRef::U16(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
+            PixelsRef::F32(p) => FrameView::new(p, frame.rows, frame.cols, frame.layout)
+                .and_then(|v| processor.hand_off(&v, t, hint, queue)),
         };
+        status.frames.fetch_add(1, Ordering::Relaxed);
+        match r {
+            Ok((m, queued)) => {
+                if !queued && !offset.is_nan() {
+                    status.handoff_full.fetch_add(1, Ordering::Relaxed);
+                }
+                let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
+            }
+            Err(e) => {
+                status.rejected.fetch_add(1, Ordering::Relaxed);
+                let _ = notes.send(Note::Event(Event {
+                    wall_ns: wall.at_ns(at),
+                    level: "warn",
+                    message: format!("frame rejected by the core: {e:?}"),
+                }));
+            }
+        }
+    };
     match src {
         Source::Sim(rx) => {
             while !status.over.load(Ordering::Relaxed) {
                 if let Ok(f) = rx.recv_timeout(Duration::from_millis(20)) {
+                    // Scan-line-major lines of ROWS samples (a `probe_resize` fault drops lines).
                     let rows = contactus_sim::bmode::ROWS;
-                    let cols = contactus_sim::phantom::LINES;
+                    let cols = f.pixels.len() / rows;
                     let frame = FrameData {
                         pixels: PixelsRef::U8(&f.pixels),
                         rows,
