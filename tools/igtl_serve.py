@@ -86,7 +86,9 @@ def main():
                                       device_name="Probe")
             if getattr(server, "client_version", 1) >= 2:
                 msg.header_version = 2
-                msg.metadata = {"ContactusPeer": "v2"}
+                # Spacing in metadata, as senders of fixed-size frames put it (the image's
+                # own matrix stays pyigtl's identity: 1 mm).
+                msg.metadata = {"ContactusPeer": "v2", "Spacing": "0.25 0.125 1"}
             server.send_message(msg, wait=False)
             n += 1
         time.sleep(1.0 / args.rate)

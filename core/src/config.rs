@@ -107,6 +107,14 @@ pub struct TareParams {
     /// outside it (a spike, a corrupt reading) is not collected, so the window's mean is
     /// bounded and cannot overflow. Default 200.
     pub sample_max: f64,
+    /// Largest rotation of E since the offset was taken (or since the start, for the initial
+    /// offset) for which the offset is trusted, rad. The offset lives in O; what biases
+    /// `O_F_ext_hat_K` (a load or centre-of-mass error in the robot's model, cable forces)
+    /// changes with the posture, above all its moment part, so beyond this angle the tare is
+    /// reported invalid and the wrench feed-forward is withheld until the next tare (the next
+    /// contact onset). Default pi/4 (45 deg: within one contact the paper's scan turns 30 deg,
+    /// from -15 to +15 deg, its localisation rolls 15 deg); pi never invalidates.
+    pub max_turn: f64,
 }
 
 /// Estimator between frames and the loop (method.md §7; `estimator` module docs).
@@ -211,6 +219,7 @@ impl Params {
                 settle: 0.5,
                 initial: [0.0; 6],
                 sample_max: 200.0,
+                max_turn: core::f64::consts::FRAC_PI_4,
             },
             estimator: EstimatorParams {
                 omega: 25.0,
@@ -345,6 +354,7 @@ param_table! {
     TareSettle, "s", 0.0, 60.0, |p| Values::one(p.tare.settle);
     TareInitial, "N, N m", -1e3, 1e3, |p| Values::many(&p.tare.initial);
     TareSampleMax, "N, N m", 1.0, 1e4, |p| Values::one(p.tare.sample_max);
+    TareMaxTurn, "rad", 0.0, core::f64::consts::PI, |p| Values::one(p.tare.max_turn);
     EstimatorOmega, "rad/s", 0.1, 1e3, |p| Values::one(p.estimator.omega);
     EstimatorMaxRate, "rad/s", 1e-3, 100.0, |p| Values::one(p.estimator.max_rate);
     EstimatorMaxAccel, "rad/s^2", 1e-3, 1e4, |p| Values::one(p.estimator.max_accel);

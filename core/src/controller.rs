@@ -119,6 +119,9 @@ pub struct Diagnostics {
     pub tare_offset: Vec6,
     /// Tare phase.
     pub tare_phase: TarePhase,
+    /// Rotation of E since the tare offset was taken (the first cycle, for the initial
+    /// offset), rad; above `tare.max_turn` the tare is invalid and feed-forward is withheld.
+    pub tare_turned: f64,
     /// Latched fault.
     pub fault: Option<Fault>,
     /// Measurements accepted since start.
@@ -323,8 +326,7 @@ impl<const S: usize> Controller<S> {
         };
 
         // Tare, filter, watchdogs, feed-forward bound (the wrench stage).
-        let wrench = match self.wrench.step(&p, &input.o_f_ext, estimate.contact, estimate.stale, input.t, dt)
-        {
+        let wrench = match self.wrench.step(&p, &input.o_f_ext, &input.o_r_e, &estimate, input.t, dt) {
             Ok(w) => w,
             Err(fault) => {
                 self.safety.trip(fault);
@@ -366,6 +368,7 @@ impl<const S: usize> Controller<S> {
                 o_f_tared: wrench.o_f_tared,
                 tare_offset: wrench.offset,
                 tare_phase: self.wrench.tare_phase(),
+                tare_turned: wrench.turned,
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,
@@ -390,6 +393,7 @@ impl<const S: usize> Controller<S> {
                 o_f_tared: if all_finite(&filtered) { filtered } else { Vec6::zeros() },
                 tare_offset: self.wrench.tare_offset(),
                 tare_phase: self.wrench.tare_phase(),
+                tare_turned: self.wrench.tare_turned(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,

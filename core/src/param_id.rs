@@ -60,6 +60,7 @@ param_ids! {
     TareSettle, "tare.settle", "wait after contact loss before collecting";
     TareInitial, "tare.initial", "offset before the first tare";
     TareSampleMax, "tare.sample_max", "largest wrench component the tare collects";
+    TareMaxTurn, "tare.max_turn", "rotation of E beyond which the tare offset is not trusted";
     EstimatorOmega, "estimator.omega", "theta tracker natural frequency";
     EstimatorMaxRate, "estimator.max_rate", "bound on |thetadot_C|";
     EstimatorMaxAccel, "estimator.max_accel", "bound on |thetaddot_C|";

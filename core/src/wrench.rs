@@ -11,15 +11,20 @@
 //! |force of f_raw|  > raw_force_max  -> Fault::RawForceLimit
 //! |moment of f_raw| > moment_max     -> Fault::MomentLimit
 //! f_ff    = f_filt with force and moment scaled down to feedforward_{force,moment}_max
-//!           (zero without feed-forward): the F_ext fed forward in (C6)–(C7)
+//!           (zero without feed-forward, and while the tare is invalid): the F_ext fed
+//!           forward in (C6)–(C7)
+//! turned  = angle(R_tare^T R_E)                  (R_tare: E's orientation when the offset
+//!                                                 was taken, or at the first cycle)
+//! valid   = turned <= tare.max_turn
 //! ```
 //! All wrenches are `[f; m]` in O, N and N m, referred to the E origin, in the FCI
 //! `O_F_ext_hat_K` convention (K = E).
 
 use crate::config::{Mode, Params};
+use crate::estimator::ThetaEstimate;
 use crate::safety::Fault;
 use crate::tare::{Tare, TarePhase};
-use crate::types::{Vec3, Vec6};
+use crate::types::{Mat3, Vec3, Vec6};
 
 /// What the wrench stage hands the law this cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,8 +34,12 @@ pub struct WrenchOut {
     /// Tared, filtered wrench at E, `[f; m]` in O, N and N m.
     pub o_f_tared: Vec6,
     /// Bounded wrench to feed forward (C6–C7), `[f; m]` in O, N and N m; zero without
-    /// feed-forward.
+    /// feed-forward and while the tare is invalid.
     pub o_f_ff: Vec6,
+    /// Rotation of E since the offset was taken, rad.
+    pub turned: f64,
+    /// The offset is trusted (`turned <= tare.max_turn`).
+    pub valid: bool,
 }
 
 /// The wrench stage of the loop: the contact-conditioned tare and the first-order filter
@@ -41,18 +50,28 @@ pub struct WrenchStage {
     filtered: Vec6,
     /// Set by a fault reset: the next cycle starts the filter at the current tared sample.
     reseed: bool,
+    /// E's orientation when the current offset was taken (the first cycle's for the initial
+    /// offset), and the tare count it belongs to.
+    posture: Option<(Mat3, u32)>,
+    turned: f64,
 }
 
 impl WrenchStage {
     /// A stage with the configured initial tare offset and a zero filter state.
     #[must_use]
     pub fn new(params: &Params) -> Self {
-        Self { tare: Tare::new(&params.tare), filtered: Vec6::zeros(), reseed: false }
+        Self {
+            tare: Tare::new(&params.tare),
+            filtered: Vec6::zeros(),
+            reseed: false,
+            posture: None,
+            turned: 0.0,
+        }
     }
 
-    /// One cycle: `o_f_ext` is the raw wrench (`O_F_ext_hat_K`, O, N and N m), `contact` and
-    /// `stale` the estimator's image state, `t` the robot time and `dt` the cycle's time
-    /// step, s.
+    /// One cycle: `o_f_ext` is the raw wrench (`O_F_ext_hat_K`, O, N and N m), `o_r_e` E's
+    /// orientation, `image` the estimator's image state (`contact`, `stale`), `t` the robot
+    /// time and `dt` the cycle's time step, s.
     ///
     /// # Errors
     /// The watchdog's [`Fault`] ([`Fault::ForceLimit`] on the filtered tared force,
@@ -63,16 +82,28 @@ impl WrenchStage {
         &mut self,
         p: &Params,
         o_f_ext: &Vec6,
-        contact: bool,
-        stale: bool,
+        o_r_e: &Mat3,
+        image: &ThetaEstimate,
         t: f64,
         dt: f64,
     ) -> Result<WrenchOut, Fault> {
+        let (contact, stale) = (image.contact, image.stale);
         let offset = match p.law.mode {
             Mode::Proposed if !stale => self.tare.update(&p.tare, o_f_ext, contact, t),
             Mode::Proposed => self.tare.offset(),
             Mode::Baseline => Vec6::from(p.tare.initial),
         };
+        let tares = self.tare.tare_count();
+        let (r0, _) = match self.posture {
+            Some((r, n)) if n == tares => (r, n),
+            _ => {
+                let fresh = (*o_r_e, tares);
+                self.posture = Some(fresh);
+                fresh
+            }
+        };
+        self.turned = crate::geometry::so3_log(&(r0.transpose() * o_r_e)).norm();
+        let valid = self.turned <= p.tare.max_turn;
         let tared = o_f_ext - offset;
         let alpha = {
             let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
@@ -93,12 +124,12 @@ impl WrenchStage {
         if o_f_ext.fixed_rows::<3>(3).norm() > p.safety.moment_max {
             return Err(Fault::MomentLimit);
         }
-        let o_f_ff = if p.law.wrench_feedforward {
+        let o_f_ff = if p.law.wrench_feedforward && valid {
             bound_wrench(&self.filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
         } else {
             Vec6::zeros()
         };
-        Ok(WrenchOut { offset, o_f_tared: self.filtered, o_f_ff })
+        Ok(WrenchOut { offset, o_f_tared: self.filtered, o_f_ff, turned: self.turned, valid })
     }
 
     /// Restart the filter at the next cycle's tared sample (after a fault, during which the
@@ -124,6 +155,12 @@ impl WrenchStage {
     #[must_use]
     pub fn tare_phase(&self) -> TarePhase {
         self.tare.phase()
+    }
+
+    /// Rotation of E since the offset was taken, as of the last cycle that ran the stage, rad.
+    #[must_use]
+    pub fn tare_turned(&self) -> f64 {
+        self.turned
     }
 }
 

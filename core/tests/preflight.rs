@@ -94,3 +94,55 @@ fn a_rest_force_far_from_the_bias_is_refused() {
     );
     assert!(e.to_string().contains("end-effector load"), "{e}");
 }
+
+/// Inertia about the centre of mass of a solid box of mass `m` and sides `a, b, c` (m), turned
+/// by `r`: `R diag(...) R^T`, column-major. A body's inertia by construction.
+fn box_inertia(m: f64, a: f64, b: f64, c: f64, r: &Mat3) -> [f64; 9] {
+    let d = Mat3::from_diagonal(&Vec3::new(
+        m * (b * b + c * c) / 12.0,
+        m * (a * a + c * c) / 12.0,
+        m * (a * a + b * b) / 12.0,
+    ));
+    let i = r * d * r.transpose();
+    let mut out = [0.0; 9];
+    out.copy_from_slice(i.as_slice());
+    out
+}
+
+#[test]
+fn loads_a_body_can_have_pass_and_implausible_ones_are_named() {
+    use contactus_core::preflight::{FR3_PAYLOAD, Load, LoadProblem, PreflightError, check_load};
+    let turn =
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vec3::new(1.0, 2.0, -0.5)), 0.7);
+    let r: Mat3 = *turn.matrix();
+    // A 0.4 kg probe holder, 6 x 4 x 12 cm, centre of mass 6 cm below the flange, turned.
+    let probe = Load { mass: 0.4, com: [0.0, 0.01, 0.06], inertia: box_inertia(0.4, 0.06, 0.04, 0.12, &r) };
+    assert_eq!(check_load(&probe), Ok(()));
+    // Limits of a body: a point mass, a thin rod (one principal moment zero, the other two
+    // equal: the triangle inequality with equality), the rated payload.
+    assert_eq!(check_load(&Load { mass: 0.0, com: [0.0; 3], inertia: [0.0; 9] }), Ok(()));
+    assert_eq!(check_load(&Load { inertia: box_inertia(0.4, 0.0, 0.0, 0.3, &r), ..probe }), Ok(()));
+    assert_eq!(check_load(&Load { mass: FR3_PAYLOAD, ..probe }), Ok(()));
+    let problem = |l: Load| match check_load(&l) {
+        Err(PreflightError::ImplausibleLoad(p)) => p,
+        other => panic!("{l:?}: {other:?}"),
+    };
+    assert_eq!(problem(Load { mass: 3.5, ..probe }), LoadProblem::Mass(3.5));
+    assert_eq!(problem(Load { mass: -0.1, ..probe }), LoadProblem::Mass(-0.1));
+    assert_eq!(problem(Load { mass: f64::NAN, ..probe }), LoadProblem::NonFinite);
+    assert!(
+        matches!(problem(Load { com: [0.0, 0.0, 60.0], ..probe }), LoadProblem::CenterOfMass(d) if (d - 60.0).abs() < 1e-12)
+    );
+    // diag(1, 1, 3) e-3: 3 > 1 + 1, no body has it (turned, so the check is not on the diagonal).
+    let d = Mat3::from_diagonal(&Vec3::new(1e-3, 1e-3, 3e-3));
+    let mut bad = [0.0; 9];
+    bad.copy_from_slice((r * d * r.transpose()).as_slice());
+    assert!(matches!(problem(Load { inertia: bad, ..probe }), LoadProblem::Inertia(_)));
+    // A negative principal moment; an asymmetric matrix.
+    let mut neg = probe.inertia;
+    neg[0] = -1e-3;
+    assert!(matches!(problem(Load { inertia: neg, ..probe }), LoadProblem::Inertia(_)));
+    let mut asym = probe.inertia;
+    asym[1] += 1e-3;
+    assert!(matches!(problem(Load { inertia: asym, ..probe }), LoadProblem::Inertia(_)));
+}

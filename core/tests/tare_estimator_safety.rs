@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::config::{Params, TareParams};
-use contactus_core::estimator::Estimator;
+use contactus_core::estimator::{Estimator, ThetaEstimate};
 use contactus_core::record::{Localization, Measurement};
 use contactus_core::safety::{Fault, Safety};
 use contactus_core::tare::{Tare, TarePhase};
@@ -297,4 +297,65 @@ fn a_measurement_from_the_future_does_not_freeze_the_stream() {
         assert!(!out.stale && !out.contact, "frame {k}: {out:?}");
     }
     assert_eq!(e.dropped(), 0);
+}
+
+/// A rotation about x by `deg` degrees, written out (not through the crate's geometry).
+fn rot_x(deg: f64) -> contactus_core::types::Mat3 {
+    let (s, c) = deg.to_radians().sin_cos();
+    contactus_core::types::Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// The tare's posture check: turning E beyond `tare.max_turn` since the offset was taken makes
+/// the tare invalid (feed-forward withheld); the next onset takes a new offset at the new
+/// posture and the tare is valid again.
+#[test]
+fn a_tare_is_invalid_after_a_large_posture_change_until_the_next_onset() {
+    use contactus_core::wrench::WrenchStage;
+    let mut p = Params::paper();
+    p.law.wrench_feedforward = true;
+    assert_eq!(p.tare.max_turn, std::f64::consts::FRAC_PI_4);
+    let mut w = WrenchStage::new(&p);
+    let dt = 1e-3;
+    let bias = Vec6::new(0.5, -0.3, 2.0, 0.05, 0.02, 0.0);
+    let press = Vec6::new(0.0, 0.0, 5.0, 0.0, 0.0, 0.0);
+    let mut t = 0.0;
+    let mut step = |w: &mut WrenchStage, f: &Vec6, contact: bool, deg: f64| {
+        t += dt;
+        let image = ThetaEstimate { contact, ..ThetaEstimate::default() };
+        w.step(&p, f, &rot_x(deg), &image, t, dt).unwrap()
+    };
+    for _ in 0..1500 {
+        step(&mut w, &bias, false, 0.0);
+    }
+    // Onset at 0 deg: the offset is the bias; rolling 30 deg in contact keeps it valid.
+    let on = step(&mut w, &(bias + press), true, 0.0);
+    assert!((on.offset - bias).norm() < 1e-12 && on.valid);
+    let r = step(&mut w, &(bias + press), true, 30.0);
+    assert!(r.valid && (r.turned - 30f64.to_radians()).abs() < 1e-12);
+    assert!(r.o_f_ff.norm() > 0.0, "feed-forward while valid");
+    // 50 deg: invalid, no feed-forward; the tared wrench is still reported.
+    let r = step(&mut w, &(bias + press), true, -50.0);
+    assert!(!r.valid && (r.turned - 50f64.to_radians()).abs() < 1e-12, "turned {}", r.turned);
+    assert_eq!(r.o_f_ff, Vec6::zeros());
+    assert!(r.o_f_tared.norm() > 1.0);
+    // Lift off at -50 deg, settle, collect, touch down: a new offset, valid at -50 deg.
+    for _ in 0..2000 {
+        step(&mut w, &bias, false, -50.0);
+    }
+    let r = step(&mut w, &(bias + press), true, -50.0);
+    assert!(r.valid && r.turned.abs() < 1e-12, "turned {}", r.turned);
+    // A compound rotation: 40 deg about x then 20 deg about z from the new posture is
+    // acos((tr - 1) / 2) away, an independent formula.
+    let rz = {
+        let (s, c) = 20f64.to_radians().sin_cos();
+        contactus_core::types::Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    };
+    let target = rot_x(-50.0) * rot_x(40.0) * rz;
+    t += dt;
+    let image = ThetaEstimate { contact: true, ..ThetaEstimate::default() };
+    let r = w.step(&p, &(bias + press), &target, &image, t, dt).unwrap();
+    let rel = rot_x(-50.0).transpose() * target;
+    let expect = ((rel.trace() - 1.0) / 2.0).acos();
+    assert!((r.turned - expect).abs() < 1e-9, "{} vs {expect}", r.turned);
+    assert_eq!(r.valid, expect <= std::f64::consts::FRAC_PI_4);
 }

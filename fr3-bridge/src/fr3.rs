@@ -89,6 +89,9 @@ pub struct Fr3Config {
     pub limit_rate: bool,
     /// franka-rs's low-pass filter cutoff on the torque command, Hz (1000 disables it).
     pub cutoff_hz: f64,
+    /// The load beyond Desk's end effector (the probe and its holder), set at connect with
+    /// `setLoad`; `None` leaves the robot's load as it is.
+    pub load: Option<contactus_core::preflight::Load>,
 }
 
 impl Fr3Config {
@@ -104,6 +107,7 @@ impl Fr3Config {
             auto_recover: false,
             limit_rate: false,
             cutoff_hz: franka::DEFAULT_CUTOFF_FREQUENCY,
+            load: None,
         }
     }
 }
@@ -123,7 +127,10 @@ impl core::fmt::Debug for Fr3 {
 
 impl Fr3 {
     /// Connects, clears or refuses a reflex state, sets collision behaviour, the probe mount
-    /// (`NE_T_EE`) and K = E, loads the model and checks that the robot reports the mount.
+    /// (`NE_T_EE`), K = E and the configured load, loads the model and checks that the robot
+    /// reports the mount and the load, and that the total load it uses (Desk's end effector
+    /// plus the load) is plausible ([`contactus_core::preflight::check_load`]): a wrong load
+    /// biases `O_F_ext_hat_K` with the posture.
     ///
     /// # Errors
     /// [`ArmError`] naming the step that failed.
@@ -145,6 +152,10 @@ impl Fr3 {
                 )));
             }
         }
+        if let Some(load) = &cfg.load {
+            contactus_core::preflight::check_load(load)
+                .map_err(|e| ArmError::NotReady(format!("the configured load is implausible: {e}")))?;
+        }
         let c = &cfg.collision;
         robot
             .set_collision_behavior_simple(c.lower_torque, c.upper_torque, c.lower_force, c.upper_force)
@@ -152,8 +163,21 @@ impl Fr3 {
         let ne_t_ee = mul16(&invert16(&state.F_T_NE), &cfg.f_t_ee);
         robot.set_ee(ne_t_ee).map_err(|e| arm_error(e, "set_ee"))?;
         robot.set_k(IDENTITY_16).map_err(|e| arm_error(e, "set_k"))?;
+        if let Some(l) = &cfg.load {
+            robot.set_load(l.mass, l.com, l.inertia).map_err(|e| arm_error(e, "set_load"))?;
+        }
         let model = robot.load_model().map_err(|e| arm_error(e, "load_model"))?;
-        let state = robot.read_once().map_err(|e| arm_error(e, "read_once"))?;
+        let mut state = robot.read_once().map_err(|e| arm_error(e, "read_once"))?;
+        // A setter shows in the state stream after a few states (franka-sim: the next
+        // broadcast); read for at most 100 states until the load is there.
+        if let Some(l) = &cfg.load {
+            for _ in 0..100 {
+                if (state.m_load - l.mass).abs() <= 1e-3 {
+                    break;
+                }
+                state = robot.read_once().map_err(|e| arm_error(e, "read_once"))?;
+            }
+        }
         let off = max_abs_diff(&state.F_T_EE, &cfg.f_t_ee);
         if off > 1e-4 {
             return Err(ArmError::Model(format!(
@@ -164,6 +188,25 @@ impl Fr3 {
         if max_abs_diff(&state.EE_T_K, &IDENTITY_16) > 1e-4 {
             return Err(ArmError::Model(format!("the robot reports EE_T_K {:?}, not K = E", state.EE_T_K)));
         }
+        if let Some(l) = &cfg.load
+            && (state.m_load - l.mass).abs() > 1e-3
+        {
+            return Err(ArmError::Model(format!(
+                "the robot reports a load of {:.3} kg, not the configured {:.3} kg",
+                state.m_load, l.mass
+            )));
+        }
+        let total = contactus_core::preflight::Load {
+            mass: state.m_total,
+            com: state.F_x_Ctotal,
+            inertia: state.I_total,
+        };
+        contactus_core::preflight::check_load(&total).map_err(|e| {
+            ArmError::NotReady(format!(
+                "the robot's end-effector load (Desk's end effector {:.3} kg plus the load {:.3} kg) is implausible: {e}; check the end effector in Desk and [robot.load]",
+                state.m_ee, state.m_load
+            ))
+        })?;
         Ok(Self { robot, model, cfg })
     }
 

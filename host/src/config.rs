@@ -130,6 +130,32 @@ pub struct RobotSection {
     pub lower_force: [f64; 6],
     /// Upper Cartesian thresholds, N and N m.
     pub upper_force: [f64; 6],
+    /// The load beyond Desk's end effector (probe and holder), set at connect; unset: the
+    /// robot's load is left as it is.
+    pub load: Option<LoadSection>,
+}
+
+/// `[robot.load]`: the probe and its holder as the FCI's `setLoad` takes them.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSection {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Centre of mass in the flange frame, m.
+    #[serde(default)]
+    pub com: [f64; 3],
+    /// Inertia about the centre of mass, kg m^2, 3x3 column-major (default zero: a point
+    /// mass).
+    #[serde(default)]
+    pub inertia: [f64; 9],
+}
+
+impl LoadSection {
+    /// As the core's load.
+    #[must_use]
+    pub fn load(&self) -> contactus_core::preflight::Load {
+        contactus_core::preflight::Load { mass: self.mass, com: self.com, inertia: self.inertia }
+    }
 }
 
 impl Default for RobotSection {
@@ -143,6 +169,7 @@ impl Default for RobotSection {
             upper_torque: c.upper_torque,
             lower_force: c.lower_force,
             upper_force: c.upper_force,
+            load: None,
         }
     }
 }
@@ -448,6 +475,9 @@ fn check_extra(x: &Extra) -> Result<(), ConfigError> {
     if x.stream.max_rows == 0 || x.stream.max_rows > 65_536 {
         return Err(err("stream.max_rows", "value out of range (allowed 1 ..= 65536 rows)"));
     }
+    if let Some(l) = &x.robot.load {
+        contactus_core::preflight::check_load(&l.load()).map_err(|e| err("robot.load", e.to_string()))?;
+    }
     if x.telemetry.decimation == 0 || x.telemetry.decimation > 1000 {
         return Err(err("telemetry.decimation", "value out of range (allowed 1 ..= 1000)"));
     }
@@ -608,6 +638,26 @@ mod tests {
         assert_eq!(c.params.image.mu_leave, 2000.0);
         assert_eq!(c.params.law.mode, Mode::Baseline);
         assert_eq!(c.params.law.stiffness[5], 50.0);
+    }
+
+    #[test]
+    fn a_load_is_read_in_flange_units_and_an_implausible_one_names_robot_load() {
+        let c = p("[robot.load]\nmass = 0.4\ncom = [0.0, 0.0, 0.06]\n").unwrap();
+        assert_eq!(
+            c.robot.load.map(|l| l.load()),
+            Some(contactus_core::preflight::Load { mass: 0.4, com: [0.0, 0.0, 0.06], inertia: [0.0; 9] })
+        );
+        assert_eq!(p("").unwrap().robot.load, None);
+        for (toml, says) in [
+            ("mass = 4.0", "outside 0 ..= 3 kg"),
+            ("mass = 0.4\ncom = [0.0, 0.0, 60.0]", "from the flange"),
+            ("mass = 0.4\ninertia = [1e-3, 0, 0, 0, 1e-3, 0, 0, 0, 3e-3]", "not a body's"),
+        ] {
+            let e = p(&format!("[robot.load]\n{toml}\n")).unwrap_err();
+            assert_eq!(e.key, "robot.load", "{toml}");
+            assert!(e.message.contains(says), "{toml}: {e}");
+        }
+        assert!(p("[robot.load]\ncom = [0.0, 0.0, 0.06]\n").is_err(), "the mass is required");
     }
 
     #[test]

@@ -342,7 +342,57 @@ pub struct Frame {
     pub pixels: Pixels,
 }
 
+/// Metadata keys read as the pixel spacing, compared without case: senders that stream
+/// fixed-size frames put the real spacing there and leave the image header's matrix at a
+/// default.
+pub const SPACING_KEYS: [&str; 3] = ["Spacing", "ImageSpacing", "PixelSpacing"];
+
+/// Where [`Frame::spacing`] took the spacing from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SpacingSource {
+    /// A metadata entry (its key as sent).
+    Metadata(String),
+    /// The image header's matrix (the column norms).
+    ImageHeader,
+}
+
+/// Parses a spacing value: two or three finite, positive numbers (mm) separated by spaces,
+/// commas or semicolons; a missing third is `k`.
+fn parse_spacing(v: &str, k: f64) -> Option<[f64; 3]> {
+    let nums: Vec<f64> = v
+        .split(|c: char| c.is_whitespace() || c == ',' || c == ';')
+        .filter(|s| !s.is_empty())
+        .map(str::parse::<f64>)
+        .collect::<Result<_, _>>()
+        .ok()?;
+    let s = match nums.as_slice() {
+        [i, j] => [*i, *j, k],
+        [i, j, kk] => [*i, *j, *kk],
+        _ => return None,
+    };
+    s.iter().all(|x| x.is_finite() && *x > 0.0).then_some(s)
+}
+
 impl Frame {
+    /// Pixel spacing `(i, j, k)` in mm (i: along a row, across scan lines; j: down a column)
+    /// and where it came from: a metadata entry named in [`SPACING_KEYS`] with two or three
+    /// positive numbers when there is one (a two-number value keeps the header's `k`), else the
+    /// image header's matrix. A metadata block that does not parse or an unreadable value
+    /// falls back to the header.
+    #[must_use]
+    pub fn spacing(&self) -> ([f64; 3], SpacingSource) {
+        let h = self.image.spacing();
+        let header = [f64::from(h[0]), f64::from(h[1]), f64::from(h[2])];
+        for (k, v) in self.metadata().unwrap_or_default() {
+            if SPACING_KEYS.iter().any(|s| s.eq_ignore_ascii_case(&k))
+                && let Some(n) = parse_spacing(&v, header[2])
+            {
+                return (n, SpacingSource::Metadata(k));
+            }
+        }
+        (header, SpacingSource::ImageHeader)
+    }
+
     /// Parsed metadata `(key, value)` pairs (empty for version 1).
     ///
     /// # Errors
@@ -620,6 +670,37 @@ mod tests {
                     assert_eq!(frame.header_version, version);
                 }
             }
+        }
+    }
+
+    #[test]
+    fn spacing_comes_from_metadata_when_a_sender_puts_it_there_else_from_the_header() {
+        let ih = ImageHeader::frame_2d(4, 2, ScalarType::Uint8, Endianness::Little, (0.3, 0.2));
+        let decode = |version: u16, md: &[(&str, &str)]| {
+            let bytes = encode_image(
+                &ImageMessageSpec { metadata: md, ..spec(ih, version) },
+                &Pixels::U8(vec![1; 8]),
+            )
+            .unwrap();
+            decode_message(&bytes, &Limits::default()).unwrap().0.spacing()
+        };
+        let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+        // Header only (version 1, or version 2 without a spacing key).
+        for (v, md) in [(1, &[][..]), (2, &[("Probe", "C5-2")][..])] {
+            let (s, src) = decode(v, md);
+            assert!(close(s, [0.3, 0.2, 1.0]), "{s:?}");
+            assert_eq!(src, SpacingSource::ImageHeader);
+        }
+        // Metadata wins, any of the keys, any case, two or three numbers.
+        let (s, src) = decode(2, &[("Probe", "C5-2"), ("imagespacing", "0.25 0.125")]);
+        assert!(close(s, [0.25, 0.125, 1.0]), "{s:?}");
+        assert_eq!(src, SpacingSource::Metadata("imagespacing".into()));
+        let (s, _) = decode(2, &[("Spacing", "0.5,0.4,2")]);
+        assert!(close(s, [0.5, 0.4, 2.0]), "{s:?}");
+        // Unreadable values fall back to the header.
+        for bad in ["0.5", "a b", "0.5 -1", "0.5 0.4 1 1", "nan 1", ""] {
+            let (s, src) = decode(2, &[("PixelSpacing", bad)]);
+            assert!(close(s, [0.3, 0.2, 1.0]) && src == SpacingSource::ImageHeader, "{bad}: {s:?}");
         }
     }
 

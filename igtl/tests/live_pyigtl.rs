@@ -162,9 +162,18 @@ fn a_server_that_answers_in_the_clients_version_sends_version_2_with_metadata_af
             assert_eq!(last.frame.header_version, 2);
             let md = last.frame.metadata().unwrap();
             assert!(md.iter().any(|(k, v)| k == "ContactusPeer" && v == "v2"), "{md:?}");
+            // The spacing is the metadata's, not the header matrix's (pyigtl's identity).
+            let (spacing, source) = last.frame.spacing();
+            assert_eq!(spacing, [0.25, 0.125, 1.0]);
+            assert_eq!(source, contactus_igtl::image::SpacingSource::Metadata("Spacing".into()));
         } else {
             // Without the hello the server stays in version 1 (PLUS's behaviour).
             assert!(got.iter().all(|f| f.frame.header_version == 1));
+            let (spacing, source) = got[0].frame.spacing();
+            assert_eq!(
+                (spacing, source),
+                ([1.0, 1.0, 1.0], contactus_igtl::image::SpacingSource::ImageHeader)
+            );
             client.stop();
         }
     }

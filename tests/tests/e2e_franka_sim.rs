@@ -535,3 +535,37 @@ fn a_health_check_reads_franka_sim_without_moving_it() {
     let log = p.export();
     assert_eq!(log.cycle.rows.len(), 0, "no motion: no cycle records");
 }
+
+#[test]
+fn the_configured_load_is_set_at_connect_and_read_back_from_the_robot() {
+    // franka-sim takes `setLoad` and reports the load in its state: the bridge sets the
+    // configured 0.4 kg probe holder, reads it back (refusing a mismatch) and checks the total
+    // the robot uses; the health check then runs on the loaded robot.
+    let Some(p) = start(&[]) else { return };
+    let config = p.dir.path().join("load.toml");
+    let base = std::fs::read_to_string(root().join("fixtures/franka-sim/e2e.toml")).unwrap();
+    std::fs::write(
+        &config,
+        format!(
+            "{base}\n[robot.load]\nmass = 0.4\ncom = [0.0, 0.0, 0.06]\ninertia = [5e-4, 0.0, 0.0, 0.0, 6e-4, 0.0, 0.0, 0.0, 2e-4]\n"
+        ),
+    )
+    .unwrap();
+    let replay = format!("replay:{}", root().join("fixtures/franka-sim/frames").display());
+    let mut c = p.contactus_with(1.0, Some(&replay), &config);
+    c.arg("--check");
+    let mut run = Proc::spawn("contactus", c);
+    run.wait_timeout(Duration::from_secs(30)).expect("the check ends");
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run.text();
+    assert!(out.contains("health check"), "connected and checked with the load set:\n{out}");
+    assert!(p.export().events().contains("load set: 0.400 kg"), "{out}");
+    // An implausible load is refused before anything is sent (a configuration error, exit 2).
+    std::fs::write(&config, format!("{base}\n[robot.load]\nmass = 12.0\n")).unwrap();
+    let mut run = Proc::spawn("contactus", p.contactus_with(1.0, Some(&replay), &config));
+    let status = run.wait_timeout(Duration::from_secs(30)).expect("contactus ends");
+    std::thread::sleep(Duration::from_millis(100));
+    let out = run.text();
+    assert_eq!(status.code(), Some(2), "{out}");
+    assert!(out.contains("robot.load") && out.contains("12.000 kg is outside 0 ..= 3 kg"), "{out}");
+}

@@ -184,6 +184,7 @@ fn probe_side_faults_are_ridden_out_and_named_in_the_log() {
             assert!(o.events.contains(e), "{fault}: no `{e}` in the events:\n{}", o.events);
         }
         assert!(o.events.contains("run ended"), "{fault}: {}", o.events);
+        assert!(!o.events.contains("tare invalid"), "{fault}: a 15 deg roll keeps the tare: {}", o.events);
         assert!(o.cycle.rows.len() >= 9900, "{fault}: {} records", o.cycle.rows.len());
         assert_torques_bounded_and_rate_limited(fault, &o.cycle);
         let stale = o.cycle.col("stale");
@@ -274,4 +275,35 @@ fn a_log_that_cannot_be_written_at_start_refuses_the_run() {
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("cannot write log /dev/full") && stderr.contains("No space left"), "{stderr}");
     assert!(!String::from_utf8_lossy(&o.stdout).contains("cycles"), "no motion");
+}
+
+/// The tare's posture check on the robot path: rolling 15 deg in contact with
+/// `tare.max_turn` at 0.1 rad (6 deg) makes the tare invalid, logged with the angle; the
+/// motion goes on with the torques bounded.
+#[test]
+fn a_tare_turned_beyond_max_turn_is_reported_invalid_in_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("turn.toml"), "[telemetry]\ndecimation = 1\n[tare]\nmax_turn = 0.1\n")
+        .unwrap();
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim:5", "--speed", "max", "--config", "turn.toml", "--task", "localize"])
+        .args(["--duration", "8", "--log", "run.mcap"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = Command::new(BIN)
+        .args(["log", "export", "run.mcap", "--csv", "csv"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(e.status.success());
+    let events = Csv::read(&dir.path().join("csv/event.csv")).col("message").join("\n");
+    // (the status thread samples every 20 ms of wall time: at `--speed max` the angle it
+    // reports is a little past the threshold)
+    assert!(
+        events.contains("tare invalid: E has turned") && events.contains("(tare.max_turn 6 deg)"),
+        "{events}"
+    );
+    assert_torques_bounded_and_rate_limited("max_turn", &Csv::read(&dir.path().join("csv/cycle.csv")));
 }

@@ -268,6 +268,8 @@ struct Status {
     handoff_full: AtomicU64,
     /// Measurements the loop's estimator dropped (out of order, duplicate or non-finite).
     dropped: AtomicU64,
+    /// Rotation of E since the tare offset was taken, rad, f64 bits.
+    tare_turned: AtomicU64,
     /// Robot time minus monotonic seconds since `WallClock` pairing, f64 bits; NaN before the loop.
     clock_offset: AtomicU64,
     /// The loop's indentation into the surface model, m, f64 bits; NaN when unknown. The probe
@@ -534,7 +536,8 @@ fn session<'s, 'e>(
         };
         probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes);
     });
-    let status_thread = s.spawn(move || status_loop(status, wall, notes));
+    let max_turn = params.tare.max_turn;
+    let status_thread = s.spawn(move || status_loop(status, wall, notes, max_turn));
 
     let outcome = (|| {
         if let RobotSpec::Fr3(address) = target.robot {
@@ -551,6 +554,7 @@ fn session<'s, 'e>(
                 auto_recover: cfg.robot.auto_recover,
                 limit_rate: cfg.robot.limit_rate,
                 cutoff_hz: cfg.robot.cutoff_hz,
+                load: cfg.robot.load.map(|l| l.load()),
             };
             arm = Box::new(Fr3::connect(fr3).map_err(|e| RunError::Failed(e.to_string()))?);
             let c = cfg.robot.collision();
@@ -561,6 +565,15 @@ fn session<'s, 'e>(
                     c.lower_torque, c.upper_torque, c.lower_force, c.upper_force
                 ),
             );
+            if let Some(l) = &cfg.robot.load {
+                event(
+                    "info",
+                    format!(
+                        "load set: {:.3} kg, centre of mass {:?} m (flange), inertia {:?} kg m^2",
+                        l.mass, l.com, l.inertia
+                    ),
+                );
+            }
         }
         let start = arm.read_state().map_err(|e| RunError::Failed(e.to_string()))?;
         let bias = contactus_core::types::Vec6::from(params.tare.initial);
@@ -865,6 +878,7 @@ impl HostLoop<'_> {
         status.contact.store(d.estimate.contact, Ordering::Relaxed);
         status.stale.store(d.estimate.stale, Ordering::Relaxed);
         status.dropped.store(u64::from(self.body.controller().dropped_measurements()), Ordering::Relaxed);
+        store_f64(&status.tare_turned, d.tare_turned);
         store_f64(&status.indentation, d.indentation.unwrap_or(f64::NAN));
         c.command
     }
@@ -876,13 +890,13 @@ const SUCCESS_WARN: f64 = 0.9;
 /// The success rate at which a warning is cleared.
 const SUCCESS_OK: f64 = 0.95;
 
-fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>) {
+fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>, max_turn: f64) {
     let tty = std::io::stderr().is_terminal();
     let mut warned = false;
     let period = Duration::from_millis(if tty { 250 } else { 1000 });
     let mut last = (Instant::now(), 0u64);
     let mut next = Instant::now() + period;
-    let mut stream = StreamWatch::default();
+    let mut stream = StreamWatch { max_turn, ..StreamWatch::default() };
     while !status.over.load(Ordering::Relaxed) {
         // Short sleeps, so the end of the run is never waiting for this thread.
         std::thread::sleep(Duration::from_millis(20));
@@ -941,10 +955,13 @@ fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>) {
     }
 }
 
-/// What the status thread says about the probe stream as the loop sees it: the stale and
-/// fresh transitions, and the measurements and hand-offs lost since the last report.
+/// What the status thread says about the probe stream as the loop sees it (the stale and
+/// fresh transitions, the measurements and hand-offs lost since the last report) and about the
+/// tare's validity (`tare.max_turn`).
 #[derive(Debug, Default)]
 struct StreamWatch {
+    max_turn: f64,
+    tare_invalid: bool,
     /// The loop has seen a fresh stream since the start.
     seen: bool,
     stale: bool,
@@ -994,6 +1011,22 @@ impl StreamWatch {
                 ),
             ));
             self.full = full;
+        }
+        let turned = load_f64(&status.tare_turned);
+        if (turned > self.max_turn) != self.tare_invalid {
+            self.tare_invalid = !self.tare_invalid;
+            out.push(if self.tare_invalid {
+                (
+                    "warn",
+                    format!(
+                        "tare invalid: E has turned {:.0} deg since the offset was taken (tare.max_turn {:.0} deg); wrench feed-forward withheld until the next tare (lift off, then touch down again)",
+                        turned.to_degrees(),
+                        self.max_turn.to_degrees()
+                    ),
+                )
+            } else {
+                ("info", format!("tare valid again ({:.0} deg from its posture)", turned.to_degrees()))
+            });
         }
         out
     }
@@ -1206,8 +1239,27 @@ fn probe_loop(
                     return;
                 }
             };
+            // The stream's geometry, logged at the first frame and whenever it changes.
+            let mut geometry: Option<(usize, usize, [f64; 3])> = None;
             while !status.over.load(Ordering::Relaxed) {
                 if let Some(rx) = client.recv_timeout(Duration::from_millis(50)) {
+                    let (spacing, source) = rx.frame.spacing();
+                    let this = (rx.frame.rows, rx.frame.cols, spacing);
+                    if geometry != Some(this) {
+                        let from = match source {
+                            contactus_igtl::image::SpacingSource::Metadata(k) => format!("metadata `{k}`"),
+                            contactus_igtl::image::SpacingSource::ImageHeader => "the image header".into(),
+                        };
+                        let _ = notes.send(Note::Event(Event {
+                            wall_ns: wall.at_ns(rx.arrival_instant),
+                            level: "info",
+                            message: format!(
+                                "probe stream frames: {}x{} (rows x columns), OpenIGTLink v{}, spacing {:?} mm (from {from})",
+                                this.0, this.1, rx.frame.header_version, spacing
+                            ),
+                        }));
+                        geometry = Some(this);
+                    }
                     let at = match (stamps, rx.message_time) {
                         (Timestamps::Message, Some(mt)) => {
                             let age = rx.arrival_time.duration_since(mt).unwrap_or_default();
