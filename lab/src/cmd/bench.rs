@@ -51,6 +51,7 @@ typically 20-40 ns). Items:
   frame_u8_512x128_cold  the same over --cold-mib MiB of distinct frames (from memory)
   fit                    the parabola fit alone, random profiles       (--frames calls)
   law                    the impedance law alone, random robot states  (--steps calls)
+  law_c1_c8              the same without the null-space term (k_null = 0): C1-C8 only
   step                   the full 1 kHz controller step with a measurement stream (--steps),
                          and a --surface of N points for the potential contact point
 
@@ -59,7 +60,8 @@ The machine's load shows up in the tail: compare runs on a quiet machine.
 
 With --json one object is printed:
   {\"frame_u8_512x128\": {\"median_ns\": _, \"p99_ns\": _, \"p999_ns\": _, \"max_ns\": _},
-   \"frame_u8_512x128_cold\": {...}, \"fit\": {...}, \"law\": {...}, \"step\": {...}}
+   \"frame_u8_512x128_cold\": {...}, \"fit\": {...}, \"law\": {...}, \"law_c1_c8\": {...},
+   \"step\": {...}}
 
 Exit status: 0 done, 1 the generated inputs tripped the safety layer (a harness bug), 2
 usage error.";
@@ -126,6 +128,7 @@ struct Report {
     frame_u8_512x128_cold: Stats,
     fit: Stats,
     law: Stats,
+    law_c1_c8: Stats,
     step: Stats,
 }
 
@@ -144,15 +147,18 @@ pub fn run(args: &BenchArgs) -> ExitCode {
     let cold = time_frames(&bench_inputs::frame_pool_u8(&mut rng, cold_frames), frames);
     let fit = time_fit(&mut rng, frames);
     let surface = usize::try_from(args.surface).unwrap_or(0);
-    let (law, step) =
-        match time_law(&mut rng, steps).and_then(|law| Ok((law, time_step(&mut rng, steps, surface)?))) {
-            Ok(s) => s,
-            Err(msg) => {
-                eprintln!("error: {msg}");
-                return ExitCode::from(EXIT_FAILURE);
-            }
-        };
-    let report = Report { frame_u8_512x128: hot, frame_u8_512x128_cold: cold, fit, law, step };
+    let timed = time_law(&mut rng, steps, true).and_then(|law| {
+        let c1_c8 = time_law(&mut rng, steps, false)?;
+        Ok((law, c1_c8, time_step(&mut rng, steps, surface)?))
+    });
+    let (law, law_c1_c8, step) = match timed {
+        Ok(s) => s,
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            return ExitCode::from(EXIT_FAILURE);
+        }
+    };
+    let report = Report { frame_u8_512x128: hot, frame_u8_512x128_cold: cold, fit, law, law_c1_c8, step };
 
     let mut out = io::stdout().lock();
     let written = if args.json {
@@ -190,6 +196,7 @@ fn print_table(
         ("frame_u8_512x128_cold", r.frame_u8_512x128_cold),
         ("fit", r.fit),
         ("law", r.law),
+        ("law_c1_c8", r.law_c1_c8),
         ("step", r.step),
     ];
     for (name, s) in rows {
@@ -252,8 +259,13 @@ fn time_fit(rng: &mut Rng, calls: usize) -> Stats {
     Stats::of(&mut samples)
 }
 
-fn time_law(rng: &mut Rng, calls: usize) -> Result<Stats, String> {
-    let params = Params::paper();
+/// The law on random FR3 states; `null`: with the null-space term (the paper's gains), else
+/// with `k_null = 0` (C1–C8 only, the scope of the C++/Eigen reference).
+fn time_law(rng: &mut Rng, calls: usize, null: bool) -> Result<Stats, String> {
+    let mut params = Params::paper();
+    if !null {
+        params.law.nullspace_stiffness = 0.0;
+    }
     let gains = Gains::new(&params.law);
     let sim = RobotSim::random(rng).map_err(|e| format!("FR3 model: {e}"))?;
     let mut samples = vec![u64::MAX; calls];
