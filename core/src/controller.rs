@@ -62,7 +62,45 @@ pub struct RobotInput {
     pub coriolis: Vec7,
 }
 
+/// Number of `f64` in [`RobotInput::to_array`].
+pub const ROBOT_INPUT_LEN: usize = 82;
+
 impl RobotInput {
+    /// Every field as one array, in declaration order: `t`, `q` (7), `dq` (7), `o_p_e` (3),
+    /// `o_r_e` (9, column-major), `j_e` (42, column-major), `o_f_ext` (6), `coriolis` (7).
+    /// [`RobotInput::from_array`] is its exact inverse (bits preserved).
+    #[must_use]
+    pub fn to_array(&self) -> [f64; ROBOT_INPUT_LEN] {
+        let mut out = [0.0; ROBOT_INPUT_LEN];
+        let all = core::iter::once(&self.t)
+            .chain(self.q.iter())
+            .chain(self.dq.iter())
+            .chain(self.o_p_e.iter())
+            .chain(self.o_r_e.iter())
+            .chain(self.j_e.iter())
+            .chain(self.o_f_ext.iter())
+            .chain(self.coriolis.iter());
+        for (o, v) in out.iter_mut().zip(all) {
+            *o = *v;
+        }
+        out
+    }
+
+    /// The input whose [`RobotInput::to_array`] is `a`.
+    #[must_use]
+    pub fn from_array(a: &[f64; ROBOT_INPUT_LEN]) -> Self {
+        let mut it = a.iter().copied();
+        let t = it.next().unwrap_or(0.0);
+        let q = Vec7::from_iterator(it.by_ref().take(7));
+        let dq = Vec7::from_iterator(it.by_ref().take(7));
+        let o_p_e = Vec3::from_iterator(it.by_ref().take(3));
+        let o_r_e = Mat3::from_iterator(it.by_ref().take(9));
+        let j_e = Jac::from_iterator(it.by_ref().take(42));
+        let o_f_ext = Vec6::from_iterator(it.by_ref().take(6));
+        let coriolis = Vec7::from_iterator(it.by_ref().take(7));
+        Self { t, q, dq, o_p_e, o_r_e, j_e, o_f_ext, coriolis }
+    }
+
     /// True when every field (time, joints, pose, Jacobian, wrench, Coriolis) is finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {

@@ -32,9 +32,12 @@ enum Command {
     /// Run the controller on a Franka Research 3 (or franka-sim, or the built-in simulator).
     #[command(long_about = cmd::run::LONG_ABOUT)]
     Run(cmd::run::RunArgs),
-    /// Run logs (MCAP): export to CSV.
+    /// Run logs (MCAP): export to CSV, summary.
     #[command(long_about = cmd::log::LONG_ABOUT)]
     Log(cmd::log::LogArgs),
+    /// Re-run a recorded session through the core and check every torque bit for bit.
+    #[command(long_about = cmd::replay::LONG_ABOUT)]
+    Replay(cmd::replay::ReplayArgs),
     /// Worst-case timing of frame processing, fit, law and step (build with --release).
     #[cfg(feature = "lab")]
     #[command(long_about = contactus_lab::cmd::bench::LONG_ABOUT)]
@@ -61,6 +64,7 @@ pub fn main() -> ExitCode {
         Command::Frame(args) => cmd::frame::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Log(args) => cmd::log::run(&args),
+        Command::Replay(args) => cmd::replay::run(&args),
         #[cfg(feature = "lab")]
         Command::Bench(args) => contactus_lab::cmd::bench::run(&args),
         #[cfg(feature = "lab")]

@@ -6,8 +6,15 @@
 //!   `contactus_core::CycleRecord`: the core's `Telemetry` with the torques sent, the cycle
 //!   index, the time since the start, the desired contact point and
 //!   `control_command_success_rate`);
-//! - `/contactus/measurement`: every [`Measurement`] the frame thread handed to the loop;
-//! - `/contactus/event`: [`Event`]s (start, stream trouble, errors, the end of the run).
+//! - `/contactus/measurement`: every [`Measurement`] the frame thread produced, with `queued`
+//!   (handed to the loop);
+//! - `/contactus/event`: [`Event`]s (start, stream trouble, errors, the end of the run);
+//! - `/contactus/input`: every cycle's [`InputRecord`] (the robot state the loop body got, bit
+//!   for bit, the stop request, the measurements it took and the command it returned), in a
+//!   fixed little-endian layout (`docs/records.md`): what `contactus replay` re-runs.
+//!
+//! A `contactus.replay` metadata record holds what the replay needs besides the records: the
+//! parameters, surface points, task, start state and surface-frame origin of the motion.
 //!
 //! `log_time` is wall-clock time (ns since the Unix epoch); the robot time is the `t` field.
 //! The file starts with a `contactus.run` metadata record (command line, configuration).
@@ -71,6 +78,95 @@ impl CycleRecord {
     }
 }
 
+/// One cycle as the loop body saw it and answered: what `contactus replay` re-runs. Fixed
+/// size and `Copy`, pushed by the real-time thread into an [`InputQueue`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputRecord {
+    /// Wall-clock time, ns since the Unix epoch (the MCAP log time).
+    pub wall_ns: u64,
+    /// Cycle index (1 for the first cycle of the motion).
+    pub cycle: u64,
+    /// [`contactus_core::controller::RobotInput::to_array`] of the state.
+    pub input: [f64; contactus_core::controller::ROBOT_INPUT_LEN],
+    /// `control_command_success_rate` of the state.
+    pub success_rate: f64,
+    /// The stop request passed to the loop body.
+    pub stop: bool,
+    /// Measurements the loop took from its queue this cycle.
+    pub drained: u8,
+    /// The command: `Finish`.
+    pub finish: bool,
+    /// The command's torques (the last sent for `Finish`), N m.
+    pub tau: [f64; 7],
+}
+
+/// Bytes of an [`InputRecord`] on the wire: cycle (u64), 82 input f64, success rate, 7 torques,
+/// flags (bit 0 stop, bit 1 finish), drained (u8), all little-endian.
+pub const INPUT_RECORD_BYTES: usize = 8 + 8 * contactus_core::controller::ROBOT_INPUT_LEN + 8 + 56 + 2;
+
+/// Message encoding of `/contactus/input`.
+pub const INPUT_ENCODING: &str = "contactus.input.le.v1";
+
+impl InputRecord {
+    /// The little-endian layout of [`INPUT_RECORD_BYTES`].
+    #[must_use]
+    pub fn to_bytes(&self) -> [u8; INPUT_RECORD_BYTES] {
+        let mut out = [0u8; INPUT_RECORD_BYTES];
+        let words = core::iter::once(self.cycle)
+            .chain(self.input.iter().map(|v| v.to_bits()))
+            .chain(core::iter::once(self.success_rate.to_bits()))
+            .chain(self.tau.iter().map(|v| v.to_bits()));
+        for (chunk, w) in out.chunks_exact_mut(8).zip(words) {
+            chunk.copy_from_slice(&w.to_le_bytes());
+        }
+        let [.., flags, drained] = &mut out;
+        {
+            *flags = u8::from(self.stop) | (u8::from(self.finish) << 1);
+            *drained = self.drained;
+        }
+        out
+    }
+
+    /// Parses [`InputRecord::to_bytes`] (`None` for another length).
+    #[must_use]
+    pub fn from_bytes(wall_ns: u64, b: &[u8]) -> Option<Self> {
+        if b.len() != INPUT_RECORD_BYTES {
+            return None;
+        }
+        let mut words = b.chunks_exact(8).map(|c| c.try_into().map(u64::from_le_bytes).unwrap_or(0));
+        let cycle = words.next()?;
+        let mut input = [0.0; contactus_core::controller::ROBOT_INPUT_LEN];
+        for v in &mut input {
+            *v = f64::from_bits(words.next()?);
+        }
+        let success_rate = f64::from_bits(words.next()?);
+        let mut tau = [0.0; 7];
+        for v in &mut tau {
+            *v = f64::from_bits(words.next()?);
+        }
+        let (flags, drained) = match b {
+            [.., f, d] => (*f, *d),
+            _ => return None,
+        };
+        Some(Self {
+            wall_ns,
+            cycle,
+            input,
+            success_rate,
+            stop: flags & 1 != 0,
+            drained,
+            finish: flags & 2 != 0,
+            tau,
+        })
+    }
+}
+
+/// Capacity of the input queue (~1 s at 1 kHz; the writer drains it every 5 ms).
+pub const INPUT_QUEUE: usize = 1024;
+
+/// The real-time to writer hand-off of the input records.
+pub type InputQueue = heapless::spsc::Queue<InputRecord, INPUT_QUEUE>;
+
 /// The JSON message of a cycle: one flat object (the schema below).
 #[derive(Serialize)]
 struct CycleJson<'a> {
@@ -112,8 +208,10 @@ pub struct Event {
 /// What the non-real-time threads send the writer.
 #[derive(Clone, Debug)]
 pub enum Note {
-    /// A measurement handed to the loop, with its wall-clock time (ns).
-    Measurement(u64, Measurement),
+    /// A measurement, with its wall-clock time (ns) and whether it was handed to the loop.
+    Measurement(u64, Measurement, bool),
+    /// A metadata record (name, entries).
+    Metadata(String, BTreeMap<String, String>),
     /// An event.
     Event(Event),
 }
@@ -182,7 +280,7 @@ const CYCLE_SCHEMA: &str = r#"{"type":"object","title":"contactus.Cycle","proper
 const MEASUREMENT_SCHEMA: &str = r#"{"type":"object","title":"contactus.Measurement","properties":{
 "t":{"type":"number","description":"acquisition time on the loop clock, s"},
 "seq":{"type":"integer"},"peak":{"type":"number","description":"column-sum peak A_c"},
-"contact":{"type":"boolean"},
+"contact":{"type":"boolean"},"queued":{"type":"boolean","description":"handed to the loop"},
 "loc":{"type":["object","null"],"properties":{"a":{"type":"number"},"b":{"type":"number"},
 "residual":{"type":"number"},"valid":{"type":"integer"},"theta":{"type":"number","description":"rad"}}}}}"#;
 
@@ -195,6 +293,8 @@ pub const TOPIC_CYCLE: &str = "/contactus/cycle";
 pub const TOPIC_MEASUREMENT: &str = "/contactus/measurement";
 /// Topic of the events.
 pub const TOPIC_EVENT: &str = "/contactus/event";
+/// Topic of the input records.
+pub const TOPIC_INPUT: &str = "/contactus/input";
 
 /// An open MCAP log.
 pub struct LogWriter {
@@ -202,6 +302,7 @@ pub struct LogWriter {
     cycle: u16,
     measurement: u16,
     event: u16,
+    input: u16,
     seq: u32,
 }
 
@@ -216,7 +317,11 @@ impl LogWriter {
     }
 
     fn start(f: File, metadata: BTreeMap<String, String>) -> Result<Self, String> {
-        let opts = mcap::WriteOptions::new().compression(None).profile("").chunk_size(Some(256 * 1024));
+        // zstd chunks: the input records are most of the bytes and compress well.
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .chunk_size(Some(256 * 1024));
         let mut w = opts.create(BufWriter::new(f)).map_err(|e| error_chain(&e))?;
         let mut chan = |name: &str, schema: &str, topic: &str| -> Result<u16, String> {
             let s = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| error_chain(&e))?;
@@ -225,11 +330,14 @@ impl LogWriter {
         let cycle = chan("contactus.Cycle", CYCLE_SCHEMA, TOPIC_CYCLE)?;
         let measurement = chan("contactus.Measurement", MEASUREMENT_SCHEMA, TOPIC_MEASUREMENT)?;
         let event = chan("contactus.Event", EVENT_SCHEMA, TOPIC_EVENT)?;
+        // No schema: a fixed binary layout, documented in docs/records.md.
+        let input =
+            w.add_channel(0, TOPIC_INPUT, INPUT_ENCODING, &BTreeMap::new()).map_err(|e| error_chain(&e))?;
         w.write_metadata(&mcap::records::Metadata { name: "contactus.run".into(), metadata })
             .map_err(|e| error_chain(&e))?;
         // On the disk now: a disk that is already full refuses the run before any motion.
         w.flush().map_err(|e| error_chain(&e))?;
-        Ok(Self { w, cycle, measurement, event, seq: 0 })
+        Ok(Self { w, cycle, measurement, event, input, seq: 0 })
     }
 
     fn put<T: Serialize>(&mut self, channel: u16, log_time: u64, v: &T) -> Result<(), String> {
@@ -257,8 +365,39 @@ impl LogWriter {
     ///
     /// # Errors
     /// I/O or MCAP errors, as text.
-    pub fn measurement(&mut self, wall: u64, m: &Measurement) -> Result<(), String> {
-        self.put(self.measurement, wall, m)
+    pub fn measurement(&mut self, wall: u64, m: &Measurement, queued: bool) -> Result<(), String> {
+        #[derive(Serialize)]
+        struct Logged<'a> {
+            #[serde(flatten)]
+            m: &'a Measurement,
+            queued: bool,
+        }
+        self.put(self.measurement, wall, &Logged { m, queued })
+    }
+
+    /// Writes an input record.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn input(&mut self, r: &InputRecord) -> Result<(), String> {
+        self.seq = self.seq.wrapping_add(1);
+        let h = mcap::records::MessageHeader {
+            channel_id: self.input,
+            sequence: self.seq,
+            log_time: r.wall_ns,
+            publish_time: r.wall_ns,
+        };
+        self.w.write_to_known_channel(&h, &r.to_bytes()).map_err(|e| error_chain(&e))
+    }
+
+    /// Writes a metadata record.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn metadata(&mut self, name: &str, metadata: &BTreeMap<String, String>) -> Result<(), String> {
+        self.w
+            .write_metadata(&mcap::records::Metadata { name: name.into(), metadata: metadata.clone() })
+            .map_err(|e| error_chain(&e))
     }
 
     /// Writes an event.
@@ -312,6 +451,8 @@ pub struct WriterShared {
     pub written: AtomicU64,
     /// Set at the first failed write; nothing is written after it.
     pub failed: AtomicBool,
+    /// Input records the real-time side could not queue.
+    pub inputs_dropped: AtomicU64,
 }
 
 /// The writer thread's body: drains the cycle queue and the notes until `shared.done`, then
@@ -322,6 +463,7 @@ pub struct WriterShared {
 pub fn run_writer(
     mut log: LogWriter,
     mut cycles: heapless::spsc::Consumer<'_, CycleRecord>,
+    mut inputs: heapless::spsc::Consumer<'_, InputRecord>,
     notes: &Receiver<Note>,
     shared: &WriterShared,
 ) -> Result<(), String> {
@@ -347,11 +489,17 @@ pub fn run_writer(
             }
         }
         shared.written.fetch_add(n, Ordering::Relaxed);
+        while let Some(r) = inputs.dequeue() {
+            if ok {
+                keep(log.input(&r));
+            }
+        }
         while let Ok(note) = notes.try_recv() {
             if ok {
                 keep(match &note {
-                    Note::Measurement(w, m) => log.measurement(*w, m),
+                    Note::Measurement(w, m, queued) => log.measurement(*w, m, *queued),
                     Note::Event(e) => log.event(e),
+                    Note::Metadata(name, md) => log.metadata(name, md),
                 });
             }
         }
@@ -375,6 +523,14 @@ pub fn run_writer(
             message: format!("{dropped} cycle records dropped (writer behind)"),
         }));
     }
+    let dropped = shared.inputs_dropped.load(Ordering::Relaxed);
+    if dropped > 0 {
+        keep(log.event(&Event {
+            wall_ns: wall_ns(),
+            level: "warn",
+            message: format!("{dropped} input records dropped (writer behind): the log does not replay"),
+        }));
+    }
     keep(log.finish());
     first_err.map_or(Ok(()), Err)
 }
@@ -387,6 +543,13 @@ pub struct LogContents {
     pub topics: BTreeMap<String, Vec<(u64, serde_json::Value)>>,
     /// `contactus.run` metadata.
     pub metadata: BTreeMap<String, String>,
+    /// `contactus.replay` metadata (empty when the log has none).
+    pub replay: BTreeMap<String, String>,
+    /// `/contactus/input` records in file order (not in `topics`); records of another length
+    /// are counted in `bad_inputs`.
+    pub inputs: Vec<InputRecord>,
+    /// Input messages that did not parse.
+    pub bad_inputs: usize,
     /// Read error that ended the scan early, if any.
     pub error: Option<String>,
 }
@@ -405,6 +568,10 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
         .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))?;
     for m in stream {
         match m {
+            Ok(m) if m.channel.topic == TOPIC_INPUT => match InputRecord::from_bytes(m.log_time, &m.data) {
+                Some(r) => out.inputs.push(r),
+                None => out.bad_inputs += 1,
+            },
             Ok(m) => {
                 let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
                 out.topics.entry(m.channel.topic.clone()).or_default().push((m.log_time, v));
@@ -417,10 +584,12 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
     }
     if let Ok(records) = mcap::read::LinearReader::new(&buf) {
         for r in records.map_while(Result::ok) {
-            if let mcap::records::Record::Metadata(md) = r
-                && md.name == "contactus.run"
-            {
-                out.metadata = md.metadata;
+            if let mcap::records::Record::Metadata(md) = r {
+                match md.name.as_str() {
+                    "contactus.run" => out.metadata = md.metadata,
+                    "contactus.replay" => out.replay = md.metadata,
+                    _ => {}
+                }
             }
         }
     }
@@ -469,11 +638,24 @@ mod tests {
             p.enqueue(CycleRecord::encode(1 + i, &rec).unwrap()).unwrap();
         }
         let m = Measurement { t: 0.05, seq: 0, peak: 3000.0, contact: true, loc: None };
-        tx.send(Note::Measurement(7, m)).unwrap();
+        tx.send(Note::Measurement(7, m, true)).unwrap();
         tx.send(Note::Event(Event { wall_ns: 9, level: "info", message: "hello".into() })).unwrap();
         let shared = WriterShared::default();
         shared.done.store(true, Ordering::Release);
-        run_writer(log, c, &rx, &shared).unwrap();
+        let mut iq: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+        let (mut ip, ic) = iq.split();
+        let input = InputRecord {
+            wall_ns: 11,
+            cycle: 3,
+            input: core::array::from_fn(|i| (i as f64).sqrt() - 4.5),
+            success_rate: 0.97,
+            stop: true,
+            drained: 2,
+            finish: false,
+            tau: [0.5, -1.0, f64::MIN_POSITIVE, 0.0, -0.0, 1e300, 3.0],
+        };
+        ip.enqueue(input).unwrap();
+        run_writer(log, c, ic, &rx, &shared).unwrap();
         let got = read_log(&path).unwrap();
         assert_eq!(got.error, None);
         assert_eq!(got.topics[TOPIC_CYCLE].len(), 100);
@@ -482,5 +664,12 @@ mod tests {
         assert_eq!(got.topics[TOPIC_MEASUREMENT][0].1["peak"], 3000.0);
         assert_eq!(got.topics[TOPIC_EVENT][0].1["message"], "hello");
         assert_eq!(got.metadata["command"], "contactus run");
+        assert_eq!(got.topics[TOPIC_MEASUREMENT][0].1["queued"], true);
+        // The input record comes back bit for bit (-0.0 and subnormal bounds included).
+        assert_eq!(got.inputs.len(), 1);
+        let back = got.inputs[0];
+        assert_eq!(back.to_bytes(), input.to_bytes());
+        assert_eq!((back.cycle, back.stop, back.finish, back.drained, back.wall_ns), (3, true, false, 2, 11));
+        assert_eq!(back.tau[4].to_bits(), (-0.0f64).to_bits());
     }
 }

@@ -8,6 +8,7 @@
 
 pub mod frame;
 pub mod log;
+pub mod replay;
 pub mod run;
 
 /// Some input failed; the rest was processed.

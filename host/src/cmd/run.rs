@@ -57,7 +57,8 @@ use contactus_sim::torque_arm::SimTorqueArm;
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
 use crate::image_io;
 use crate::telemetry::{
-    CycleQueue, CycleRecord, Event, LogWriter, Note, WallClock, WriterShared, run_writer,
+    CycleQueue, CycleRecord, Event, InputQueue, InputRecord, LogWriter, Note, WallClock, WriterShared,
+    run_writer,
 };
 
 /// Long help of `contactus run`.
@@ -80,7 +81,8 @@ Example: contactus run --robot 172.16.0.2 --probe igtl://192.168.0.10:18944 --co
 --duration 60 --log hold.mcap";
 
 /// The task to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Task {
     /// Keep the start pose, contact-aware.
     Hold,
@@ -309,6 +311,7 @@ struct Target<'a> {
 /// The lock-free hand-offs of a run.
 struct Queues<'q> {
     cycle_tx: heapless::spsc::Producer<'q, CycleRecord>,
+    input_tx: heapless::spsc::Producer<'q, InputRecord>,
     m_tx: heapless::spsc::Producer<'q, Measurement>,
     m_rx: heapless::spsc::Consumer<'q, Measurement>,
 }
@@ -392,6 +395,8 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
 
     let mut cycle_q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
     let (cycle_tx, cycle_rx) = cycle_q.split();
+    let mut input_q: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+    let (input_tx, input_rx) = input_q.split();
     let mut mq: Box<MeasurementQueue> = Box::new(heapless::spsc::Queue::new());
     let (m_tx, m_rx) = mq.split();
     let (notes_tx, notes_rx) = channel::<Note>();
@@ -403,11 +408,11 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
 
     let result = std::thread::scope(|s| {
         let shared_ref = &shared;
-        let writer = s.spawn(move || run_writer(log, cycle_rx, &notes_rx, shared_ref));
+        let writer = s.spawn(move || run_writer(log, cycle_rx, input_rx, &notes_rx, shared_ref));
         // Ends the other threads also if the session unwinds, so the scope can join them and
         // the log is finished on that path too.
         let _end = EndOfRun { status: &status, shared: &shared };
-        let queues = Queues { cycle_tx, m_tx, m_rx };
+        let queues = Queues { cycle_tx, input_tx, m_tx, m_rx };
         let target = Target { robot, probe };
         let r = session(s, args, target, &cfg, replay, &wall, &status, queues, &notes_tx, &shared);
         let level = if r.is_ok() { "info" } else { "error" };
@@ -524,7 +529,7 @@ fn session<'s, 'e>(
     // Probe and status threads start now, before `Fr3::connect`: the stream is connected by the
     // time the motion starts, and they do not inherit the realtime priority franka-rs gives
     // the connecting thread (the log writer was started before too).
-    let Queues { mut cycle_tx, m_tx, mut m_rx } = queues;
+    let Queues { mut cycle_tx, mut input_tx, m_tx, mut m_rx } = queues;
     let processor = ctrl.frame_processor();
     let probe = target.probe.cloned();
     let (replay_hz, stamps, hello) = (args.replay_hz, cfg.stream.timestamps, cfg.stream.igtl_hello);
@@ -584,7 +589,8 @@ fn session<'s, 'e>(
             return Ok(Outcome::Check(health_check(arm.as_mut(), preflight, seconds)));
         }
         preflight.map_err(|e| RunError::Failed(format!("refusing to start: {e}")))?;
-        let plan = make_plan(args.task, &params, cfg, &start.input, sim_surface);
+        let origin = plan_origin(&params, cfg, &start.input, sim_surface);
+        let plan = plan_for(args.task, &params, &start.input, origin);
         let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
         check_plan(cfg, &start.input, &plan, horizon).map_err(RunError::Failed)?;
@@ -605,6 +611,17 @@ fn session<'s, 'e>(
         if STOP.load(Ordering::SeqCst) {
             return Err(RunError::Failed("interrupted before the motion started".into()));
         }
+        // What `contactus replay` needs besides the per-cycle records.
+        let replay = ReplaySetup {
+            params,
+            surface: ctrl.surface().points().to_vec(),
+            task: args.task,
+            start: start.input.to_array().to_vec(),
+            origin: origin.into(),
+            duration,
+            decimation: cfg.telemetry.decimation,
+        };
+        let _ = notes.send(Note::Metadata("contactus.replay".into(), replay.to_metadata()));
         let t0 = Instant::now();
         let mut lp = HostLoop {
             body: Box::new(LoopBody::new(ctrl, plan, duration, cfg.telemetry.decimation)),
@@ -612,8 +629,9 @@ fn session<'s, 'e>(
             wall,
             shared,
             stop_on_log_error: cfg.telemetry.on_write_error == crate::config::OnWriteError::Stop,
+            taken: 0,
         };
-        let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx));
+        let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx, &mut input_tx));
         let wall_s = t0.elapsed().as_secs_f64();
         Ok(Outcome::Motion(r, lp.body.fault(), wall_s))
     })();
@@ -657,6 +675,54 @@ fn session<'s, 'e>(
             let cycles = status.cycles.load(Ordering::Relaxed);
             Err(RunError::Failed(format!("{e} (after {cycles} cycles, {wall_s:.2} s; {counts})")))
         }
+    }
+}
+
+/// What `contactus replay` needs besides the per-cycle input records: the controller's
+/// parameters and surface, and the plan (task, start state, surface-frame origin), as the
+/// `contactus.replay` metadata record (JSON values; f64 round-trip exactly).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReplaySetup {
+    /// Core parameters.
+    pub params: contactus_core::Params,
+    /// Surface points given to the controller, O, m.
+    pub surface: Vec<[f64; 3]>,
+    /// The task.
+    pub task: Task,
+    /// `RobotInput::to_array` of the start state the plan was made from.
+    pub start: Vec<f64>,
+    /// Origin of the plan's surface frame, O, m.
+    pub origin: [f64; 3],
+    /// The motion's duration, s (`None`: until stopped).
+    pub duration: Option<f64>,
+    /// Telemetry decimation.
+    pub decimation: u32,
+}
+
+impl ReplaySetup {
+    /// As metadata entries (one JSON value per key).
+    #[must_use]
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        let mut md = BTreeMap::new();
+        if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(self) {
+            for (k, v) in m {
+                md.insert(k, v.to_string());
+            }
+        }
+        md
+    }
+
+    /// From [`ReplaySetup::to_metadata`]'s entries.
+    ///
+    /// # Errors
+    /// A missing key or a value that does not parse, named.
+    pub fn from_metadata(md: &BTreeMap<String, String>) -> Result<Self, String> {
+        let mut m = serde_json::Map::new();
+        for (k, v) in md {
+            let value = serde_json::from_str(v).map_err(|e| format!("replay metadata `{k}`: {e}"))?;
+            m.insert(k.clone(), value);
+        }
+        serde_json::from_value(serde_json::Value::Object(m)).map_err(|e| format!("replay metadata: {e}"))
     }
 }
 
@@ -803,13 +869,23 @@ fn summary_line(sum: &RunSummary, wall_s: f64, counts: &str) -> String {
 /// phantom surface under the start's lowest point (`--robot sim`), or the surface 5 mm (the
 /// protocols' hover height) below the probe's arc point at `theta_C = 0` on a robot; aligned
 /// with the start pose.
-fn make_plan(
-    task: Task,
+fn plan_origin(
     p: &contactus_core::Params,
     cfg: &RunConfig,
     start: &RobotInput,
     sim_surface: Option<Vec3>,
-) -> Plan {
+) -> Vec3 {
+    let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
+    cfg.task
+        .surface_origin
+        .map(Vec3::from)
+        .or(sim_surface)
+        .unwrap_or_else(|| o_p_c - Vec3::z() * plan::HOVER_HEIGHT)
+}
+
+/// The plan of `task` from the start state, its surface frame at `origin` (O, m) aligned with
+/// the start orientation.
+pub(crate) fn plan_for(task: Task, p: &contactus_core::Params, start: &RobotInput, origin: Vec3) -> Plan {
     let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
     let protocol = match task {
         Task::Hold => return Plan::Hold(Reference::hold(o_p_c, start.o_r_e)),
@@ -818,12 +894,6 @@ fn make_plan(
         Task::Static => Protocol::rolling("static", plan::ROLL_DURATION),
         Task::Scan => Protocol::scan("scan-y", Vec3::y(), plan::SWEEP_LENGTH / plan::SWEEP_SPEED),
     };
-    let origin = cfg
-        .task
-        .surface_origin
-        .map(Vec3::from)
-        .or(sim_surface)
-        .unwrap_or_else(|| o_p_c - Vec3::z() * plan::HOVER_HEIGHT);
     Plan::Protocol { protocol, frame: SurfaceFrame::aligned(origin, start.o_r_e) }
 }
 
@@ -849,6 +919,8 @@ struct HostLoop<'a> {
     shared: &'a WriterShared,
     /// `telemetry.on_write_error = "stop"`: a failed log write stops the motion like Ctrl-C.
     stop_on_log_error: bool,
+    /// Measurements the controller has taken from its queue so far (accepted + dropped).
+    taken: u32,
 }
 
 impl HostLoop<'_> {
@@ -858,6 +930,7 @@ impl HostLoop<'_> {
         a: &ArmState,
         m_rx: &mut heapless::spsc::Consumer<'_, Measurement>,
         cycle_tx: &mut heapless::spsc::Producer<'_, CycleRecord>,
+        input_tx: &mut heapless::spsc::Producer<'_, InputRecord>,
     ) -> Command {
         let now = Instant::now();
         let status = self.status;
@@ -865,6 +938,26 @@ impl HostLoop<'_> {
         let stop = STOP.load(Ordering::Relaxed)
             || (self.stop_on_log_error && self.shared.failed.load(Ordering::Relaxed));
         let c = self.body.cycle(a, m_rx, stop);
+        let taken = c.output.diag.measurements.wrapping_add(self.body.controller().dropped_measurements());
+        let drained = u8::try_from(taken.wrapping_sub(self.taken)).unwrap_or(u8::MAX);
+        self.taken = taken;
+        let (finish, tau) = match c.command {
+            Command::Finish => (true, c.tau),
+            Command::Torques(t) => (false, t),
+        };
+        let input = InputRecord {
+            wall_ns: self.wall.at_ns(now),
+            cycle: c.cycle,
+            input: a.input.to_array(),
+            success_rate: a.success_rate,
+            stop,
+            drained,
+            finish,
+            tau,
+        };
+        if input_tx.enqueue(input).is_err() {
+            self.shared.inputs_dropped.fetch_add(1, Ordering::Relaxed);
+        }
         if let Some(rec) = c.record
             && CycleRecord::encode(self.wall.at_ns(now), &rec).is_none_or(|r| cycle_tx.enqueue(r).is_err())
         {
@@ -1137,7 +1230,7 @@ fn probe_loop(
                 if !queued && !offset.is_nan() {
                     status.handoff_full.fetch_add(1, Ordering::Relaxed);
                 }
-                let _ = notes.send(Note::Measurement(wall.at_ns(at), m));
+                let _ = notes.send(Note::Measurement(wall.at_ns(at), m, queued && !offset.is_nan()));
             }
             Err(e) => {
                 status.rejected.fetch_add(1, Ordering::Relaxed);

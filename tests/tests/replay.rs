@@ -1,0 +1,90 @@
+//! `contactus replay`: sessions of `contactus run --robot sim` re-run through the core's loop
+//! body from their logs, every torque compared bit for bit; a doctored record, a what-if
+//! configuration and a cut-short log are each named.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
+
+fn record(dir: &Path, args: &[&str]) -> u64 {
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim:9", "--speed", "max", "--log", "run.mcap"])
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    text.split("cycles ")
+        .nth(1)
+        .and_then(|r| r.split([',', ' ']).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no cycle count in {text}"))
+}
+
+fn replay(dir: &Path, extra: &[&str]) -> Output {
+    Command::new(BIN).arg("replay").arg("run.mcap").args(extra).current_dir(dir).output().unwrap()
+}
+
+#[test]
+fn recorded_sessions_replay_bit_for_bit_including_a_fault_and_its_ramp() {
+    for args in [
+        &["--task", "localize", "--duration", "6"][..],
+        &["--task", "scan", "--duration", "5"][..],
+        &["--task", "approach", "--sim-fault", "wrench_spike@3:100"][..],
+        &["--task", "localize", "--duration", "6", "--sim-fault", "probe_reorder@4:1"][..],
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let cycles = record(dir.path(), args);
+        let o = replay(dir.path(), &[]);
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {out}{}", String::from_utf8_lossy(&o.stderr));
+        assert!(out.contains(&format!("replay: {cycles} cycles reproduced bit for bit")), "{args:?}: {out}");
+    }
+}
+
+#[test]
+fn a_doctored_torque_is_found_at_its_cycle_and_a_what_if_reports_the_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    record(dir.path(), &["--task", "localize", "--duration", "5"]);
+    // One ULP on one joint of one recorded command.
+    let mut log = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let rec = &mut log.inputs[2500];
+    rec.tau[3] = f64::from_bits(rec.tau[3].to_bits() + 1);
+    let report = contactus::cmd::replay::replay(&log, None).unwrap();
+    let first = report.first.expect("the doctored cycle diverges");
+    assert_eq!(first.cycle, 2501);
+    assert_eq!(first.fields.len(), 1, "{:?}", first.fields);
+    assert!(first.fields[0].starts_with("tau_3 "), "{:?}", first.fields);
+    // What-if: the same session with a stiffer law parts at once and stays finite; the
+    // paper's own file reproduces it.
+    std::fs::write(dir.path().join("stiff.toml"), "[law]\nstiffness = [1200, 1200, 1200, 100, 100, 100]\n")
+        .unwrap();
+    let o = replay(dir.path(), &["--config", "stiff.toml"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("the torques part at cycle 1 ") && out.contains("largest difference"), "{out}");
+    std::fs::write(dir.path().join("same.toml"), "").unwrap();
+    let o = replay(dir.path(), &["--config", "same.toml"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("the torques are the recorded ones bit for bit"));
+}
+
+#[test]
+fn a_cut_short_log_replays_what_it_holds_and_a_foreign_file_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    record(dir.path(), &["--task", "localize", "--duration", "5"]);
+    let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
+    std::fs::write(dir.path().join("run.mcap"), &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let o = replay(dir.path(), &[]);
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(1), "{out}{err}");
+    assert!(err.contains("reading stopped early"), "{err}");
+    let n: u64 =
+        out.split("replay: ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).unwrap();
+    assert!(n > 1000 && out.contains("reproduced bit for bit"), "{out}");
+    std::fs::write(dir.path().join("run.mcap"), b"not a log").unwrap();
+    let o = replay(dir.path(), &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a readable MCAP file"));
+}
