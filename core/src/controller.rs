@@ -160,6 +160,8 @@ pub struct Diagnostics {
     /// Rotation of E since the tare offset was taken (the first cycle, for the initial
     /// offset), rad; above `tare.max_turn` the tare is invalid and feed-forward is withheld.
     pub tare_turned: f64,
+    /// The tare offset is trusted (`wrench` module docs: `tare.max_turn` with hysteresis).
+    pub tare_valid: bool,
     /// Latched fault.
     pub fault: Option<Fault>,
     /// Measurements accepted since start.
@@ -407,6 +409,7 @@ impl<const S: usize> Controller<S> {
                 tare_offset: wrench.offset,
                 tare_phase: self.wrench.tare_phase(),
                 tare_turned: wrench.turned,
+                tare_valid: wrench.valid,
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,
@@ -432,6 +435,7 @@ impl<const S: usize> Controller<S> {
                 tare_offset: self.wrench.tare_offset(),
                 tare_phase: self.wrench.tare_phase(),
                 tare_turned: self.wrench.tare_turned(),
+                tare_valid: self.wrench.tare_valid(),
                 fault: self.safety.fault(),
                 measurements: self.measurements,
                 indentation: self.indentation,

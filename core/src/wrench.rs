@@ -10,12 +10,13 @@
 //! |force of f_filt| > force_max      -> Fault::ForceLimit
 //! |force of f_raw|  > raw_force_max  -> Fault::RawForceLimit
 //! |moment of f_raw| > moment_max     -> Fault::MomentLimit
-//! f_ff    = f_filt with force and moment scaled down to feedforward_{force,moment}_max
-//!           (zero without feed-forward, and while the tare is invalid): the F_ext fed
-//!           forward in (C6)–(C7)
+//! f_ff    = s * f_filt with force and moment scaled down to feedforward_{force,moment}_max
+//!           (zero without feed-forward): the F_ext fed forward in (C6)–(C7)
 //! turned  = angle(R_tare^T R_E)                  (R_tare: E's orientation when the offset
 //!                                                 was taken, or at the first cycle)
-//! valid   = turned <= tare.max_turn
+//! valid   = false once turned > tare.max_turn; true again once turned < 0.9 tare.max_turn
+//!           or a new offset is taken (hysteresis: no chatter at the threshold)
+//! s      -> 1 while valid, 0 while not, at 1 / FEEDFORWARD_FADE per second (no force step)
 //! ```
 //! All wrenches are `[f; m]` in O, N and N m, referred to the E origin, in the FCI
 //! `O_F_ext_hat_K` convention (K = E).
@@ -25,6 +26,12 @@ use crate::estimator::ThetaEstimate;
 use crate::safety::Fault;
 use crate::tare::{Tare, TarePhase};
 use crate::types::{Mat3, Vec3, Vec6};
+
+/// Time over which the feed-forward fades out when the tare becomes invalid (and back in), s.
+pub const FEEDFORWARD_FADE: f64 = 0.2;
+
+/// Fraction of `tare.max_turn` below which an invalid tare is valid again.
+pub const TARE_TURN_HYSTERESIS: f64 = 0.9;
 
 /// What the wrench stage hands the law this cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,7 +45,7 @@ pub struct WrenchOut {
     pub o_f_ff: Vec6,
     /// Rotation of E since the offset was taken, rad.
     pub turned: f64,
-    /// The offset is trusted (`turned <= tare.max_turn`).
+    /// The offset is trusted (see the module docs for the hysteresis).
     pub valid: bool,
 }
 
@@ -54,6 +61,9 @@ pub struct WrenchStage {
     /// offset), and the tare count it belongs to.
     posture: Option<(Mat3, u32)>,
     turned: f64,
+    valid: bool,
+    /// Feed-forward scale `s` in 0..=1.
+    ff_scale: f64,
 }
 
 impl WrenchStage {
@@ -66,6 +76,8 @@ impl WrenchStage {
             reseed: false,
             posture: None,
             turned: 0.0,
+            valid: true,
+            ff_scale: 1.0,
         }
     }
 
@@ -99,11 +111,20 @@ impl WrenchStage {
             _ => {
                 let fresh = (*o_r_e, tares);
                 self.posture = Some(fresh);
+                self.valid = true;
                 fresh
             }
         };
         self.turned = crate::geometry::so3_log(&(r0.transpose() * o_r_e)).norm();
-        let valid = self.turned <= p.tare.max_turn;
+        self.valid = if self.valid {
+            self.turned <= p.tare.max_turn
+        } else {
+            self.turned < TARE_TURN_HYSTERESIS * p.tare.max_turn
+        };
+        let step = if dt.is_finite() && dt > 0.0 { dt / FEEDFORWARD_FADE } else { 0.0 };
+        self.ff_scale =
+            if self.valid { (self.ff_scale + step).min(1.0) } else { (self.ff_scale - step).max(0.0) };
+        let valid = self.valid;
         let tared = o_f_ext - offset;
         let alpha = {
             let tc = 1.0 / (2.0 * core::f64::consts::PI * p.law.wrench_cutoff_hz);
@@ -124,8 +145,10 @@ impl WrenchStage {
         if o_f_ext.fixed_rows::<3>(3).norm() > p.safety.moment_max {
             return Err(Fault::MomentLimit);
         }
-        let o_f_ff = if p.law.wrench_feedforward && valid {
-            bound_wrench(&self.filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max)
+        let o_f_ff = if p.law.wrench_feedforward && self.ff_scale > 0.0 {
+            let ff = bound_wrench(&self.filtered, p.law.feedforward_force_max, p.law.feedforward_moment_max);
+            // Exactly the bounded wrench while valid (the paper's result is unchanged).
+            if self.ff_scale >= 1.0 { ff } else { ff * self.ff_scale }
         } else {
             Vec6::zeros()
         };
@@ -161,6 +184,12 @@ impl WrenchStage {
     #[must_use]
     pub fn tare_turned(&self) -> f64 {
         self.turned
+    }
+
+    /// The tare offset is trusted, as of the last cycle that ran the stage.
+    #[must_use]
+    pub fn tare_valid(&self) -> bool {
+        self.valid
     }
 }
 

@@ -333,11 +333,26 @@ fn a_tare_is_invalid_after_a_large_posture_change_until_the_next_onset() {
     let r = step(&mut w, &(bias + press), true, 30.0);
     assert!(r.valid && (r.turned - 30f64.to_radians()).abs() < 1e-12);
     assert!(r.o_f_ff.norm() > 0.0, "feed-forward while valid");
-    // 50 deg: invalid, no feed-forward; the tared wrench is still reported.
+    let full = r.o_f_ff;
+    // 50 deg: invalid; the feed-forward fades out over 0.2 s (no force step), the tared
+    // wrench is still reported.
     let r = step(&mut w, &(bias + press), true, -50.0);
     assert!(!r.valid && (r.turned - 50f64.to_radians()).abs() < 1e-12, "turned {}", r.turned);
+    // (within the feed-forward bounds, so the fed-forward wrench is the tared one, scaled)
+    assert!((r.o_f_ff - r.o_f_tared * (1.0 - dt / 0.2)).norm() < 1e-12, "one fade step: {}", r.o_f_ff);
+    for _ in 0..199 {
+        step(&mut w, &(bias + press), true, -50.0);
+    }
+    let r = step(&mut w, &(bias + press), true, -50.0);
     assert_eq!(r.o_f_ff, Vec6::zeros());
     assert!(r.o_f_tared.norm() > 1.0);
+    // Hysteresis: back at 44 deg (under 45, over 0.9 x 45 = 40.5) it stays invalid; at 40 deg
+    // it is valid again and the feed-forward fades back in.
+    assert!(!step(&mut w, &(bias + press), true, 44.0).valid);
+    let r = step(&mut w, &(bias + press), true, 40.0);
+    assert!(r.valid && (r.o_f_ff - r.o_f_tared * (dt / 0.2)).norm() < 1e-12);
+    assert!(full.norm() > 1.0);
+    assert!(!step(&mut w, &(bias + press), true, -50.0).valid);
     // Lift off at -50 deg, settle, collect, touch down: a new offset, valid at -50 deg.
     for _ in 0..2000 {
         step(&mut w, &bias, false, -50.0);

@@ -169,7 +169,8 @@ impl Fr3 {
         let model = robot.load_model().map_err(|e| arm_error(e, "load_model"))?;
         let mut state = robot.read_once().map_err(|e| arm_error(e, "read_once"))?;
         // A setter shows in the state stream after a few states (franka-sim: the next
-        // broadcast); read for at most 100 states until the load is there.
+        // broadcast); read for at most 100 states until the load's mass is there (all of it is
+        // compared below).
         if let Some(l) = &cfg.load {
             for _ in 0..100 {
                 if (state.m_load - l.mass).abs() <= 1e-3 {
@@ -188,13 +189,20 @@ impl Fr3 {
         if max_abs_diff(&state.EE_T_K, &IDENTITY_16) > 1e-4 {
             return Err(ArmError::Model(format!("the robot reports EE_T_K {:?}, not K = E", state.EE_T_K)));
         }
-        if let Some(l) = &cfg.load
-            && (state.m_load - l.mass).abs() > 1e-3
-        {
-            return Err(ArmError::Model(format!(
-                "the robot reports a load of {:.3} kg, not the configured {:.3} kg",
-                state.m_load, l.mass
-            )));
+        if let Some(l) = &cfg.load {
+            // The FCI carries the load as f32: compare to its precision.
+            let off = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            let (dm, dc, di) = (
+                (state.m_load - l.mass).abs(),
+                off(&state.F_x_Cload, &l.com),
+                off(&state.I_load, &l.inertia),
+            );
+            if dm > 1e-3 || dc > 1e-5 || di > 1e-6 {
+                return Err(ArmError::Model(format!(
+                    "the robot reports a load of {:.3} kg at {:?} m with inertia {:?} kg m^2, not the configured {:.3} kg at {:?} m with {:?}",
+                    state.m_load, state.F_x_Cload, state.I_load, l.mass, l.com, l.inertia
+                )));
+            }
         }
         let total = contactus_core::preflight::Load {
             mass: state.m_total,

@@ -417,6 +417,13 @@ impl LogWriter {
         Ok(())
     }
 
+    /// Gives the file up as it is, without the summary and footer (after a failed write).
+    pub fn abandon(self) {
+        // A deliberate leak of the writer's state (its chunk buffer, the open file), once per
+        // run at most: the process ends soon after, and the OS closes the file.
+        std::mem::forget(self);
+    }
+
     /// Writes the summary and footer and closes the file.
     ///
     /// # Errors
@@ -480,22 +487,22 @@ pub fn run_writer(
     let mut last_flush = Instant::now();
     loop {
         let done = shared.done.load(Ordering::Acquire);
-        let ok = !shared.failed.load(Ordering::Relaxed);
+        let ok = |s: &WriterShared| !s.failed.load(Ordering::Relaxed);
         let mut n = 0u64;
         while let Some(r) = cycles.dequeue() {
-            if ok {
+            if ok(shared) {
                 keep(log.cycle(&r));
                 n += 1;
             }
         }
         shared.written.fetch_add(n, Ordering::Relaxed);
         while let Some(r) = inputs.dequeue() {
-            if ok {
+            if ok(shared) {
                 keep(log.input(&r));
             }
         }
         while let Ok(note) = notes.try_recv() {
-            if ok {
+            if ok(shared) {
                 keep(match &note {
                     Note::Measurement(w, m, queued) => log.measurement(*w, m, *queued),
                     Note::Event(e) => log.event(e),
@@ -506,13 +513,17 @@ pub fn run_writer(
         if done {
             break;
         }
-        if ok && last_flush.elapsed() >= Duration::from_secs(1) {
+        if ok(shared) && last_flush.elapsed() >= Duration::from_secs(1) {
             keep(log.flush());
             last_flush = Instant::now();
         }
         std::thread::sleep(Duration::from_millis(5));
     }
     if shared.failed.load(Ordering::Relaxed) {
+        // `mcap::Writer`'s drop would try to write the summary and footer after the failed
+        // write, behind a partial record; the file must end where the failure left it. The
+        // writer (its buffers and the file handle) is released without that.
+        log.abandon();
         return first_err.map_or(Ok(()), Err);
     }
     let dropped = shared.dropped.load(Ordering::Relaxed);

@@ -55,9 +55,9 @@ pub enum SimFault {
     /// Probe side: for this many seconds frames are delivered in swapped pairs (the newer one
     /// first).
     ProbeReorder(f64),
-    /// Probe side: from then on frames have half the scan lines (every second line), as if the
-    /// scanner's line density were changed mid-run.
-    ProbeResize,
+    /// Probe side: for this many seconds frames have half the scan lines (every second line),
+    /// as if the scanner's line density were changed mid-run and back.
+    ProbeResize(f64),
     /// Probe side: the next frame is delivered this many seconds late (with its acquisition
     /// time); the frames after it flow as before.
     ProbeLate(f64),
@@ -73,7 +73,7 @@ impl SimFault {
                 | Self::ProbeBurst(_)
                 | Self::ProbeDuplicate(_)
                 | Self::ProbeReorder(_)
-                | Self::ProbeResize
+                | Self::ProbeResize(_)
                 | Self::ProbeLate(_)
         )
     }
@@ -95,7 +95,7 @@ impl std::str::FromStr for ScriptedFault {
     /// `jacobian_zero@3`, `jacobian_nan@3`, `wrench_spike@3:100`, `bias_drift@3:2`,
     /// `clock_jump@3:0.5`, `clock_stall@3:0.2`, `success_rate@3:0.5`; probe side (values in
     /// seconds): `probe_stall@3:1.5`, `probe_burst@3:1`, `probe_duplicate@3:1`,
-    /// `probe_reorder@3:1`, `probe_resize@3`, `probe_late@3:5`.
+    /// `probe_reorder@3:1`, `probe_resize@3:2`, `probe_late@3:5`.
     fn from_str(s: &str) -> Result<Self, String> {
         let (kind, rest) = s.split_once('@').ok_or_else(|| format!("`{s}`: expected KIND@T[:VALUE]"))?;
         let (t, value) = match rest.split_once(':') {
@@ -122,7 +122,7 @@ impl std::str::FromStr for ScriptedFault {
             "probe_burst" => SimFault::ProbeBurst(num(need(kind)?, "value")?),
             "probe_duplicate" => SimFault::ProbeDuplicate(num(need(kind)?, "value")?),
             "probe_reorder" => SimFault::ProbeReorder(num(need(kind)?, "value")?),
-            "probe_resize" => SimFault::ProbeResize,
+            "probe_resize" => SimFault::ProbeResize(num(need(kind)?, "value")?),
             "probe_late" => SimFault::ProbeLate(num(need(kind)?, "value")?),
             other => return Err(format!("`{s}`: unknown fault `{other}`")),
         };
@@ -193,7 +193,7 @@ impl ProbeFaults {
         let mut reorder = false;
         for (i, f) in faults.iter().enumerate() {
             match f.fault {
-                SimFault::ProbeResize if rel >= f.at => frame.pixels = every_second_line(&frame.pixels),
+                SimFault::ProbeResize(d) if within(f, d) => frame.pixels = every_second_line(&frame.pixels),
                 SimFault::ProbeStall(d) if within(f, d) => return,
                 SimFault::ProbeLate(d) if rel >= f.at && !self.late_used[i] => {
                     self.late_used[i] = true;

@@ -162,13 +162,21 @@ fn probe_side_faults_are_ridden_out_and_named_in_the_log() {
         // No frame for 1.5 s: stale, then fresh again.
         ("probe_stall@4:1.5", &["probe stream stale", "probe stream fresh again"][..]),
         // 1 s of frames held, then delivered at once: stale while held, all taken in order.
-        ("probe_burst@4:1", &["probe stream stale", "probe stream fresh again"][..]),
+        ("probe_burst@4:1", &["probe stream stale", "probe stream fresh again", "its queue was full"][..]),
         // Every frame twice for 1 s: the copies are dropped.
         ("probe_duplicate@4:1", &["dropped by the loop as out of order, duplicate"][..]),
         // Swapped pairs for 1 s: the older of each pair is dropped.
         ("probe_reorder@4:1", &["dropped by the loop as out of order, duplicate"][..]),
-        // Half the scan lines from 4 s on: refused, named once; the stream goes stale.
-        ("probe_resize@4", &["frame size changed from 512x128 to 512x64", "probe stream stale"][..]),
+        // Half the scan lines for 2 s: refused, named once; stale; then taken again.
+        (
+            "probe_resize@4:2",
+            &[
+                "frame size changed from 512x128 to 512x64",
+                "probe stream stale",
+                "frame size back at 512x128: frames accepted again",
+                "probe stream fresh again",
+            ][..],
+        ),
         // One frame 5 s late: dropped as out of order when it arrives.
         ("probe_late@4:5", &["1 measurement(s) dropped by the loop"][..]),
     ] {
@@ -287,7 +295,7 @@ fn a_tare_turned_beyond_max_turn_is_reported_invalid_in_the_log() {
         .unwrap();
     let o = Command::new(BIN)
         .args(["run", "--robot", "sim:5", "--speed", "max", "--config", "turn.toml", "--task", "localize"])
-        .args(["--duration", "8", "--log", "run.mcap"])
+        .args(["--duration", "10", "--log", "run.mcap"])
         .current_dir(dir.path())
         .output()
         .unwrap();
@@ -305,5 +313,8 @@ fn a_tare_turned_beyond_max_turn_is_reported_invalid_in_the_log() {
         events.contains("tare invalid: E has turned") && events.contains("(tare.max_turn 6 deg)"),
         "{events}"
     );
+    // The roll (15 deg sin(2 pi t / 10 s) from 4 s) is back at 0 deg at 9 s: under 0.9 x 6 deg
+    // the tare is valid again.
+    assert!(events.contains("tare valid again"), "{events}");
     assert_torques_bounded_and_rate_limited("max_turn", &Csv::read(&dir.path().join("csv/cycle.csv")));
 }

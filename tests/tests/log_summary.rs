@@ -61,6 +61,7 @@ fn the_summary_agrees_with_the_exported_records() {
     assert_eq!(s["faults"], serde_json::json!([]));
     assert!(s["outcome"].as_str().unwrap().starts_with("run ended"), "{s}");
     assert!(s["measurements"].as_u64().unwrap() > 20, "{s}");
+    assert_eq!(s["losses"], serde_json::json!([]), "nothing was lost");
     // The table names the same numbers.
     let o = Command::new(BIN).args(["log", "summary", "run.mcap"]).current_dir(dir.path()).output().unwrap();
     let table = String::from_utf8_lossy(&o.stdout);
@@ -76,6 +77,15 @@ fn a_fault_is_in_the_summary_and_a_bad_or_short_log_is_named() {
     assert_eq!(code, Some(0));
     assert_eq!(s["faults"], serde_json::json!(["RawForceLimit"]), "{s}");
     assert!(s["outcome"].as_str().unwrap().starts_with("run failed"), "{s}");
+    // A run that drops measurements lists them as losses.
+    let lossy = tempfile::tempdir().unwrap();
+    run(lossy.path(), &["--sim-fault", "probe_duplicate@2:1"]);
+    let (_, s, _) = summary(lossy.path(), "run.mcap");
+    let losses = s["losses"].as_array().unwrap();
+    assert!(
+        !losses.is_empty() && losses.iter().all(|l| l.as_str().unwrap().contains("dropped by the loop")),
+        "{s}"
+    );
     // Cut short: the summary covers what is readable and exits 1 with a warning.
     let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
     std::fs::write(dir.path().join("short.mcap"), &bytes[..bytes.len() / 2]).unwrap();

@@ -233,8 +233,13 @@ pub fn summarize(log: &crate::telemetry::LogContents) -> Summary {
         if msg.starts_with("run ended") || msg.starts_with("run failed") {
             s.outcome = Some(msg.to_string());
         }
-        if ["dropped", "not handed to the loop", "refused", "records dropped"].iter().any(|k| msg.contains(k))
-        {
+        let loss = [
+            "measurement(s) dropped by the loop",
+            "not handed to the loop",
+            "frames of the new size are refused",
+            "records dropped (writer behind)",
+        ];
+        if loss.iter().any(|k| msg.contains(k)) {
             s.losses.push(msg.to_string());
         }
     }

@@ -130,7 +130,7 @@ pub struct RunArgs {
     /// reflex, communication_violation, network_timeout, jacobian_zero, jacobian_nan,
     /// wrench_spike:N, bias_drift:N_PER_S, clock_jump:S, clock_stall:S, success_rate:X (e.g. `reflex@3`,
     /// `wrench_spike@2.5:100`); or a probe-stream fault (without `--probe`): probe_stall:S,
-    /// probe_burst:S, probe_duplicate:S, probe_reorder:S, probe_resize, probe_late:S. For
+    /// probe_burst:S, probe_duplicate:S, probe_reorder:S, probe_resize:S, probe_late:S. For
     /// rehearsing the reactions to faults; see docs/robot.md.
     #[arg(long = "sim-fault", value_name = "KIND@T[:VALUE]")]
     pub sim_faults: Vec<contactus_sim::torque_arm::ScriptedFault>,
@@ -272,6 +272,12 @@ struct Status {
     dropped: AtomicU64,
     /// Rotation of E since the tare offset was taken, rad, f64 bits.
     tare_turned: AtomicU64,
+    /// The tare offset is trusted (the core's hysteresis on `tare.max_turn`).
+    tare_valid: AtomicBool,
+    /// A core fault is latched.
+    faulted: AtomicBool,
+    /// Robot time of the last cycle, s, f64 bits.
+    robot_t: AtomicU64,
     /// Robot time minus monotonic seconds since `WallClock` pairing, f64 bits; NaN before the loop.
     clock_offset: AtomicU64,
     /// The loop's indentation into the surface model, m, f64 bits; NaN when unknown. The probe
@@ -404,6 +410,8 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     let status = Status::default();
     store_f64(&status.clock_offset, f64::NAN);
     store_f64(&status.indentation, f64::NAN);
+    status.stale.store(true, Ordering::Relaxed);
+    status.tare_valid.store(true, Ordering::Relaxed);
     let wall = WallClock::new();
 
     let result = std::thread::scope(|s| {
@@ -541,8 +549,13 @@ fn session<'s, 'e>(
         };
         probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes);
     });
-    let max_turn = params.tare.max_turn;
-    let status_thread = s.spawn(move || status_loop(status, wall, notes, max_turn));
+    let watch = StreamWatch {
+        max_turn: params.tare.max_turn,
+        ff: params.law.wrench_feedforward,
+        baseline: params.law.mode == Mode::Baseline,
+        ..StreamWatch::default()
+    };
+    let status_thread = s.spawn(move || status_loop(status, wall, notes, watch));
 
     let outcome = (|| {
         if let RobotSpec::Fr3(address) = target.robot {
@@ -964,15 +977,20 @@ impl HostLoop<'_> {
             self.shared.dropped.fetch_add(1, Ordering::Relaxed);
         }
         let d = &c.output.diag;
-        status.cycles.store(c.cycle, Ordering::Relaxed);
+        // The loop's state first, the cycle count last: a reader that sees a cycle count sees
+        // that cycle's state.
+        status.stale.store(d.estimate.stale, Ordering::Relaxed);
+        status.faulted.store(d.fault.is_some(), Ordering::Relaxed);
+        status.tare_valid.store(d.tare_valid, Ordering::Relaxed);
+        store_f64(&status.robot_t, a.input.t);
         store_f64(&status.theta, d.theta);
         store_f64(&status.force, d.o_f_tared.fixed_rows::<3>(0).norm());
         store_f64(&status.success, a.success_rate);
         status.contact.store(d.estimate.contact, Ordering::Relaxed);
-        status.stale.store(d.estimate.stale, Ordering::Relaxed);
         status.dropped.store(u64::from(self.body.controller().dropped_measurements()), Ordering::Relaxed);
         store_f64(&status.tare_turned, d.tare_turned);
         store_f64(&status.indentation, d.indentation.unwrap_or(f64::NAN));
+        status.cycles.store(c.cycle, Ordering::Release);
         c.command
     }
 }
@@ -983,17 +1001,16 @@ const SUCCESS_WARN: f64 = 0.9;
 /// The success rate at which a warning is cleared.
 const SUCCESS_OK: f64 = 0.95;
 
-fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>, max_turn: f64) {
+fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>, mut stream: StreamWatch) {
     let tty = std::io::stderr().is_terminal();
     let mut warned = false;
     let period = Duration::from_millis(if tty { 250 } else { 1000 });
     let mut last = (Instant::now(), 0u64);
     let mut next = Instant::now() + period;
-    let mut stream = StreamWatch { max_turn, ..StreamWatch::default() };
     while !status.over.load(Ordering::Relaxed) {
         // Short sleeps, so the end of the run is never waiting for this thread.
         std::thread::sleep(Duration::from_millis(20));
-        for (level, message) in stream.watch(status) {
+        for (level, message) in stream.watch(status, false) {
             let _ = notes.send(Note::Event(Event { wall_ns: wall.now_ns(), level, message }));
         }
         let success = load_f64(&status.success);
@@ -1043,36 +1060,74 @@ fn status_loop(status: &Status, wall: &WallClock, notes: &Sender<Note>, max_turn
             eprintln!("{line}");
         }
     }
+    for (level, message) in stream.watch(status, true) {
+        let _ = notes.send(Note::Event(Event { wall_ns: wall.now_ns(), level, message }));
+    }
     if tty {
         eprintln!();
     }
 }
 
 /// What the status thread says about the probe stream as the loop sees it (the stale and
-/// fresh transitions, the measurements and hand-offs lost since the last report) and about the
-/// tare's validity (`tare.max_turn`).
+/// fresh transitions, the measurements and hand-offs lost) and about the tare's validity.
+/// Each kind is logged at most once per [`WATCH_EVERY`] of robot time (a sender that
+/// duplicates every frame, or a frame interval at the stale limit, gives one event per second
+/// with counts, not one per frame); a change held past that is reported then, and what is
+/// pending at the end of the run is reported at the end.
 #[derive(Debug, Default)]
 struct StreamWatch {
-    max_turn: f64,
-    tare_invalid: bool,
     /// The loop has seen a fresh stream since the start.
     seen: bool,
+    /// Stale state last reported.
     stale: bool,
     dropped: u64,
     full: u64,
+    tare_invalid: bool,
+    /// Robot time each kind was last reported at, s: stale, losses, tare.
+    last: [Option<f64>; 3],
+    /// `tare.max_turn`, rad.
+    max_turn: f64,
+    /// Feed-forward on; the baseline mode (fixed offset).
+    ff: bool,
+    baseline: bool,
 }
 
+/// Shortest interval between two events of one kind from the status thread, robot s.
+const WATCH_EVERY_S: f64 = 1.0;
+
+/// Shortest interval between two frame-size refusal events, wall time.
+const WATCH_EVERY: Duration = Duration::from_secs(1);
+
 impl StreamWatch {
-    fn watch(&mut self, status: &Status) -> Vec<(&'static str, String)> {
+    /// `final_`: the end of the run, report whatever differs.
+    fn due(&mut self, kind: usize, now: f64, final_: bool) -> bool {
+        let Some(slot) = self.last.get_mut(kind) else { return false };
+        if !final_
+            && slot.is_some_and(|t| {
+                matches!((now - t).partial_cmp(&WATCH_EVERY_S), Some(std::cmp::Ordering::Less) | None)
+            })
+        {
+            return false;
+        }
+        *slot = Some(now);
+        true
+    }
+
+    fn watch(&mut self, status: &Status, final_: bool) -> Vec<(&'static str, String)> {
         let mut out = Vec::new();
-        if status.cycles.load(Ordering::Relaxed) == 0 {
+        // Before the first cycle there is no loop state; in a latched fault the estimator
+        // reports "stale" without the stream being so.
+        if status.cycles.load(Ordering::Acquire) == 0 || status.faulted.load(Ordering::Relaxed) {
             return out;
         }
+        let now = load_f64(&status.robot_t);
         let stale = status.stale.load(Ordering::Relaxed);
         if !stale && !self.seen {
             self.seen = true;
+            self.stale = false;
             out.push(("info", "probe stream fresh: the loop has its first measurement".to_string()));
-        } else if self.seen && stale != self.stale {
+        } else if self.seen && stale != self.stale && self.due(0, now, final_) {
+            self.stale = stale;
             out.push(if stale {
                 (
                     "warn",
@@ -1082,46 +1137,57 @@ impl StreamWatch {
                 ("info", "probe stream fresh again".to_string())
             });
         }
-        self.stale = stale;
         let dropped = status.dropped.load(Ordering::Relaxed);
-        if dropped > self.dropped {
-            out.push((
-                "warn",
-                format!(
-                    "probe stream: {} measurement(s) dropped by the loop as out of order, duplicate or non-finite ({dropped} in all)",
-                    dropped - self.dropped
-                ),
-            ));
-            self.dropped = dropped;
-        }
         let full = status.handoff_full.load(Ordering::Relaxed);
-        if full > self.full {
-            out.push((
-                "warn",
-                format!(
-                    "probe stream: {} measurement(s) not handed to the loop, its queue was full ({full} in all)",
-                    full - self.full
-                ),
-            ));
-            self.full = full;
-        }
-        let turned = load_f64(&status.tare_turned);
-        if (turned > self.max_turn) != self.tare_invalid {
-            self.tare_invalid = !self.tare_invalid;
-            out.push(if self.tare_invalid {
-                (
+        if (dropped > self.dropped || full > self.full) && self.due(1, now, final_) {
+            if dropped > self.dropped {
+                out.push((
                     "warn",
                     format!(
-                        "tare invalid: E has turned {:.0} deg since the offset was taken (tare.max_turn {:.0} deg); wrench feed-forward withheld until the next tare (lift off, then touch down again)",
-                        turned.to_degrees(),
-                        self.max_turn.to_degrees()
+                        "probe stream: {} measurement(s) dropped by the loop as out of order, duplicate or non-finite ({dropped} in all)",
+                        dropped - self.dropped
                     ),
-                )
+                ));
+            }
+            if full > self.full {
+                out.push((
+                    "warn",
+                    format!(
+                        "probe stream: {} measurement(s) not handed to the loop, its queue was full ({full} in all)",
+                        full - self.full
+                    ),
+                ));
+            }
+            self.dropped = dropped;
+            self.full = full;
+        }
+        let invalid = !status.tare_valid.load(Ordering::Relaxed);
+        if invalid != self.tare_invalid && self.due(2, now, final_) {
+            self.tare_invalid = invalid;
+            let turned = load_f64(&status.tare_turned).to_degrees();
+            let reaction = match (self.ff, self.baseline) {
+                (true, false) => {
+                    "wrench feed-forward faded out until the next tare (lift off, then touch down again)"
+                }
+                (true, true) => {
+                    "wrench feed-forward faded out (the baseline keeps its fixed offset: re-zero the sensor at rest)"
+                }
+                (false, false) => {
+                    "the next tare is at the next contact onset (lift off, then touch down again)"
+                }
+                (false, true) => "the baseline keeps its fixed offset: re-zero the sensor at rest",
+            };
+            out.push(if invalid {
+                ("warn", format!("tare invalid: E has turned {turned:.0} deg since the offset was taken (tare.max_turn {:.0} deg); {reaction}", self.max_turn_deg()))
             } else {
-                ("info", format!("tare valid again ({:.0} deg from its posture)", turned.to_degrees()))
+                ("info", format!("tare valid again ({turned:.0} deg from its posture)"))
             });
         }
         out
+    }
+
+    fn max_turn_deg(&self) -> f64 {
+        self.max_turn.to_degrees()
     }
 }
 
@@ -1183,6 +1249,8 @@ fn probe_loop(
     // with one event per change (a depth or line-density change on the scanner mid-run).
     let mut shape: Option<(usize, usize)> = None;
     let mut refused_shape: Option<(usize, usize)> = None;
+    // At most one refusal event per second (frames alternating between sizes).
+    let mut refusal_logged: Option<Instant> = None;
     let mut hand_off = |processor: &mut FrameProcessor,
                         frame: FrameData<'_>,
                         at: Instant,
@@ -1191,8 +1259,11 @@ fn probe_loop(
         let first = *shape.get_or_insert(this);
         if this != first {
             status.rejected.fetch_add(1, Ordering::Relaxed);
-            if refused_shape != Some(this) {
+            if refused_shape != Some(this)
+                && refusal_logged.is_none_or(|t| at.duration_since(t) >= WATCH_EVERY)
+            {
                 refused_shape = Some(this);
+                refusal_logged = Some(at);
                 let _ = notes.send(Note::Event(Event {
                         wall_ns: wall.at_ns(at),
                         level: "warn",
@@ -1332,13 +1403,25 @@ fn probe_loop(
                     return;
                 }
             };
-            // The stream's geometry, logged at the first frame and whenever it changes.
-            let mut geometry: Option<(usize, usize, [f64; 3])> = None;
+            // The stream's geometry, logged at the first frame and whenever it changes: size,
+            // header version and the spacing's source exactly, the spacing to 1e-4 relative
+            // (a tracked probe's matrix jitters in its last bits; NaN equals NaN here).
+            let mut geometry: Option<(usize, usize, u16, bool, [f64; 3])> = None;
+            let same_spacing = |a: &[f64; 3], b: &[f64; 3]| {
+                a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-4 * x.abs().max(y.abs()))
+            };
             while !status.over.load(Ordering::Relaxed) {
                 if let Some(rx) = client.recv_timeout(Duration::from_millis(50)) {
                     let (spacing, source) = rx.frame.spacing();
-                    let this = (rx.frame.rows, rx.frame.cols, spacing);
-                    if geometry != Some(this) {
+                    let from_md = matches!(source, contactus_igtl::image::SpacingSource::Metadata(_));
+                    let this = (rx.frame.rows, rx.frame.cols, rx.frame.header_version, from_md, spacing);
+                    let changed = geometry.is_none_or(|g| {
+                        (g.0, g.1, g.2, g.3) != (this.0, this.1, this.2, this.3)
+                            || !same_spacing(&g.4, &this.4)
+                    });
+                    if changed {
                         let from = match source {
                             contactus_igtl::image::SpacingSource::Metadata(k) => format!("metadata `{k}`"),
                             contactus_igtl::image::SpacingSource::ImageHeader => "the image header".into(),
@@ -1347,8 +1430,8 @@ fn probe_loop(
                             wall_ns: wall.at_ns(rx.arrival_instant),
                             level: "info",
                             message: format!(
-                                "probe stream frames: {}x{} (rows x columns), OpenIGTLink v{}, spacing {:?} mm (from {from})",
-                                this.0, this.1, rx.frame.header_version, spacing
+                                "probe stream frames: {}x{} (rows x columns), OpenIGTLink header v{}, spacing {:?} mm (from {from})",
+                                this.0, this.1, this.2, spacing
                             ),
                         }));
                         geometry = Some(this);
