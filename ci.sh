@@ -2,10 +2,12 @@
 # The project's one check script: what CI runs, and what a contributor runs locally.
 #   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, the one-torque-computation check,
 #                      rustdoc (-D warnings), tests (incl. doctests and the end-to-end runs), a fuzz
-#                      smoke run, the embedded build of the core, and a check with the pinned MSRV
+#                      smoke run, the embedded build of the core, the fixtures replayed on an
+#                      emulated Cortex-M4F and M7 (QEMU), and a check with the pinned MSRV
 #                      toolchain
 # Environment:
 #   CONTACTUS_SKIP_EMBEDDED=1   continue (loudly) when the thumbv7em target cannot be installed
+#   CONTACTUS_REQUIRE_QEMU=1    fail instead of SKIPping the emulated replay without qemu-system-arm
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -21,7 +23,8 @@ if ! rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; t
   if ! rustup target add "$EMBEDDED_TARGET"; then
     if [ "${CONTACTUS_SKIP_EMBEDDED:-0}" = 1 ]; then
       echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
-      echo "!!! WARNING: could not install $EMBEDDED_TARGET; the embedded build is SKIPPED  !!!"
+      echo "!!! WARNING: could not install $EMBEDDED_TARGET; the embedded build and the     !!!"
+      echo "!!! emulated Cortex-M replay are SKIPPED                                        !!!"
       echo "!!! (CONTACTUS_SKIP_EMBEDDED=1). This run does NOT show the core builds no_std. !!!"
       echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
     else
@@ -70,6 +73,11 @@ CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" FUZZ_SECONDS="${FUZZ_SECONDS:-10}" too
 if rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; then
   step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"
   cargo build -p contactus-core --target "$EMBEDDED_TARGET" --release
+
+  step "emulated Cortex-M replay: the fixtures bit for bit on QEMU mps2-an386 (M4F) and mps2-an500 (M7), instruction counts, stack, code size (tools/board_replay.sh)"
+  # About 2.5 minutes cold (two fat-LTO builds; measured with one job), seconds when built. Installs
+  # qemu-system-arm when missing; SKIPs loudly when it cannot (CONTACTUS_REQUIRE_QEMU=1: fail).
+  CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" tools/board_replay.sh
 fi
 
 MSRV=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' Cargo.toml)

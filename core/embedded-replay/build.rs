@@ -16,6 +16,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 type Res<T> = Result<T, String>;
+/// A CSV table: header name -> column, and the rows' fields.
+type Table = (HashMap<String, usize>, Vec<Vec<String>>);
 
 /// Frames in the fixture (`fixtures/sim-rolling/README.md`).
 const FRAMES: usize = 20;
@@ -23,7 +25,8 @@ const FRAMES: usize = 20;
 const STEPS: usize = 200;
 
 fn main() -> Res<()> {
-    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| format!("CARGO_MANIFEST_DIR: {e}"))?);
+    let manifest =
+        PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| format!("CARGO_MANIFEST_DIR: {e}"))?);
     let out = PathBuf::from(std::env::var("OUT_DIR").map_err(|e| format!("OUT_DIR: {e}"))?);
     let dir = manifest.join("../../fixtures/sim-rolling");
 
@@ -41,7 +44,8 @@ fn main() -> Res<()> {
 
     // Params: JSON -> core type -> postcard.
     let text = read_text(&dir.join("params.json"))?;
-    let params: contactus_core::Params = serde_json::from_str(&text).map_err(|e| format!("params.json: {e}"))?;
+    let params: contactus_core::Params =
+        serde_json::from_str(&text).map_err(|e| format!("params.json: {e}"))?;
     let bytes = postcard::to_allocvec(&params).map_err(|e| format!("params: postcard: {e}"))?;
     write(&out.join("params.postcard"), &bytes)?;
 
@@ -60,7 +64,9 @@ fn main() -> Res<()> {
             .map_err(|e| format!("{file}: {e}"))?;
         match shape {
             None => shape = Some((w, h)),
-            Some(s) if s != (w, h) => return Err(format!("{file}: {w}x{h}, the first frame is {}x{}", s.0, s.1)),
+            Some(s) if s != (w, h) => {
+                return Err(format!("{file}: {w}x{h}, the first frame is {}x{}", s.0, s.1));
+            }
             Some(_) => {}
         }
         pixels.extend_from_slice(&px);
@@ -179,14 +185,21 @@ fn write(path: &Path, bytes: &[u8]) -> Res<()> {
 }
 
 /// A CSV file (no quoting, as `contactus fixtures` writes it) as header -> column and rows.
-fn csv(path: &Path) -> Res<(HashMap<String, usize>, Vec<Vec<String>>)> {
+fn csv(path: &Path) -> Res<Table> {
     let text = read_text(path)?;
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header = lines.next().ok_or_else(|| format!("{}: no header", path.display()))?;
-    let idx: HashMap<String, usize> = header.split(',').enumerate().map(|(i, h)| (h.to_string(), i)).collect();
+    let idx: HashMap<String, usize> =
+        header.split(',').enumerate().map(|(i, h)| (h.to_string(), i)).collect();
     let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
     if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != idx.len()) {
-        return Err(format!("{}: row {} has {} fields, the header {}", path.display(), i + 1, r.len(), idx.len()));
+        return Err(format!(
+            "{}: row {} has {} fields, the header {}",
+            path.display(),
+            i + 1,
+            r.len(),
+            idx.len()
+        ));
     }
     Ok((idx, rows))
 }

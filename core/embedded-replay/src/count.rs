@@ -95,7 +95,10 @@ pub fn cpu() -> (&'static str, bool) {
     // registers of every ARMv7-M core with an FPU; reading them has no side effect.
     #[allow(unsafe_code)]
     let (cpuid, mvfr0) = unsafe {
-        (core::ptr::read_volatile(0xE000_ED00 as *const u32), core::ptr::read_volatile(0xE000_EF40 as *const u32))
+        (
+            core::ptr::read_volatile(0xE000_ED00 as *const u32),
+            core::ptr::read_volatile(0xE000_EF40 as *const u32),
+        )
     };
     let name = match (cpuid >> 4) & 0xfff {
         0xc24 => "Cortex-M4",

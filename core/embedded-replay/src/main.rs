@@ -26,7 +26,9 @@ use core::hint::black_box;
 
 use contactus_core::config::Localizer;
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
-use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Measurement, Params, Reference, RobotInput, StepOutput};
+use contactus_core::{
+    Controller, FrameProcessor, FrameView, Layout, Measurement, Params, Reference, RobotInput, StepOutput,
+};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 
@@ -130,14 +132,18 @@ impl<const N: usize> Counts<N> {
 fn run() -> Result<bool, &'static str> {
     let mut timer = count::Timer::take()?;
     let (cpu, fp64) = count::cpu();
+    // FPSCR: bit 24 flush-to-zero, bit 25 default NaN, bits 22-23 rounding mode (0: nearest).
+    let fpscr = cortex_m::register::fpscr::read().bits();
     hprintln!(
-        "board replay: contactus-core fixtures/sim-rolling on {} (FPU double precision: {})",
+        "board replay: contactus-core fixtures/sim-rolling on {} (FPU double precision: {}; FPSCR 0x{:08x})",
         cpu,
-        if fp64 { "yes" } else { "no" }
+        if fp64 { "yes" } else { "no" },
+        fpscr
     );
     timer.calibrate()?;
 
-    let params: Params = postcard::from_bytes(fixture::PARAMS).map_err(|_| "params.postcard does not decode as core Params")?;
+    let params: Params = postcard::from_bytes(fixture::PARAMS)
+        .map_err(|_| "params.postcard does not decode as core Params")?;
     let mut div = Divergences::default();
 
     // Frames -> measurements, a fresh processor per estimator, frames in order.
@@ -150,8 +156,11 @@ fn run() -> Result<bool, &'static str> {
         let mut counts = Counts::<{ FRAMES.len() }>::new();
         for (case, m_out) in FRAMES.iter().zip(parabola.iter_mut()) {
             let start = case.index as usize * frame_len;
-            let px = fixture::PIXELS.get(start..start + frame_len).ok_or("frames.u8 is shorter than the frame table")?;
-            let view = FrameView::new(px, FRAME_ROWS, FRAME_COLS, Layout::RowMajor).map_err(|_| "frame shape refused")?;
+            let px = fixture::PIXELS
+                .get(start..start + frame_len)
+                .ok_or("frames.u8 is shorter than the frame table")?;
+            let view = FrameView::new(px, FRAME_ROWS, FRAME_COLS, Layout::RowMajor)
+                .map_err(|_| "frame shape refused")?;
             let (m, insns, stack) = timer.measure(|| frame(&mut proc, &view, case.t_acq));
             counts.push(insns, stack);
             let m = m.map_err(|_| "FrameProcessor::process refused a fixture frame")?;
@@ -167,7 +176,8 @@ fn run() -> Result<bool, &'static str> {
     }
 
     // Robot inputs -> torques: a fresh controller with the fixture's surface.
-    let mut ctl = Controller::<SURFACE_CAPACITY>::new(&params).map_err(|_| "Controller::new refused params.json")?;
+    let mut ctl =
+        Controller::<SURFACE_CAPACITY>::new(&params).map_err(|_| "Controller::new refused params.json")?;
     for p in &SURFACE {
         ctl.surface_mut().push(*p).map_err(|_| "surface capacity exceeded")?;
     }
@@ -241,7 +251,13 @@ fn step(ctl: &mut Controller<SURFACE_CAPACITY>, input: &RobotInput, reference: &
     black_box(ctl.step(black_box(input), black_box(reference)))
 }
 
-fn check_measurement(div: &mut Divergences, m: &Measurement, e: &ExpectedMeasurement, name: &str, index: u32) {
+fn check_measurement(
+    div: &mut Divergences,
+    m: &Measurement,
+    e: &ExpectedMeasurement,
+    name: &str,
+    index: u32,
+) {
     div.f64(format_args!("{name} frame {index} peak"), m.peak, e.peak);
     div.eq(format_args!("{name} frame {index} contact"), m.contact, e.contact);
     match (m.loc, e.loc) {

@@ -1,0 +1,129 @@
+#!/usr/bin/env bash
+# Emulated Cortex-M replay (docs/performance.md, "Emulated Cortex-M replay"): builds
+# core/embedded-replay/ twice and runs it under QEMU over semihosting, failing on any output
+# that is not bit-identical to the host's (the committed fixtures/sim-rolling/):
+#   m4f  thumbv7em-none-eabihf as is (single-precision FPU: f64 in software)  on mps2-an386 (Cortex-M4)
+#   m7   the same with -C target-cpu=cortex-m7 (double-precision FPU)          on mps2-an500 (Cortex-M7)
+# Each run prints instructions per frame and per step (QEMU -icount shift=0, SysTick) and the
+# stack each call used; this script adds the code size (.text, .rodata, .bss).
+#   tools/board_replay.sh
+# Environment:
+#   CONTACTUS_REQUIRE_QEMU=1   fail instead of SKIPping when qemu-system-arm cannot be installed
+#   BOARD_REPLAY_TIMEOUT=120   seconds per QEMU run
+# Installs qemu-system-arm (apt-get) when missing; without it, prints a loud SKIP and exits 0.
+# Builds into ${CARGO_TARGET_DIR:-target}/board-replay (both variants share it).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+TARGET=thumbv7em-none-eabihf
+CRATE=core/embedded-replay
+BIN=contactus-embedded-replay
+timeout_s="${BOARD_REPLAY_TIMEOUT:-120}"
+export CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-1}"
+
+skip() {
+  if [ "${CONTACTUS_REQUIRE_QEMU:-0}" = 1 ]; then
+    echo "error: $1 (CONTACTUS_REQUIRE_QEMU=1)" >&2
+    exit 1
+  fi
+  echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
+  echo "!!! SKIP: $1"
+  echo "!!! The emulated Cortex-M replay was NOT run: nothing here shows the core gives   "
+  echo "!!! the host's outputs on the board.                                              "
+  echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
+  exit 0
+}
+
+if ! command -v qemu-system-arm >/dev/null 2>&1; then
+  echo "==> installing qemu-system-arm (apt-get)"
+  sudo=()
+  [ "$(id -u)" = 0 ] || sudo=(sudo -n)
+  if ! command -v apt-get >/dev/null 2>&1; then
+    skip "qemu-system-arm is missing and there is no apt-get to install it"
+  fi
+  if ! { "${sudo[@]}" apt-get install -y --no-install-recommends qemu-system-arm ||
+    { "${sudo[@]}" apt-get update && "${sudo[@]}" apt-get install -y --no-install-recommends qemu-system-arm; }; }; then
+    skip "qemu-system-arm could not be installed (apt-get install qemu-system-arm)"
+  fi
+fi
+qemu-system-arm --version | head -1
+
+if ! rustup target list --installed 2>/dev/null | grep -qx "$TARGET"; then
+  echo "error: the Rust target $TARGET is not installed (rustup target add $TARGET)" >&2
+  exit 1
+fi
+
+# The fixture's outputs come from the project's lock file; the board must use the same
+# versions of the crates that do the arithmetic.
+version() { grep -A1 "^name = \"$1\"\$" "$2" | sed -n 's/^version = "\(.*\)"/\1/p' | tr '\n' ' '; }
+for dep in libm nalgebra simba num-traits postcard heapless serde; do
+  host="$(version "$dep" Cargo.lock)"
+  board="$(version "$dep" "$CRATE/Cargo.lock")"
+  if [ "$host" != "$board" ]; then
+    echo "error: $CRATE/Cargo.lock has $dep $board, Cargo.lock has $host;" >&2
+    echo "       align them (cargo update --manifest-path $CRATE/Cargo.toml -p $dep --precise ...)" >&2
+    exit 1
+  fi
+done
+
+target_dir="${CARGO_TARGET_DIR:-$PWD/target}"
+case "$target_dir" in /*) ;; *) target_dir="$PWD/$target_dir" ;; esac
+target_dir="$target_dir/board-replay"
+size_tool=""
+for t in llvm-size rust-size arm-none-eabi-size $(compgen -c llvm-size- | sort -rV); do
+  if command -v "$t" >/dev/null 2>&1; then size_tool="$t"; break; fi
+done
+
+sizes() { # .text .rodata .bss of an ELF, bytes
+  if [ -n "$size_tool" ]; then
+    "$size_tool" -A "$1" | awk '$1 == ".text" || $1 == ".rodata" || $1 == ".bss" { printf "%s %s B  ", $1, $2 }'
+  else # readelf reads any ELF, whatever the host's architecture
+    readelf -SW "$1" | awk '{ for (i = 1; i <= NF; i++) if ($i == ".text" || $i == ".rodata" || $i == ".bss")
+      print $i, $(i + 4) }' | while read -r name hex; do printf '%s %d B  ' "$name" "$((16#$hex))"; done
+  fi
+  echo
+}
+
+failed=()
+summary=()
+for variant in m4f m7; do
+  case "$variant" in
+    m4f) machine=mps2-an386 rustflags="" what="Cortex-M4F, single-precision FPU (f64 in software)" ;;
+    m7) machine=mps2-an500 rustflags="-C target-cpu=cortex-m7" what="Cortex-M7, double-precision FPU" ;;
+  esac
+  echo
+  echo "==> board replay $variant: $what; build (RUSTFLAGS='$rustflags'), run on QEMU $machine"
+  (cd "$CRATE" && RUSTFLAGS="$rustflags" CARGO_TARGET_DIR="$target_dir" cargo build --release --locked --target "$TARGET")
+  elf="$target_dir/$BIN-$variant.elf"
+  cp "$target_dir/$TARGET/release/$BIN" "$elf"
+  set +e
+  out="$(timeout "$timeout_s" qemu-system-arm -M "$machine" -nographic -monitor none -serial none \
+    -semihosting-config enable=on,target=native -icount shift=0,align=off,sleep=off -kernel "$elf" 2>&1)"
+  rc=$?
+  set -e
+  printf '%s\n' "$out"
+  size_line="$(sizes "$elf")"
+  echo "code size ($variant, the whole replay binary; .rodata holds the 1.3 MB of fixture data): $size_line"
+  if [ "$rc" -eq 124 ]; then
+    echo "==> board replay $variant: FAILED (no exit within ${timeout_s} s)"
+    failed+=("$variant")
+  elif [ "$rc" -ne 0 ] || ! grep -q 'PASS (bit-identical)' <<<"$out"; then
+    echo "==> board replay $variant: FAILED (exit $rc)"
+    failed+=("$variant")
+  else
+    echo "==> board replay $variant: bit-identical"
+  fi
+  while IFS= read -r line; do
+    summary+=("$variant $line")
+  done < <(grep -E '^(frame|step) ' <<<"$out" |
+    sed -E 's/: n=[0-9]+ instructions median=([0-9]+) .*max=([0-9]+) .*stack max ([0-9]+) B/: median \1, max \2 instructions; stack \3 B/')
+done
+
+echo
+echo "==> board replay summary (instructions per call, median and max; stack below the caller)"
+printf '  %s\n' "${summary[@]}"
+if [ "${#failed[@]}" -gt 0 ]; then
+  echo "==> board replay: FAILED: ${failed[*]}" >&2
+  exit 1
+fi
+echo "==> board replay: both builds bit-identical to the host"
