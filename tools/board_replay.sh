@@ -28,8 +28,8 @@ skip() {
   fi
   echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
   echo "!!! SKIP: $1"
-  echo "!!! The emulated Cortex-M replay was NOT run: nothing here shows the core gives   "
-  echo "!!! the host's outputs on the board.                                              "
+  echo "!!! The emulated Cortex-M replay was NOT run: nothing here shows that the core"
+  echo "!!! gives the host's outputs on the board."
   echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
   exit 0
 }
@@ -93,7 +93,11 @@ for variant in m4f m7; do
   esac
   echo
   echo "==> board replay $variant: $what; build (RUSTFLAGS='$rustflags'), run on QEMU $machine"
-  (cd "$CRATE" && RUSTFLAGS="$rustflags" CARGO_TARGET_DIR="$target_dir" cargo build --release --locked --target "$TARGET")
+  if ! (cd "$CRATE" && RUSTFLAGS="$rustflags" CARGO_TARGET_DIR="$target_dir" cargo build --release --locked --target "$TARGET"); then
+    echo "error: building $CRATE failed; if its Cargo.lock is out of date after a change of the core's" >&2
+    echo "       dependencies: cargo update --manifest-path $CRATE/Cargo.toml --workspace" >&2
+    exit 1
+  fi
   elf="$target_dir/$BIN-$variant.elf"
   cp "$target_dir/$TARGET/release/$BIN" "$elf"
   set +e
