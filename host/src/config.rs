@@ -30,6 +30,7 @@
 //! [telemetry]
 //! decimation = 10                 # one cycle record every 10 cycles
 //! on_write_error = "stop"         # or "continue": what a failed log write (disk full) does
+//! frames_every = 1                # log every frame as an image (0: none, k: every k-th)
 //!
 //! [stream]
 //! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
@@ -195,11 +196,14 @@ pub struct TelemetrySection {
     pub decimation: u32,
     /// What a failed log write (a full disk, a file-size limit) does to the motion.
     pub on_write_error: OnWriteError,
+    /// Log every k-th probe frame as an image (`/contactus/frame`, foxglove.RawImage); 0 logs
+    /// none. Default 1 (every frame).
+    pub frames_every: u32,
 }
 
 impl Default for TelemetrySection {
     fn default() -> Self {
-        Self { decimation: 10, on_write_error: OnWriteError::Stop }
+        Self { decimation: 10, on_write_error: OnWriteError::Stop, frames_every: 1 }
     }
 }
 
@@ -477,6 +481,9 @@ fn check_extra(x: &Extra) -> Result<(), ConfigError> {
     }
     if let Some(l) = &x.robot.load {
         contactus_core::preflight::check_load(&l.load()).map_err(|e| err("robot.load", e.to_string()))?;
+    }
+    if x.telemetry.frames_every > 1000 {
+        return Err(err("telemetry.frames_every", "value out of range (allowed 0 ..= 1000)"));
     }
     if x.telemetry.decimation == 0 || x.telemetry.decimation > 1000 {
         return Err(err("telemetry.decimation", "value out of range (allowed 1 ..= 1000)"));

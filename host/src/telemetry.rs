@@ -9,6 +9,8 @@
 //! - `/contactus/measurement`: every [`Measurement`] the frame thread produced, with `queued`
 //!   (handed to the loop);
 //! - `/contactus/event`: [`Event`]s (start, stream trouble, errors, the end of the run);
+//! - `/contactus/frame`: the probe frames as `foxglove.RawImage` (rows = depth, top = the
+//!   probe face; `mono8`, `16UC1` or `32FC1`), every `telemetry.frames_every`-th;
 //! - `/contactus/input`: every cycle's [`InputRecord`] (the robot state the loop body got, bit
 //!   for bit, the stop request, the measurements it took and the command it returned), in a
 //!   fixed little-endian layout (`docs/records.md`): what `contactus replay` re-runs.
@@ -212,9 +214,36 @@ pub enum Note {
     Measurement(u64, Measurement, bool),
     /// A metadata record (name, entries).
     Metadata(String, BTreeMap<String, String>),
+    /// A probe frame as an image, with its wall-clock time (ns).
+    Frame(u64, FrameImage),
     /// An event.
     Event(Event),
 }
+
+/// A probe frame as a row-major image: `height` rows (depth samples) of `width` columns (scan
+/// lines), little-endian pixels of `encoding` (foxglove: `mono8`, `16UC1`, `32FC1`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameImage {
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+    /// foxglove encoding name.
+    pub encoding: &'static str,
+    /// Bytes per pixel.
+    pub bytes_per_pixel: u32,
+    /// `height * width * bytes_per_pixel` bytes, row after row.
+    pub data: Vec<u8>,
+}
+
+/// Topic of the frames.
+pub const TOPIC_FRAME: &str = "/contactus/frame";
+
+/// JSON schema of `foxglove.RawImage` (the fields Foxglove's Image panel reads).
+const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","description":"A raw image","type":"object","properties":{
+"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}},
+"frame_id":{"type":"string"},"width":{"type":"integer","minimum":0},"height":{"type":"integer","minimum":0},
+"encoding":{"type":"string"},"step":{"type":"integer","minimum":0},"data":{"type":"string","contentEncoding":"base64"}}}"#;
 
 /// Wall-clock ns now.
 #[must_use]
@@ -303,6 +332,7 @@ pub struct LogWriter {
     measurement: u16,
     event: u16,
     input: u16,
+    frame: u16,
     seq: u32,
 }
 
@@ -330,6 +360,7 @@ impl LogWriter {
         let cycle = chan("contactus.Cycle", CYCLE_SCHEMA, TOPIC_CYCLE)?;
         let measurement = chan("contactus.Measurement", MEASUREMENT_SCHEMA, TOPIC_MEASUREMENT)?;
         let event = chan("contactus.Event", EVENT_SCHEMA, TOPIC_EVENT)?;
+        let frame = chan("foxglove.RawImage", RAW_IMAGE_SCHEMA, TOPIC_FRAME)?;
         // No schema: a fixed binary layout, documented in docs/records.md.
         let input =
             w.add_channel(0, TOPIC_INPUT, INPUT_ENCODING, &BTreeMap::new()).map_err(|e| error_chain(&e))?;
@@ -337,7 +368,7 @@ impl LogWriter {
             .map_err(|e| error_chain(&e))?;
         // On the disk now: a disk that is already full refuses the run before any motion.
         w.flush().map_err(|e| error_chain(&e))?;
-        Ok(Self { w, cycle, measurement, event, input, seq: 0 })
+        Ok(Self { w, cycle, measurement, event, input, frame, seq: 0 })
     }
 
     fn put<T: Serialize>(&mut self, channel: u16, log_time: u64, v: &T) -> Result<(), String> {
@@ -373,6 +404,24 @@ impl LogWriter {
             queued: bool,
         }
         self.put(self.measurement, wall, &Logged { m, queued })
+    }
+
+    /// Writes a frame as a `foxglove.RawImage` (JSON, pixels in base64).
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn frame(&mut self, wall: u64, f: &FrameImage) -> Result<(), String> {
+        use base64::Engine as _;
+        let msg = serde_json::json!({
+            "timestamp": {"sec": wall / 1_000_000_000, "nsec": wall % 1_000_000_000},
+            "frame_id": "probe",
+            "width": f.width,
+            "height": f.height,
+            "encoding": f.encoding,
+            "step": f.width * f.bytes_per_pixel,
+            "data": base64::engine::general_purpose::STANDARD.encode(&f.data),
+        });
+        self.put(self.frame, wall, &msg)
     }
 
     /// Writes an input record.
@@ -507,6 +556,7 @@ pub fn run_writer(
                     Note::Measurement(w, m, queued) => log.measurement(*w, m, *queued),
                     Note::Event(e) => log.event(e),
                     Note::Metadata(name, md) => log.metadata(name, md),
+                    Note::Frame(w, f) => log.frame(*w, f),
                 });
             }
         }
@@ -561,6 +611,8 @@ pub struct LogContents {
     pub inputs: Vec<InputRecord>,
     /// Input messages that did not parse.
     pub bad_inputs: usize,
+    /// Frame images (`/contactus/frame`) in the log; not read into `topics`.
+    pub frames: usize,
     /// Read error that ended the scan early, if any.
     pub error: Option<String>,
 }
@@ -579,6 +631,8 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
         .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))?;
     for m in stream {
         match m {
+            // Images are not parsed here (a long session holds gigabytes of them): counted.
+            Ok(m) if m.channel.topic == TOPIC_FRAME => out.frames += 1,
             Ok(m) if m.channel.topic == TOPIC_INPUT => match InputRecord::from_bytes(m.log_time, &m.data) {
                 Some(r) => out.inputs.push(r),
                 None => out.bad_inputs += 1,

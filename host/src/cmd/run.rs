@@ -57,8 +57,8 @@ use contactus_sim::torque_arm::SimTorqueArm;
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
 use crate::image_io;
 use crate::telemetry::{
-    CycleQueue, CycleRecord, Event, InputQueue, InputRecord, LogWriter, Note, WallClock, WriterShared,
-    run_writer,
+    CycleQueue, CycleRecord, Event, FrameImage, InputQueue, InputRecord, LogWriter, Note, WallClock,
+    WriterShared, run_writer,
 };
 
 /// Long help of `contactus run`.
@@ -541,13 +541,14 @@ fn session<'s, 'e>(
     let processor = ctrl.frame_processor();
     let probe = target.probe.cloned();
     let (replay_hz, stamps, hello) = (args.replay_hz, cfg.stream.timestamps, cfg.stream.igtl_hello);
+    let frames_every = cfg.telemetry.frames_every;
     let probe_thread = s.spawn(move || {
         let src = match (replay, probe) {
             (Some(r), _) => Source::Replay(r, replay_hz),
             (None, Some(p)) => Source::Igtl(p),
             (None, None) => Source::Sim(frame_rx),
         };
-        probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes);
+        probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes, frames_every);
     });
     let watch = StreamWatch {
         max_turn: params.tare.max_turn,
@@ -1241,7 +1242,10 @@ fn probe_loop(
     wall: &WallClock,
     status: &Status,
     notes: &Sender<Note>,
+    frames_every: u32,
 ) {
+    // Frames logged as images: every `frames_every`-th of the accepted size.
+    let mut shown = 0u32;
     // `t_robot`: the acquisition time on the robot clock when the source knows it (the
     // simulator); otherwise the arrival instant is mapped onto the robot clock.
     // The first frame's size is the stream's: the contact threshold (a column sum) and the
@@ -1281,6 +1285,12 @@ fn probe_loop(
                 level: "info",
                 message: format!("frame size back at {}x{}: frames accepted again", first.0, first.1),
             }));
+        }
+        if frames_every > 0 {
+            if shown % frames_every == 0 {
+                let _ = notes.send(Note::Frame(wall.at_ns(at), frame_image(&frame)));
+            }
+            shown = shown.wrapping_add(1);
         }
         let offset = load_f64(&status.clock_offset);
         let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
@@ -1474,6 +1484,37 @@ fn probe_loop(
             }));
             client.stop();
         }
+    }
+}
+
+/// A frame as a row-major little-endian image (rows = depth samples), for the log.
+fn frame_image(f: &FrameData<'_>) -> FrameImage {
+    let (rows, cols) = (f.rows, f.cols);
+    // Pixel (row r, column c) in the frame's layout.
+    let at = |r: usize, c: usize| match f.layout {
+        Layout::RowMajor => r * cols + c,
+        Layout::ScanLineMajor => c * rows + r,
+    };
+    let order = (0..rows).flat_map(|r| (0..cols).map(move |c| (r, c)));
+    let (encoding, bytes_per_pixel, data): (&'static str, u32, Vec<u8>) = match f.pixels {
+        PixelsRef::U8(p) => ("mono8", 1, order.map(|(r, c)| p.get(at(r, c)).copied().unwrap_or(0)).collect()),
+        PixelsRef::U16(p) => (
+            "16UC1",
+            2,
+            order.flat_map(|(r, c)| p.get(at(r, c)).copied().unwrap_or(0).to_le_bytes()).collect(),
+        ),
+        PixelsRef::F32(p) => (
+            "32FC1",
+            4,
+            order.flat_map(|(r, c)| p.get(at(r, c)).copied().unwrap_or(0.0).to_le_bytes()).collect(),
+        ),
+    };
+    FrameImage {
+        width: u32::try_from(cols).unwrap_or(u32::MAX),
+        height: u32::try_from(rows).unwrap_or(u32::MAX),
+        encoding,
+        bytes_per_pixel,
+        data,
     }
 }
 
