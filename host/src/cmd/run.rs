@@ -1287,7 +1287,7 @@ fn probe_loop(
             }));
         }
         if frames_every > 0 {
-            if shown % frames_every == 0 {
+            if shown.is_multiple_of(frames_every) {
                 let _ = notes.send(Note::Frame(wall.at_ns(at), frame_image(&frame)));
             }
             shown = shown.wrapping_add(1);
