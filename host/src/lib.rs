@@ -10,6 +10,7 @@
 pub mod cmd;
 pub mod config;
 pub mod image_io;
+pub mod scene;
 pub mod telemetry;
 
 use std::process::ExitCode;

@@ -333,6 +333,8 @@ pub struct LogWriter {
     event: u16,
     input: u16,
     frame: u16,
+    tf: u16,
+    scene: u16,
     seq: u32,
 }
 
@@ -361,6 +363,10 @@ impl LogWriter {
         let measurement = chan("contactus.Measurement", MEASUREMENT_SCHEMA, TOPIC_MEASUREMENT)?;
         let event = chan("contactus.Event", EVENT_SCHEMA, TOPIC_EVENT)?;
         let frame = chan("foxglove.RawImage", RAW_IMAGE_SCHEMA, TOPIC_FRAME)?;
+        let tf =
+            chan("foxglove.FrameTransform", &crate::scene::frame_transform_schema(), crate::scene::TOPIC_TF)?;
+        let scene =
+            chan("foxglove.SceneUpdate", &crate::scene::scene_update_schema(), crate::scene::TOPIC_SCENE)?;
         // No schema: a fixed binary layout, documented in docs/records.md.
         let input =
             w.add_channel(0, TOPIC_INPUT, INPUT_ENCODING, &BTreeMap::new()).map_err(|e| error_chain(&e))?;
@@ -368,7 +374,7 @@ impl LogWriter {
             .map_err(|e| error_chain(&e))?;
         // On the disk now: a disk that is already full refuses the run before any motion.
         w.flush().map_err(|e| error_chain(&e))?;
-        Ok(Self { w, cycle, measurement, event, input, frame, seq: 0 })
+        Ok(Self { w, cycle, measurement, event, input, frame, tf, scene, seq: 0 })
     }
 
     fn put<T: Serialize>(&mut self, channel: u16, log_time: u64, v: &T) -> Result<(), String> {
@@ -422,6 +428,35 @@ impl LogWriter {
             "data": base64::engine::general_purpose::STANDARD.encode(&f.data),
         });
         self.put(self.frame, wall, &msg)
+    }
+
+    /// Writes the 3D scene of a cycle record (`crate::scene`): E and C in O from the robot
+    /// pose `o_p_e`, `o_r_e` and the record's `theta`, and the arc, points and force.
+    ///
+    /// # Errors
+    /// I/O or MCAP errors, as text.
+    pub fn scene(
+        &mut self,
+        wall: u64,
+        probe: &contactus_core::config::ProbeParams,
+        rec: &contactus_core::CycleRecord,
+        o_p_e: &contactus_core::types::Vec3,
+        o_r_e: &contactus_core::types::Mat3,
+    ) -> Result<(), String> {
+        use contactus_core::types::Vec3;
+        let (p_c, r_c) = crate::scene::contact_frame(probe, o_p_e, o_r_e, rec.tel.theta);
+        self.put(self.tf, wall, &crate::scene::frame_transform(wall, "O", "E", o_p_e, o_r_e))?;
+        self.put(self.tf, wall, &crate::scene::frame_transform(wall, "O", "C", &p_c, &r_c))?;
+        let f = &rec.tel.o_f_tared;
+        let update = crate::scene::scene_update(
+            wall,
+            probe,
+            &Vec3::from(rec.tel.o_p_c),
+            &Vec3::from(rec.o_p_d),
+            &Vec3::new(f[0], f[1], f[2]),
+            rec.tel.contact,
+        );
+        self.put(self.scene, wall, &update)
     }
 
     /// Writes an input record.
@@ -522,7 +557,16 @@ pub fn run_writer(
     mut inputs: heapless::spsc::Consumer<'_, InputRecord>,
     notes: &Receiver<Note>,
     shared: &WriterShared,
+    probe: Option<contactus_core::config::ProbeParams>,
 ) -> Result<(), String> {
+    // The robot pose of each recent cycle (from the input records, which are drained first),
+    // so a cycle record's scene uses its own cycle's pose; and the robot time of the last scene.
+    let mut poses: std::collections::VecDeque<(
+        u64,
+        contactus_core::types::Vec3,
+        contactus_core::types::Mat3,
+    )> = std::collections::VecDeque::new();
+    let mut last_scene = f64::NEG_INFINITY;
     let mut first_err: Option<String> = None;
     let mut keep = |r: Result<(), String>| {
         if let Err(e) = r
@@ -537,19 +581,39 @@ pub fn run_writer(
     loop {
         let done = shared.done.load(Ordering::Acquire);
         let ok = |s: &WriterShared| !s.failed.load(Ordering::Relaxed);
+        while let Some(r) = inputs.dequeue() {
+            if ok(shared) {
+                keep(log.input(&r));
+                if probe.is_some() {
+                    let x = contactus_core::controller::RobotInput::from_array(&r.input);
+                    if poses.len() >= 2 * INPUT_QUEUE {
+                        poses.pop_front();
+                    }
+                    poses.push_back((r.cycle, x.o_p_e, x.o_r_e));
+                }
+            }
+        }
         let mut n = 0u64;
         while let Some(r) = cycles.dequeue() {
             if ok(shared) {
                 keep(log.cycle(&r));
                 n += 1;
+                if let (Some(p), Ok(rec)) = (&probe, r.decode())
+                    && rec.tel.t - last_scene >= 1.0 / crate::scene::SCENE_HZ
+                {
+                    while poses.front().is_some_and(|(c, _, _)| *c < rec.cycle) {
+                        poses.pop_front();
+                    }
+                    if let Some((_, o_p_e, o_r_e)) = poses.front().filter(|(c, _, _)| *c == rec.cycle)
+                        && ok(shared)
+                    {
+                        last_scene = rec.tel.t;
+                        keep(log.scene(r.wall_ns, p, &rec, o_p_e, o_r_e));
+                    }
+                }
             }
         }
         shared.written.fetch_add(n, Ordering::Relaxed);
-        while let Some(r) = inputs.dequeue() {
-            if ok(shared) {
-                keep(log.input(&r));
-            }
-        }
         while let Ok(note) = notes.try_recv() {
             if ok(shared) {
                 keep(match &note {
@@ -720,7 +784,7 @@ mod tests {
             tau: [0.5, -1.0, f64::MIN_POSITIVE, 0.0, -0.0, 1e300, 3.0],
         };
         ip.enqueue(input).unwrap();
-        run_writer(log, c, ic, &rx, &shared).unwrap();
+        run_writer(log, c, ic, &rx, &shared, None).unwrap();
         let got = read_log(&path).unwrap();
         assert_eq!(got.error, None);
         assert_eq!(got.topics[TOPIC_CYCLE].len(), 100);

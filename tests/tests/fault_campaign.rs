@@ -162,7 +162,8 @@ fn probe_side_faults_are_ridden_out_and_named_in_the_log() {
         // No frame for 1.5 s: stale, then fresh again.
         ("probe_stall@4:1.5", &["probe stream stale", "probe stream fresh again"][..]),
         // 1 s of frames held, then delivered at once: stale while held, all taken in order.
-        ("probe_burst@4:1", &["probe stream stale", "probe stream fresh again", "its queue was full"][..]),
+        // (whether the burst overflows the hand-off queue depends on thread timing: checked below)
+        ("probe_burst@4:1", &["probe stream stale", "probe stream fresh again"][..]),
         // Every frame twice for 1 s: the copies are dropped.
         ("probe_duplicate@4:1", &["dropped by the loop as out of order, duplicate"][..]),
         // Swapped pairs for 1 s: the older of each pair is dropped.
@@ -192,6 +193,16 @@ fn probe_side_faults_are_ridden_out_and_named_in_the_log() {
             assert!(o.events.contains(e), "{fault}: no `{e}` in the events:\n{}", o.events);
         }
         assert!(o.events.contains("run ended"), "{fault}: {}", o.events);
+        // Measurements the full queue did not take are counted in the summary's `lost` and
+        // named in an event.
+        let lost: u64 = o
+            .events
+            .split(", lost ")
+            .nth(1)
+            .and_then(|r| r.split(',').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{fault}: no lost count in {}", o.events));
+        assert_eq!(lost > 0, o.events.contains("its queue was full"), "{fault}: lost {lost}: {}", o.events);
         assert!(!o.events.contains("tare invalid"), "{fault}: a 15 deg roll keeps the tare: {}", o.events);
         assert!(o.cycle.rows.len() >= 9900, "{fault}: {} records", o.cycle.rows.len());
         assert_torques_bounded_and_rate_limited(fault, &o.cycle);

@@ -99,3 +99,86 @@ fn the_simulators_scan_lines_are_logged_as_an_image_whose_column_sums_give_the_p
         );
     }
 }
+
+/// Rotates `v` by the unit quaternion `q` (x, y, z, w), written out: v + 2w (u x v) + 2 u x (u x v).
+fn rotate(q: &serde_json::Value, v: [f64; 3]) -> [f64; 3] {
+    let (x, y, z, w) = (
+        q["x"].as_f64().unwrap(),
+        q["y"].as_f64().unwrap(),
+        q["z"].as_f64().unwrap(),
+        q["w"].as_f64().unwrap(),
+    );
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    };
+    let u = [x, y, z];
+    let t = cross(u, v);
+    let t2 = cross(u, t);
+    [v[0] + 2.0 * (w * t[0] + t2[0]), v[1] + 2.0 * (w * t[1] + t2[1]), v[2] + 2.0 * (w * t[2] + t2[2])]
+}
+
+fn xyz(v: &serde_json::Value) -> [f64; 3] {
+    [v["x"].as_f64().unwrap(), v["y"].as_f64().unwrap(), v["z"].as_f64().unwrap()]
+}
+
+#[test]
+fn the_scene_and_transforms_are_foxgloves_and_agree_with_the_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = dir.path().join("run.mcap");
+    let tf = messages(&log, "/contactus/tf");
+    let scene = messages(&log, "/contactus/scene");
+    assert!(scene.len() > 90, "~30 Hz over 4 s: {}", scene.len());
+    assert_eq!(tf.len(), 2 * scene.len(), "E and C per scene");
+    assert!(tf.iter().all(|(n, e, _)| n == "foxglove.FrameTransform" && e == "jsonschema"));
+    assert!(scene.iter().all(|(n, e, _)| n == "foxglove.SceneUpdate" && e == "jsonschema"));
+    // The probe of the run, from the log's own metadata (the paper's: r = 50 mm, span 48 deg).
+    let md = contactus::telemetry::read_log(&log).unwrap().metadata;
+    let params: serde_json::Value = serde_json::from_str(&md["params"]).unwrap();
+    let p = &params["probe"];
+    let (r, half) = (p["radius"].as_f64().unwrap(), p["span"].as_f64().unwrap() / 2.0);
+    assert!((r - 0.05).abs() < 1e-12 && (half - 24f64.to_radians()).abs() < 1e-12);
+    let c: [f64; 3] = core::array::from_fn(|i| p["e_c_p"][i].as_f64().unwrap());
+    for (k, (_, _, s)) in scene.iter().enumerate() {
+        let (e, cc) = (&tf[2 * k].2, &tf[2 * k + 1].2);
+        assert_eq!((e["parent_frame_id"].as_str(), e["child_frame_id"].as_str()), (Some("O"), Some("E")));
+        assert_eq!(cc["child_frame_id"].as_str(), Some("C"));
+        let q = &e["rotation"];
+        let norm: f64 = ["x", "y", "z", "w"].iter().map(|k| q[k].as_f64().unwrap().powi(2)).sum();
+        assert!((norm - 1.0).abs() < 1e-9);
+        let arc = &s["entities"][0];
+        assert_eq!((arc["frame_id"].as_str(), arc["id"].as_str()), (Some("E"), Some("probe_arc")));
+        let first = xyz(&arc["lines"][0]["points"][0]);
+        let expect = [c[0], c[1] + r * half.sin(), c[2] + r * half.cos()];
+        assert!(first.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12), "{first:?} vs {expect:?}");
+        // C = p_E + R_E (c_p + r R_x(theta) e3) lies on the arc: its distance from the arc
+        // centre (p_E + R_E c_p) is r, and it is the record's contact point (the same cycle's
+        // pose).
+        let p_e = xyz(&e["translation"]);
+        let centre = rotate(q, c);
+        let centre = [p_e[0] + centre[0], p_e[1] + centre[1], p_e[2] + centre[2]];
+        let p_c = xyz(&cc["translation"]);
+        let d = ((p_c[0] - centre[0]).powi(2) + (p_c[1] - centre[1]).powi(2) + (p_c[2] - centre[2]).powi(2))
+            .sqrt();
+        assert!((d - r).abs() < 1e-9, "C at {d} m from the arc centre");
+        let sphere = xyz(&s["entities"][1]["spheres"][0]["pose"]["position"]);
+        let gap = p_c.iter().zip(sphere).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(gap < 1e-9, "scene {k}: contact point {sphere:?} vs C {p_c:?}");
+        // The force arrow points along the force: +x turned by the arrow's orientation.
+        if let Some(a) = s["entities"][1]["arrows"].as_array().and_then(|a| a.first()) {
+            let dir = rotate(&a["pose"]["orientation"], [1.0, 0.0, 0.0]);
+            assert!((dir.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-9);
+            assert!(a["shaft_length"].as_f64().unwrap() > 0.0);
+        }
+    }
+    // In contact the arrow is there and points down into the phantom's reaction: the tared
+    // force the robot applies is along -z in O.
+    let last = &scene.last().unwrap().2["entities"][1];
+    let dir = rotate(&last["arrows"][0]["pose"]["orientation"], [1.0, 0.0, 0.0]);
+    assert!(dir[2] < -0.9, "the pressing force points down: {dir:?}");
+}

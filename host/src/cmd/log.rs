@@ -310,6 +310,13 @@ pub fn export(file: &Path, dir: &Path) -> Result<ExportReport, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let mut report = ExportReport { error: log.error, ..ExportReport::default() };
     for (topic, rows) in &log.topics {
+        if topic == crate::scene::TOPIC_SCENE {
+            // Nested primitives do not flatten into a table; Foxglove shows them.
+            report
+                .lines
+                .push(format!("{topic}: {} messages (3D scene: open the MCAP in Foxglove)", rows.len()));
+            continue;
+        }
         let name = topic.rsplit('/').next().unwrap_or("topic");
         let path = dir.join(format!("{name}.csv"));
         let text = to_csv(rows)?;

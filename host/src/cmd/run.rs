@@ -416,7 +416,9 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
 
     let result = std::thread::scope(|s| {
         let shared_ref = &shared;
-        let writer = s.spawn(move || run_writer(log, cycle_rx, input_rx, &notes_rx, shared_ref));
+        let probe_geometry = cfg.params.probe;
+        let writer =
+            s.spawn(move || run_writer(log, cycle_rx, input_rx, &notes_rx, shared_ref, Some(probe_geometry)));
         // Ends the other threads also if the session unwinds, so the scope can join them and
         // the log is finished on that path too.
         let _end = EndOfRun { status: &status, shared: &shared };
