@@ -74,12 +74,6 @@ fn color(r: f64, g: f64, b: f64) -> Value {
     json!({"r": r, "g": g, "b": b, "a": 1.0})
 }
 
-/// `R_x(theta)`.
-fn rot_x(theta: f64) -> Mat3 {
-    let (s, c) = theta.sin_cos();
-    Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
-}
-
 /// One transform, `child` in `parent`.
 #[must_use]
 pub fn frame_transform(wall_ns: u64, parent: &str, child: &str, p: &Vec3, r: &Mat3) -> Value {
@@ -92,12 +86,10 @@ pub fn frame_transform(wall_ns: u64, parent: &str, child: &str, p: &Vec3, r: &Ma
     })
 }
 
-/// The pose of the contact frame C in O (G1–G2) at `theta`.
+/// The pose of the contact frame C in O (G1–G2) at `theta`: the core's own geometry.
 #[must_use]
 pub fn contact_frame(probe: &ProbeParams, o_p_e: &Vec3, o_r_e: &Mat3, theta: f64) -> (Vec3, Mat3) {
-    let r_c = o_r_e * rot_x(theta);
-    let p_c = o_p_e + o_r_e * (Vec3::from(probe.e_c_p) + rot_x(theta) * Vec3::z() * probe.radius);
-    (p_c, r_c)
+    contactus_core::geometry::contact_pose(probe, o_p_e, o_r_e, theta)
 }
 
 /// The points of the probe arc in E, from `-span/2` to `+span/2`.
@@ -107,7 +99,7 @@ pub fn arc_points(probe: &ProbeParams, n: usize) -> Vec<Vec3> {
     (0..n)
         .map(|i| {
             let t = -probe.span / 2.0 + probe.span * i as f64 / (n - 1) as f64;
-            Vec3::from(probe.e_c_p) + rot_x(t) * Vec3::z() * probe.radius
+            contactus_core::geometry::arc_point_e(probe, t)
         })
         .collect()
 }

@@ -544,7 +544,18 @@ pub struct WriterShared {
     pub failed: AtomicBool,
     /// Input records the real-time side could not queue.
     pub inputs_dropped: AtomicU64,
+    /// Frame images sent to the writer and not yet written; beyond [`FRAMES_PENDING_MAX`]
+    /// the probe thread skips logging a frame (and counts it in `frames_skipped`).
+    pub frames_pending: std::sync::atomic::AtomicUsize,
+    /// Frame images not logged because the writer was behind.
+    pub frames_skipped: AtomicU64,
 }
+
+/// Frame images the writer may have pending before the probe thread skips logging frames.
+pub const FRAMES_PENDING_MAX: usize = 16;
+
+/// Notes the writer handles per pass before it drains the real-time queues again.
+const NOTES_PER_PASS: usize = 32;
 
 /// The writer thread's body: drains the cycle queue and the notes until `shared.done`, then
 /// finishes the file. At the first write error it sets `shared.failed`, prints the error at
@@ -614,7 +625,16 @@ pub fn run_writer(
             }
         }
         shared.written.fetch_add(n, Ordering::Relaxed);
-        while let Ok(note) = notes.try_recv() {
+        // A bounded number of notes per pass (frames are large), so the queues of the
+        // real-time side are drained again soon; everything once the run is over.
+        let budget = if done { usize::MAX } else { NOTES_PER_PASS };
+        let mut handled = 0usize;
+        while handled < budget {
+            let Ok(note) = notes.try_recv() else { break };
+            handled += 1;
+            if let Note::Frame(..) = note {
+                shared.frames_pending.fetch_sub(1, Ordering::Relaxed);
+            }
             if ok(shared) {
                 keep(match &note {
                     Note::Measurement(w, m, queued) => log.measurement(*w, m, *queued),
@@ -626,6 +646,9 @@ pub fn run_writer(
         }
         if done {
             break;
+        }
+        if handled == budget {
+            continue;
         }
         if ok(shared) && last_flush.elapsed() >= Duration::from_secs(1) {
             keep(log.flush());
@@ -646,6 +669,16 @@ pub fn run_writer(
             wall_ns: wall_ns(),
             level: "warn",
             message: format!("{dropped} cycle records dropped (writer behind)"),
+        }));
+    }
+    let skipped = shared.frames_skipped.load(Ordering::Relaxed);
+    if skipped > 0 {
+        keep(log.event(&Event {
+            wall_ns: wall_ns(),
+            level: "warn",
+            message: format!(
+                "{skipped} frame images not logged (writer behind); their measurements are in the log"
+            ),
         }));
     }
     let dropped = shared.inputs_dropped.load(Ordering::Relaxed);

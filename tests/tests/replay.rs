@@ -88,3 +88,28 @@ fn a_cut_short_log_replays_what_it_holds_and_a_foreign_file_is_named() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a readable MCAP file"));
 }
+
+/// Ctrl-C mid-run: the stop request is in the records, so the ramp to zero replays too.
+#[test]
+fn an_interrupted_session_replays_bit_for_bit_with_its_stop_ramp() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(BIN)
+        .args(["run", "--robot", "sim:9", "--task", "localize", "--speed", "2", "--log", "run.mcap"])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let log = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let stops = log.inputs.iter().filter(|r| r.stop).count();
+    assert!(stops > 0 && log.inputs.last().unwrap().finish, "the stop and the finish are recorded");
+    let o = replay(dir.path(), &[]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains(&format!("replay: {} cycles reproduced bit for bit", log.inputs.len())), "{text}");
+}

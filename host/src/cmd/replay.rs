@@ -31,7 +31,9 @@ to the same controller and plan and checks every torque against the recorded one
 it prints \"N cycles reproduced bit for bit\" (exit 0) or the first divergent cycle with the \
 differing fields (exit 1). `--config other.toml` replays with that file's core parameters \
 instead (a what-if on a recorded session; exit 0) and reports where the torques part and by \
-how much. A log cut short replays up to its last complete chunk and says so (exit 1).";
+how much; the recorded measurements are fed as they were (the frame side is not re-run, so \
+`[image]` changes have no effect). A log cut short, with dropped input records or ending \
+before its motion did replays what it holds and says so (exit 1).";
 
 /// Arguments of `contactus replay`.
 #[derive(Debug, Args)]
@@ -77,6 +79,9 @@ pub struct ReplayReport {
 pub fn replay(log: &LogContents, params: Option<contactus_core::Params>) -> Result<ReplayReport, String> {
     if log.replay.is_empty() {
         return Err("the log has no `contactus.replay` record (a log of another version, or a run that never started its motion)".into());
+    }
+    if log.inputs.is_empty() {
+        return Err("the log has no input records: nothing to replay".into());
     }
     let setup = ReplaySetup::from_metadata(&log.replay)?;
     let params = params.unwrap_or(setup.params);
@@ -148,6 +153,22 @@ pub fn replay(log: &LogContents, params: Option<contactus_core::Params>) -> Resu
         }
         if !fields.is_empty() && report.first.is_none() {
             report.first = Some(Divergence { cycle: rec.cycle, t: arm.input.t, fields });
+        }
+    }
+    // Where the records end: the motion's own end (`Finish`), a robot error (the run failed
+    // without a Finish), or a log that stops early.
+    let events: Vec<&str> = log
+        .topics
+        .get(crate::telemetry::TOPIC_EVENT)
+        .map(|e| e.iter().filter_map(|(_, v)| v.get("message").and_then(serde_json::Value::as_str)).collect())
+        .unwrap_or_default();
+    if report.stopped.is_none() {
+        if let Some(e) = events.iter().find(|m| m.contains("input records dropped")) {
+            report.stopped = Some(format!("the log says: {e}"));
+        } else if log.inputs.last().is_some_and(|r| !r.finish)
+            && !events.iter().any(|m| m.starts_with("run failed"))
+        {
+            report.stopped = Some("the records end before the motion did (the log was cut short)".into());
         }
     }
     Ok(report)

@@ -57,8 +57,8 @@ use contactus_sim::torque_arm::SimTorqueArm;
 use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
 use crate::image_io;
 use crate::telemetry::{
-    CycleQueue, CycleRecord, Event, FrameImage, InputQueue, InputRecord, LogWriter, Note, WallClock,
-    WriterShared, run_writer,
+    CycleQueue, CycleRecord, Event, FRAMES_PENDING_MAX, FrameImage, InputQueue, InputRecord, LogWriter, Note,
+    WallClock, WriterShared, run_writer,
 };
 
 /// Long help of `contactus run`.
@@ -550,7 +550,7 @@ fn session<'s, 'e>(
             (None, Some(p)) => Source::Igtl(p),
             (None, None) => Source::Sim(frame_rx),
         };
-        probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes, frames_every);
+        probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes, frames_every, shared);
     });
     let watch = StreamWatch {
         max_turn: params.tare.max_turn,
@@ -1245,6 +1245,7 @@ fn probe_loop(
     status: &Status,
     notes: &Sender<Note>,
     frames_every: u32,
+    shared: &WriterShared,
 ) {
     // Frames logged as images: every `frames_every`-th of the accepted size.
     let mut shown = 0u32;
@@ -1288,12 +1289,6 @@ fn probe_loop(
                 message: format!("frame size back at {}x{}: frames accepted again", first.0, first.1),
             }));
         }
-        if frames_every > 0 {
-            if shown.is_multiple_of(frames_every) {
-                let _ = notes.send(Note::Frame(wall.at_ns(at), frame_image(&frame)));
-            }
-            shown = shown.wrapping_add(1);
-        }
         let offset = load_f64(&status.clock_offset);
         let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
         let hint = Some(load_f64(&status.indentation)).filter(|d| d.is_finite());
@@ -1308,6 +1303,19 @@ fn probe_loop(
                 .and_then(|v| processor.hand_off(&v, t, hint, queue)),
         };
         status.frames.fetch_add(1, Ordering::Relaxed);
+        // The image for the log, after the hand-off (the loop has its measurement first); not
+        // when the writer is behind on images.
+        if frames_every > 0 {
+            if shown.is_multiple_of(frames_every) {
+                if shared.frames_pending.load(Ordering::Relaxed) < FRAMES_PENDING_MAX {
+                    shared.frames_pending.fetch_add(1, Ordering::Relaxed);
+                    let _ = notes.send(Note::Frame(wall.at_ns(at), frame_image(&frame)));
+                } else {
+                    shared.frames_skipped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            shown = shown.wrapping_add(1);
+        }
         match r {
             Ok((m, queued)) => {
                 if !queued && !offset.is_nan() {
@@ -1520,6 +1528,7 @@ fn frame_image(f: &FrameData<'_>) -> FrameImage {
     }
 }
 
+#[derive(Clone, Copy)]
 enum PixelsRef<'a> {
     U8(&'a [u8]),
     U16(&'a [u16]),

@@ -1,0 +1,112 @@
+//! What the flight recorder costs the 1 kHz callback: the loop body's cycle alone, and the
+//! cycle plus what `contactus run` adds for the record (the state as 82 f64, the
+//! `InputRecord`, its push into the lock-free queue). Both are timed over blocks of 512 calls;
+//! between blocks, untimed, the writer's side empties the queue. Inputs: the simulator's FR3 at its start pose,
+//! a hold there, the robot time advancing 1 ms per call. Run:
+//!
+//! ```text
+//! cargo bench -p contactus --bench record -- --warm-up-time 1 --measurement-time 3
+//! ```
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // bench code: a failure panics
+
+use std::hint::black_box;
+
+use contactus::telemetry::{InputQueue, InputRecord};
+use contactus_core::controller::{MeasurementQueue, Reference};
+use contactus_core::plan::Plan;
+use contactus_core::{ArmState, Command, Controller, LoopBody, Params};
+use contactus_sim::sim::{Sim, SimConfig};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn body() -> (Box<LoopBody<256>>, contactus_core::controller::RobotInput) {
+    let sim = Sim::new(SimConfig::paper(1)).unwrap();
+    let input = sim.peek_input();
+    let params = Params::paper();
+    let ctrl = Controller::<256>::new(&params).unwrap();
+    let (p_c, _) = contactus_core::geometry::contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, 0.0);
+    let plan = Plan::Hold(Reference::hold(p_c, input.o_r_e));
+    (Box::new(LoopBody::new(ctrl, plan, None, 10)), input)
+}
+
+/// Times `f` over blocks of [`BLOCK`] calls and runs `between` after each block, untimed (the
+/// writer's side of the queue).
+fn blocks(iters: u64, mut f: impl FnMut(), mut between: impl FnMut()) -> std::time::Duration {
+    let mut total = std::time::Duration::ZERO;
+    let mut left = iters;
+    while left > 0 {
+        let n = left.min(BLOCK);
+        let t0 = std::time::Instant::now();
+        for _ in 0..n {
+            f();
+        }
+        total += t0.elapsed();
+        between();
+        left -= n;
+    }
+    total
+}
+
+/// Calls per timed block (the input queue holds 1023).
+const BLOCK: u64 = 512;
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("callback");
+    let mut mq: Box<MeasurementQueue> = Box::new(heapless::spsc::Queue::new());
+    let (_mtx, mut mrx) = mq.split();
+    {
+        let (mut b, mut input) = body();
+        group.bench_function("cycle", |bn| {
+            bn.iter_custom(|iters| {
+                blocks(
+                    iters,
+                    || {
+                        input.t += 1e-3;
+                        let a = ArmState { input, success_rate: 1.0 };
+                        black_box(b.cycle(black_box(&a), &mut mrx, false).command);
+                    },
+                    || {},
+                )
+            });
+        });
+    }
+    {
+        let (mut b, mut input) = body();
+        let mut q: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+        let (mut tx, mut rx) = q.split();
+        group.bench_function("cycle_and_record", |bn| {
+            bn.iter_custom(|iters| {
+                let mut timed = || {
+                    input.t += 1e-3;
+                    let a = ArmState { input, success_rate: 1.0 };
+                    let out = b.cycle(black_box(&a), &mut mrx, false);
+                    let (finish, tau) = match out.command {
+                        Command::Finish => (true, out.tau),
+                        Command::Torques(t) => (false, t),
+                    };
+                    let rec = InputRecord {
+                        wall_ns: 0,
+                        cycle: out.cycle,
+                        input: a.input.to_array(),
+                        success_rate: a.success_rate,
+                        stop: false,
+                        drained: 0,
+                        finish,
+                        tau,
+                    };
+                    let pushed = tx.enqueue(rec).is_ok();
+                    black_box((out.command, pushed));
+                };
+                blocks(iters, &mut timed, || while rx.dequeue().is_some() {})
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    // No plots: the host crate has no font for plotters (the lab's benches register one).
+    config = Criterion::default().without_plots();
+    targets = bench
+}
+criterion_main!(benches);
