@@ -93,7 +93,7 @@ fn a_cut_short_log_replays_what_it_holds_and_a_foreign_file_is_named() {
 #[test]
 fn an_interrupted_session_replays_bit_for_bit_with_its_stop_ramp() {
     let dir = tempfile::tempdir().unwrap();
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["run", "--robot", "sim:9", "--task", "localize", "--speed", "2", "--log", "run.mcap"])
         .current_dir(dir.path())
         .stdout(std::process::Stdio::piped())
