@@ -65,6 +65,39 @@ fn a_doctored_torque_is_found_at_its_cycle_and_a_what_if_reports_the_difference(
     let out = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(out.contains("the torques part at cycle 1 ") && out.contains("largest difference"), "{out}");
+    // The side-by-side report: the recorded metrics agree with the logged records (a subset
+    // of the cycles: every tenth), the what-if's differ, and the plot is a PNG.
+    let o = replay(dir.path(), &["--config", "stiff.toml", "--out", "report"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(dir.path().join("report/report.md")).unwrap();
+    assert!(report.contains("reproduce all") && report.contains("bit for bit"), "{report}");
+    let png = std::fs::read(dir.path().join("report/replay.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let metrics = contactus_tests::Csv::read(&dir.path().join("report/metrics.csv"));
+    assert_eq!(metrics.rows.len(), 8);
+    let row = |name: &str| {
+        let i = metrics.col("metric").iter().position(|m| *m == name).unwrap();
+        (metrics.f64s("recorded")[i], metrics.f64s("what_if")[i])
+    };
+    let (rec_max, what_if_max) = row("force max, N");
+    let logged = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let logged_max = logged.topics["/contactus/cycle"]
+        .iter()
+        .map(|(_, v)| (0..3).map(|k| v["o_f_tared"][k].as_f64().unwrap().powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        rec_max >= logged_max - 1e-9 && rec_max - logged_max < 0.5,
+        "replayed {rec_max} vs logged {logged_max}"
+    );
+    // Open loop: the recorded states (and wrenches) are fed to both, so the force is the same
+    // and the stiffer law shows in the torques it would have sent.
+    assert_eq!(what_if_max, rec_max, "the recorded wrench, tared the same way");
+    let (tau_rec, tau_stiff) = row("torque norm max, N m");
+    assert!(
+        (tau_stiff - tau_rec).abs() > 1e-3,
+        "a stiffer law commands other torques: {tau_rec} vs {tau_stiff}"
+    );
+    assert!(report.contains("open loop"), "{report}");
     std::fs::write(dir.path().join("same.toml"), "").unwrap();
     let o = replay(dir.path(), &["--config", "same.toml"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("the torques are the recorded ones bit for bit"));

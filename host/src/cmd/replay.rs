@@ -31,8 +31,10 @@ to the same controller and plan and checks every torque against the recorded one
 it prints \"N cycles reproduced bit for bit\" (exit 0) or the first divergent cycle with the \
 differing fields (exit 1). `--config other.toml` replays with that file's core parameters \
 instead (a what-if on a recorded session; exit 0) and reports where the torques part and by \
-how much; the recorded measurements are fed as they were (the frame side is not re-run, so \
-`[image]` changes have no effect). A log cut short, with dropped input records or ending \
+how much, with `--out DIR` a report (report.md, metrics.csv, replay.png). A replay is open \
+loop: the recorded robot states and measurements are fed as they were (the frame side is not \
+re-run, so `[image]` changes have no effect), so a what-if shows the commands the other \
+parameters would have sent on the same states, not how the robot would have moved. A log cut short, with dropped input records or ending \
 before its motion did replays what it holds and says so (exit 1).";
 
 /// Arguments of `contactus replay`.
@@ -43,6 +45,30 @@ pub struct ReplayArgs {
     /// Replay with this configuration's core parameters (what-if).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// With `--config`: write a side-by-side report here (report.md, metrics.csv,
+    /// replay.png; the plots need the lab build).
+    #[arg(long, value_name = "DIR", requires = "config")]
+    out: Option<PathBuf>,
+}
+
+/// One cycle of a replay, for the report: robot time since the start, s; tared force
+/// magnitude, N; `theta_C`, rad; `|x_p|`, m; `|x_R|`, rad; `|tau|`, N m; image contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time since the start of the motion, s.
+    pub t: f64,
+    /// `|F|` of the tared, filtered wrench, N.
+    pub force: f64,
+    /// `theta_C`, rad.
+    pub theta: f64,
+    /// Contact-point error `|x_p|`, m.
+    pub x_p: f64,
+    /// Orientation error `|x_R|`, rad.
+    pub x_r: f64,
+    /// Torque command norm, N m.
+    pub tau: f64,
+    /// Image contact.
+    pub contact: bool,
 }
 
 /// The first cycle whose command differs, and how.
@@ -77,6 +103,18 @@ pub struct ReplayReport {
 /// The log has no replay record, its setup does not parse, or the controller refuses the
 /// parameters.
 pub fn replay(log: &LogContents, params: Option<contactus_core::Params>) -> Result<ReplayReport, String> {
+    replay_collect(log, params, None)
+}
+
+/// [`replay`], also collecting one [`Sample`] per cycle into `samples`.
+///
+/// # Errors
+/// As [`replay`].
+pub fn replay_collect(
+    log: &LogContents,
+    params: Option<contactus_core::Params>,
+    mut samples: Option<&mut Vec<Sample>>,
+) -> Result<ReplayReport, String> {
     if log.replay.is_empty() {
         return Err("the log has no `contactus.replay` record (a log of another version, or a run that never started its motion)".into());
     }
@@ -134,6 +172,18 @@ pub fn replay(log: &LogContents, params: Option<contactus_core::Params>) -> Resu
         let arm = ArmState { input: RobotInput::from_array(&rec.input), success_rate: rec.success_rate };
         let out = body.cycle(&arm, &mut rx, rec.stop);
         report.cycles += 1;
+        if let Some(s) = samples.as_deref_mut() {
+            let d = &out.output.diag;
+            s.push(Sample {
+                t: out.elapsed,
+                force: d.o_f_tared.fixed_rows::<3>(0).norm(),
+                theta: d.theta,
+                x_p: d.x_p.norm(),
+                x_r: d.x_r.norm(),
+                tau: out.tau.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                contact: d.estimate.contact,
+            });
+        }
         let (finish, tau) = match out.command {
             Command::Finish => (true, out.tau),
             Command::Torques(t) => (false, t),
@@ -202,6 +252,19 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
         }
     };
     let mut ok = true;
+    if let (Some(out), Some(_)) = (&args.out, &args.config) {
+        match write_report(&log, params, out) {
+            Ok(lines) => {
+                for l in lines {
+                    println!("{l}");
+                }
+            }
+            Err(e) => {
+                eprintln!("error: report: {e}");
+                ok = false;
+            }
+        }
+    }
     if args.config.is_some() {
         match &report.first {
             None => {
@@ -253,4 +316,118 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
         ok = false;
     }
     if ok { ExitCode::SUCCESS } else { failure }
+}
+
+/// The metrics of a replay's samples: (name, value) in report order.
+#[must_use]
+pub fn metrics(samples: &[Sample]) -> Vec<(&'static str, f64)> {
+    let sorted = |mut v: Vec<f64>| {
+        v.retain(|x| x.is_finite());
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let pct = |v: &[f64], q: f64| {
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+        v.get(rank - 1).copied().unwrap_or(f64::NAN)
+    };
+    let force = sorted(samples.iter().map(|s| s.force).collect());
+    let n = samples.len().max(1) as f64;
+    let rms = |f: fn(&Sample) -> f64| (samples.iter().map(|s| f(s) * f(s)).sum::<f64>() / n).sqrt();
+    let max = |f: fn(&Sample) -> f64| samples.iter().map(f).fold(0.0, f64::max);
+    vec![
+        ("force median, N", pct(&force, 0.5)),
+        ("force p99, N", pct(&force, 0.99)),
+        ("force max, N", force.last().copied().unwrap_or(f64::NAN)),
+        ("contact-point error RMS, mm", 1e3 * rms(|s| s.x_p)),
+        ("contact-point error max, mm", 1e3 * max(|s| s.x_p)),
+        ("orientation error max, deg", max(|s| s.x_r).to_degrees()),
+        ("torque norm max, N m", max(|s| s.tau)),
+        ("time in image contact, %", 100.0 * samples.iter().filter(|s| s.contact).count() as f64 / n),
+    ]
+}
+
+/// `--out DIR`: the recorded session replayed with its own parameters and with `params`,
+/// side by side: `metrics.csv`, `report.md` and (lab build) `replay.png`.
+fn write_report(
+    log: &LogContents,
+    params: Option<contactus_core::Params>,
+    dir: &std::path::Path,
+) -> Result<Vec<String>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let mut recorded = Vec::new();
+    let base = replay_collect(log, None, Some(&mut recorded))?;
+    let mut other = Vec::new();
+    let what_if = replay_collect(log, params, Some(&mut other))?;
+    let (a, b) = (metrics(&recorded), metrics(&other));
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    let e = |e: csv::Error| format!("csv: {e}");
+    csv.write_record(["metric", "recorded", "what_if"]).map_err(e)?;
+    let mut table = String::from("| metric | recorded | what-if |\n| --- | ---: | ---: |\n");
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        csv.write_record([name.to_string(), format!("{x:.6}"), format!("{y:.6}")]).map_err(e)?;
+        table.push_str(&format!("| {name} | {x:.3} | {y:.3} |\n"));
+    }
+    let bytes = csv.into_inner().map_err(|e| format!("csv: {}", e.error()))?;
+    let metrics_path = dir.join("metrics.csv");
+    std::fs::write(&metrics_path, bytes)
+        .map_err(|e| format!("cannot write {}: {e}", metrics_path.display()))?;
+    let reproduced = if base.first.is_none() {
+        format!("The recorded parameters reproduce all {} cycles bit for bit.", base.cycles)
+    } else {
+        "The recorded parameters do NOT reproduce the recorded torques: compare with care.".to_string()
+    };
+    let parted = what_if.first.as_ref().map_or("The what-if torques are the recorded ones bit for bit.".to_string(), |d| {
+        format!(
+            "The what-if torques part at cycle {} ({:.3} s); the largest difference is {:.4} N m at cycle {}.",
+            d.cycle, d.t, what_if.max_dtau.0, what_if.max_dtau.1
+        )
+    });
+    let report = format!(
+        "# Replay: recorded session, recorded parameters and what-if\n\n{reproduced} {parted}\n\nThe replay is open loop: both runs are fed the recorded robot states, wrenches and measurements (the frame side is not re-run), so the what-if shows what the other parameters would have commanded on the same states and how the core's own estimates (tare, contact angle, errors) would have read them, not how the robot would have moved under it.\n\n{table}\n![replay](replay.png)\n"
+    );
+    let report_path = dir.join("report.md");
+    std::fs::write(&report_path, report)
+        .map_err(|e| format!("cannot write {}: {e}", report_path.display()))?;
+    let mut lines =
+        vec![format!("report: {}", report_path.display()), format!("metrics: {}", metrics_path.display())];
+    if let Some(png) = plot(&recorded, &other, dir)? {
+        lines.push(format!("plots: {}", png.display()));
+    }
+    Ok(lines)
+}
+
+#[cfg(feature = "lab")]
+fn plot(recorded: &[Sample], other: &[Sample], dir: &std::path::Path) -> Result<Option<PathBuf>, String> {
+    use contactus_lab::experiment::plot::{COLORS, Panel, Series, draw};
+    // Every 10th cycle: 100 points per second of motion.
+    let pts =
+        |s: &[Sample], f: fn(&Sample) -> f64| s.iter().step_by(10).map(|x| (x.t, f(x))).collect::<Vec<_>>();
+    let panel = |title: &str, y: &str, f: fn(&Sample) -> f64| Panel {
+        title: title.into(),
+        x_label: "time since start, s".into(),
+        y_label: y.into(),
+        series: vec![
+            Series::line("recorded parameters", COLORS[0], pts(recorded, f)),
+            Series::line("what-if", COLORS[1], pts(other, f)),
+        ],
+        shade: Vec::new(),
+    };
+    let panels = [
+        panel("tared force |F|", "N", |s| s.force),
+        panel("contact angle theta_C", "deg", |s| s.theta.to_degrees()),
+        panel("contact-point error |x_p|", "mm", |s| 1e3 * s.x_p),
+        panel("orientation error |x_R|", "deg", |s| s.x_r.to_degrees()),
+        panel("torque command |tau|", "N m", |s| s.tau),
+    ];
+    let path = dir.join("replay.png");
+    draw(&path, &panels, 1000, 260).map_err(|e| format!("plot: {e}"))?;
+    Ok(Some(path))
+}
+
+#[cfg(not(feature = "lab"))]
+fn plot(_: &[Sample], _: &[Sample], _: &std::path::Path) -> Result<Option<PathBuf>, String> {
+    Ok(None)
 }
