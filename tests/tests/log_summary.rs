@@ -62,6 +62,17 @@ fn the_summary_agrees_with_the_exported_records() {
     assert!(s["outcome"].as_str().unwrap().starts_with("run ended"), "{s}");
     assert!(s["measurements"].as_u64().unwrap() > 20, "{s}");
     assert_eq!(s["losses"], serde_json::json!([]), "nothing was lost");
+    // Every frame as an image, one input record per cycle (the summary line's count).
+    assert_eq!(s["frames"], s["measurements"], "{s}");
+    let cycles: u64 = s["outcome"]
+        .as_str()
+        .unwrap()
+        .split("cycles ")
+        .nth(1)
+        .and_then(|r| r.split(',').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert_eq!(s["input_records"].as_u64(), Some(cycles), "{s}");
     // The table names the same numbers.
     let o = Command::new(BIN).args(["log", "summary", "run.mcap"]).current_dir(dir.path()).output().unwrap();
     let table = String::from_utf8_lossy(&o.stdout);

@@ -124,6 +124,10 @@ pub struct Summary {
     pub force_max_n: Option<f64>,
     /// Measurements logged.
     pub measurements: usize,
+    /// Frame images logged (`/contactus/frame`).
+    pub frames: usize,
+    /// Input records (`/contactus/input`: what `contactus replay` re-runs).
+    pub input_records: usize,
     /// Measurements per robot second over the run.
     pub stream_rate_hz: Option<f64>,
     /// Hand-off time minus acquisition time, median and 99th percentile, s; the hand-off's wall
@@ -168,7 +172,13 @@ pub fn summarize(log: &crate::telemetry::LogContents) -> Summary {
     let events = log.topics.get(crate::telemetry::TOPIC_EVENT).unwrap_or(&empty);
     let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64);
     let flag = |v: &Value, k: &str| v.get(k).and_then(Value::as_bool).unwrap_or(false);
-    let mut s = Summary { records: cycles.len(), measurements: meas.len(), ..Summary::default() };
+    let mut s = Summary {
+        records: cycles.len(),
+        measurements: meas.len(),
+        frames: log.frames,
+        input_records: log.inputs.len(),
+        ..Summary::default()
+    };
     let t: Vec<f64> = cycles.iter().filter_map(|(_, v)| num(v, "t")).collect();
     if let (Some(a), Some(b)) = (t.first(), t.last()) {
         s.duration_s = Some(b - a);
@@ -238,6 +248,7 @@ pub fn summarize(log: &crate::telemetry::LogContents) -> Summary {
             "not handed to the loop",
             "frames of the new size are refused",
             "records dropped (writer behind)",
+            "frame images not logged",
         ];
         if loss.iter().any(|k| msg.contains(k)) {
             s.losses.push(msg.to_string());
@@ -276,6 +287,8 @@ impl Summary {
                 ),
             ),
             ("measurements", self.measurements.to_string()),
+            ("frame images", self.frames.to_string()),
+            ("input records (replay)", self.input_records.to_string()),
             ("stream rate", f(self.stream_rate_hz, " Hz", 2)),
             ("latency median / p99", format!("{} / {}", ms(self.latency_median_s), ms(self.latency_p99_s))),
             (
