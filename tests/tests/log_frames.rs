@@ -182,3 +182,57 @@ fn the_scene_and_transforms_are_foxgloves_and_agree_with_the_records() {
     let dir = rotate(&last["arrows"][0]["pose"]["orientation"], [1.0, 0.0, 0.0]);
     assert!(dir[2] < -0.9, "the pressing force points down: {dir:?}");
 }
+
+/// The shipped Foxglove layout names only topics and fields a run's log has.
+#[test]
+fn the_foxglove_layout_refers_to_what_the_log_holds() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/foxglove/contactus-layout.json");
+    let layout: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let log = dir.path().join("run.mcap");
+    let buf = std::fs::read(&log).unwrap();
+    let topics: std::collections::BTreeSet<String> =
+        mcap::MessageStream::new(&buf).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
+    let cycle = &messages(&log, "/contactus/cycle")[0].2;
+    let meas = messages(&log, "/contactus/measurement");
+    let in_contact = meas.iter().find(|(_, _, m)| !m["loc"].is_null()).expect("a localised frame").2.clone();
+    let panels = layout["configById"].as_object().unwrap();
+    // Every panel in the configuration is placed in the layout tree.
+    let tree = layout["layout"].to_string();
+    for id in panels.keys() {
+        assert!(tree.contains(&format!("\"{id}\"")), "panel {id} is not placed");
+    }
+    let mut checked = 0;
+    for (id, cfg) in panels {
+        let mut refs: Vec<String> = Vec::new();
+        for key in ["imageTopic", "topicPath"] {
+            if let Some(t) = cfg.pointer(&format!("/imageMode/{key}")).or_else(|| cfg.get(key)) {
+                refs.push(t.as_str().unwrap().to_string());
+            }
+        }
+        if let Some(t) = cfg.get("topics").and_then(|t| t.as_object()) {
+            refs.extend(t.keys().cloned());
+        }
+        for p in cfg.get("paths").and_then(|p| p.as_array()).into_iter().flatten() {
+            refs.push(p["value"].as_str().unwrap().to_string());
+        }
+        for r in refs {
+            let (topic, field) = r.split_once('.').map_or((r.as_str(), None), |(t, f)| (t, Some(f)));
+            assert!(topics.contains(topic), "{id}: no topic {topic} in the log");
+            if let Some(f) = field {
+                // `a.b[2]` -> /a/b/2 in the message JSON.
+                let pointer = format!("/{}", f.replace('.', "/").replace('[', "/").replace(']', ""));
+                let msg = if topic == "/contactus/measurement" { &in_contact } else { cycle };
+                assert!(msg.pointer(&pointer).is_some_and(|v| v.is_number()), "{id}: {r} is not a number in {msg}");
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 12, "{checked} references checked");
+}
