@@ -229,7 +229,10 @@ fn the_foxglove_layout_refers_to_what_the_log_holds() {
                 // `a.b[2]` -> /a/b/2 in the message JSON.
                 let pointer = format!("/{}", f.replace('.', "/").replace('[', "/").replace(']', ""));
                 let msg = if topic == "/contactus/measurement" { &in_contact } else { cycle };
-                assert!(msg.pointer(&pointer).is_some_and(|v| v.is_number()), "{id}: {r} is not a number in {msg}");
+                assert!(
+                    msg.pointer(&pointer).is_some_and(|v| v.is_number()),
+                    "{id}: {r} is not a number in {msg}"
+                );
             }
             checked += 1;
         }
