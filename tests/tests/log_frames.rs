@@ -227,7 +227,7 @@ fn the_foxglove_layout_refers_to_what_the_log_holds() {
             assert!(topics.contains(topic), "{id}: no topic {topic} in the log");
             if let Some(f) = field {
                 // `a.b[2]` -> /a/b/2 in the message JSON.
-                let pointer = format!("/{}", f.replace('.', "/").replace('[', "/").replace(']', ""));
+                let pointer = format!("/{}", f.replace(['.', '['], "/").replace(']', ""));
                 let msg = if topic == "/contactus/measurement" { &in_contact } else { cycle };
                 assert!(
                     msg.pointer(&pointer).is_some_and(|v| v.is_number()),
