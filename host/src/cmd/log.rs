@@ -149,7 +149,7 @@ pub struct Summary {
 }
 
 /// Nearest-rank percentile `q` in 0..=1 of sorted values.
-fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
+pub(crate) fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
     if sorted.is_empty() {
         return None;
     }
@@ -157,7 +157,8 @@ fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
     sorted.get(rank - 1).copied()
 }
 
-fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+/// The finite values, ascending.
+pub(crate) fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v.retain(|x| x.is_finite());
     v.sort_by(f64::total_cmp);
     v

@@ -321,18 +321,8 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
 /// The metrics of a replay's samples: (name, value) in report order.
 #[must_use]
 pub fn metrics(samples: &[Sample]) -> Vec<(&'static str, f64)> {
-    let sorted = |mut v: Vec<f64>| {
-        v.retain(|x| x.is_finite());
-        v.sort_by(f64::total_cmp);
-        v
-    };
-    let pct = |v: &[f64], q: f64| {
-        if v.is_empty() {
-            return f64::NAN;
-        }
-        let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
-        v.get(rank - 1).copied().unwrap_or(f64::NAN)
-    };
+    use super::log::{percentile, sorted};
+    let pct = |v: &[f64], q: f64| percentile(v, q).unwrap_or(f64::NAN);
     let force = sorted(samples.iter().map(|s| s.force).collect());
     let n = samples.len().max(1) as f64;
     let rms = |f: fn(&Sample) -> f64| (samples.iter().map(|s| f(s) * f(s)).sum::<f64>() / n).sqrt();
