@@ -663,31 +663,22 @@ pub fn run_writer(
         log.abandon();
         return first_err.map_or(Ok(()), Err);
     }
-    let dropped = shared.dropped.load(Ordering::Relaxed);
-    if dropped > 0 {
-        keep(log.event(&Event {
-            wall_ns: wall_ns(),
-            level: "warn",
-            message: format!("{dropped} cycle records dropped (writer behind)"),
-        }));
-    }
-    let skipped = shared.frames_skipped.load(Ordering::Relaxed);
-    if skipped > 0 {
-        keep(log.event(&Event {
-            wall_ns: wall_ns(),
-            level: "warn",
-            message: format!(
-                "{skipped} frame images not logged (writer behind); their measurements are in the log"
-            ),
-        }));
-    }
-    let dropped = shared.inputs_dropped.load(Ordering::Relaxed);
-    if dropped > 0 {
-        keep(log.event(&Event {
-            wall_ns: wall_ns(),
-            level: "warn",
-            message: format!("{dropped} input records dropped (writer behind): the log does not replay"),
-        }));
+    // What the writer could not keep, said once at the end.
+    let losses = [
+        (shared.dropped.load(Ordering::Relaxed), "cycle records dropped (writer behind)"),
+        (
+            shared.frames_skipped.load(Ordering::Relaxed),
+            "frame images not logged (writer behind); their measurements are in the log",
+        ),
+        (
+            shared.inputs_dropped.load(Ordering::Relaxed),
+            "input records dropped (writer behind): the log does not replay",
+        ),
+    ];
+    for (n, what) in losses {
+        if n > 0 {
+            keep(log.event(&Event { wall_ns: wall_ns(), level: "warn", message: format!("{n} {what}") }));
+        }
     }
     keep(log.finish());
     first_err.map_or(Ok(()), Err)
