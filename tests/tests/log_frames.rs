@@ -25,6 +25,20 @@ fn messages(path: &Path, topic: &str) -> Vec<(String, String, serde_json::Value)
         .collect()
 }
 
+/// `contactus run --robot sim:2 --task approach --speed max` with `extra`, logging to
+/// `dir/run.mcap`; returns the log's path.
+fn approach(dir: &Path, extra: &[&str]) -> std::path::PathBuf {
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max"])
+        .args(extra)
+        .args(["--log", "run.mcap"])
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    dir.join("run.mcap")
+}
+
 fn pixels(msg: &serde_json::Value) -> Vec<u8> {
     base64::engine::general_purpose::STANDARD.decode(msg["data"].as_str().unwrap()).unwrap()
 }
@@ -67,14 +81,7 @@ fn a_replayed_frame_is_logged_as_a_foxglove_raw_image_byte_for_byte() {
 fn the_simulators_scan_lines_are_logged_as_an_image_whose_column_sums_give_the_peak() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("every3.toml"), "[telemetry]\nframes_every = 3\n").unwrap();
-    let o = Command::new(BIN)
-        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--config", "every3.toml"])
-        .args(["--log", "run.mcap"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let log = dir.path().join("run.mcap");
+    let log = approach(dir.path(), &["--config", "every3.toml"]);
     let frames = messages(&log, "/contactus/frame");
     let meas = messages(&log, "/contactus/measurement");
     assert!(meas.len() > 20);
@@ -124,13 +131,7 @@ fn xyz(v: &serde_json::Value) -> [f64; 3] {
 #[test]
 fn the_scene_and_transforms_are_foxgloves_and_agree_with_the_records() {
     let dir = tempfile::tempdir().unwrap();
-    let o = Command::new(BIN)
-        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let log = dir.path().join("run.mcap");
+    let log = approach(dir.path(), &[]);
     let tf = messages(&log, "/contactus/tf");
     let scene = messages(&log, "/contactus/scene");
     assert!(scene.len() > 90, "~30 Hz over 4 s: {}", scene.len());
@@ -189,13 +190,7 @@ fn the_foxglove_layout_refers_to_what_the_log_holds() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/foxglove/contactus-layout.json");
     let layout: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let o = Command::new(BIN)
-        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success());
-    let log = dir.path().join("run.mcap");
+    let log = approach(dir.path(), &[]);
     let buf = std::fs::read(&log).unwrap();
     let topics: std::collections::BTreeSet<String> =
         mcap::MessageStream::new(&buf).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
