@@ -18,6 +18,21 @@ pub enum Localizer {
     /// The visible edges of the coupled region and its learned half-width (`edges` module);
     /// stays accurate when the image edge cuts the coupled region. Not in the paper.
     Edges,
+    /// The lines whose tissue echoes start at the face (`onset` module); from the frame
+    /// alone, for frames where beam spread lights the tissue beside the coupled region. Not
+    /// in the paper.
+    Onset,
+}
+
+// Defaults of fields added after the first records and fixtures were written (absent there).
+fn default_onset_fraction() -> f64 {
+    0.5
+}
+fn default_onset_top() -> f64 {
+    0.05
+}
+fn default_onset_run() -> f64 {
+    0.25
 }
 
 /// Which control point the law regulates (method.md §5).
@@ -54,6 +69,15 @@ pub struct ImageParams {
     pub edge_half_width: f64,
     /// `Localizer::Edges`: learning rate of the half-width from frames with both edges.
     pub edge_learn_rate: f64,
+    /// `Localizer::Onset`: lit level as a fraction of the brightest column's mean pixel.
+    #[serde(default = "default_onset_fraction")]
+    pub onset_fraction: f64,
+    /// `Localizer::Onset`: depth fraction within which a coupled line's echoes start.
+    #[serde(default = "default_onset_top")]
+    pub onset_top: f64,
+    /// `Localizer::Onset`: depth fraction over which echoes continue to count as tissue.
+    #[serde(default = "default_onset_run")]
+    pub onset_run: f64,
 }
 
 /// Probe geometry (G1–G3), in the end-effector frame E.
@@ -199,6 +223,9 @@ impl Params {
                 edge_fraction: 0.5,
                 edge_half_width: 0.348_201_5,
                 edge_learn_rate: 0.3,
+                onset_fraction: 0.5,
+                onset_top: 0.05,
+                onset_run: 0.25,
             },
             probe: ProbeParams { radius: 0.050, span: 48.0 * PI / 180.0, e_c_p: [0.0, 0.0, 0.0] },
             law: LawParams {
@@ -338,6 +365,9 @@ param_table! {
     ImageEdgeFraction, "1", 0.01, 0.99, |p| Values::one(p.image.edge_fraction);
     ImageEdgeHalfWidth, "rad", 0.0, 3.2, |p| Values::one(p.image.edge_half_width);
     ImageEdgeLearnRate, "1", 0.001, 1.0, |p| Values::one(p.image.edge_learn_rate);
+    ImageOnsetFraction, "1", 0.01, 0.99, |p| Values::one(p.image.onset_fraction);
+    ImageOnsetTop, "1", 0.0, 1.0, |p| Values::one(p.image.onset_top);
+    ImageOnsetRun, "1", 0.0, 1.0, |p| Values::one(p.image.onset_run);
     ProbeRadius, "m", 1e-3, 1.0, |p| Values::one(p.probe.radius);
     ProbeSpan, "rad", 1e-3, 3.0, |p| Values::one(p.probe.span);
     ProbeCentre, "m", -1.0, 1.0, |p| Values::many(&p.probe.e_c_p);

@@ -36,6 +36,9 @@ pub trait Pixel: Copy + sealed::Sealed {
     /// Adds every column of the frame into `out[..cols]` (which the caller zeroes).
     #[doc(hidden)]
     fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<()>;
+    /// The pixel as f64 (exact for every pixel type).
+    #[doc(hidden)]
+    fn value(self) -> f64;
 }
 
 /// A borrowed B-mode frame of `rows x cols` pixels in a given [`Layout`].
@@ -226,6 +229,10 @@ impl Pixel for u8 {
         integer_column_sums::<u8, u16, 64>(frame, 257, out);
         Ok(())
     }
+
+    fn value(self) -> f64 {
+        f64::from(self)
+    }
 }
 
 impl Pixel for u16 {
@@ -233,6 +240,10 @@ impl Pixel for u16 {
         // 65537 * 65535 = u32::MAX: u32 accumulators over blocks of 65537 rows.
         integer_column_sums::<u16, u32, 32>(frame, 65537, out);
         Ok(())
+    }
+
+    fn value(self) -> f64 {
+        f64::from(self)
     }
 }
 
@@ -267,5 +278,9 @@ impl Pixel for f32 {
         // A NaN or infinity in any pixel propagates into its column's sum (inf - inf = NaN),
         // so checking the N sums finds every non-finite pixel without a second pass.
         if out.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(Error::NonFinitePixel) }
+    }
+
+    fn value(self) -> f64 {
+        f64::from(self)
     }
 }

@@ -48,6 +48,7 @@ pub mod frame;
 pub mod geometry;
 pub mod law;
 pub mod measurement;
+pub mod onset;
 pub mod param_id;
 pub mod plan;
 pub mod preflight;

@@ -23,6 +23,7 @@ use crate::edges::{EdgeTracker, coupled_half_angle, find_edges};
 use crate::error::{Error, Result};
 use crate::fit::{FitParams, fit_parabola};
 use crate::frame::{ColumnProfile, FrameView, Pixel};
+use crate::onset::{OnsetParams, coupled_region};
 
 /// Contact-centre estimate of one frame (L1–L5), present in contact.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -86,7 +87,17 @@ impl FrameProcessor {
     /// state is left unchanged by a rejected frame.
     pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement> {
         let profile = frame.profile()?;
-        self.process_profile(&profile, t)
+        let mut m = self.process_profile(&profile, t)?;
+        // The onset localiser reads the frame itself; the profile's fit is its fallback.
+        if self.params.image.localizer == Localizer::Onset
+            && let Some(loc) = m.loc.as_mut()
+            && let Ok(region) = coupled_region(frame, m.peak, &OnsetParams::of(&self.params.image))
+        {
+            loc.b = region.centre();
+            loc.theta =
+                column_to_angle(loc.b, profile.len(), self.params.probe.span, self.params.image.direction);
+        }
+        Ok(m)
     }
 
     /// Processes an already computed column profile.
@@ -114,7 +125,9 @@ impl FrameProcessor {
             FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor },
         )?;
         let b = match image.localizer {
-            Localizer::Parabola => fit.b,
+            // From a profile alone the onset localiser has no frame: the parabola's vertex
+            // (`process` replaces it with the onset estimate).
+            Localizer::Parabola | Localizer::Onset => fit.b,
             Localizer::Edges => {
                 let edges = find_edges(profile.sums(), image.edge_fraction)?;
                 let half = (n as f64 - 1.0) / 2.0;

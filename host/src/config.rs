@@ -558,7 +558,9 @@ pub fn defaults_toml() -> String {
                             "\"proposed\" (contact-aware) or \"baseline\" (fixed tip, no adaptive tare)"
                                 .into()
                         }
-                        "image.localizer" => "\"parabola\" (the paper's, L1-L4) or \"edges\"".into(),
+                        "image.localizer" => {
+                            "\"parabola\" (the paper's, L1-L4), \"edges\" or \"onset\"".into()
+                        }
                         "law.wrench_feedforward" => "feed the tared wrench forward (C6-C7)".into(),
                         _ => String::new(),
                     },
@@ -690,6 +692,10 @@ mod tests {
             p("[image]\nlocalizer = \"edges\"\n").unwrap().params.image.localizer,
             contactus_core::config::Localizer::Edges
         );
+        let onset = p("[image]\nlocalizer = \"onset\"\nonset_fraction = 0.4\n").unwrap().params.image;
+        assert_eq!(onset.localizer, contactus_core::config::Localizer::Onset);
+        assert_eq!((onset.onset_fraction, onset.onset_run), (0.4, 0.25));
+        assert_eq!(p("[image]\nonset_top = 2.0\n").unwrap_err().key, "image.onset_top");
         assert_eq!(p("[safety]\ndtau_max = 5.0\n").unwrap_err().key, "safety.dtau_max");
         assert_eq!(p("[limits]\nmax_speed = -1.0\n").unwrap_err().key, "limits.max_speed");
         assert_eq!(p("[limits]\nrest_force_max = 0.0\n").unwrap_err().key, "limits.rest_force_max");

@@ -30,6 +30,9 @@ enum Command {
     /// Contact state, column-profile peak and contact angle of B-mode frame files.
     #[command(long_about = cmd::frame::LONG_ABOUT)]
     Frame(cmd::frame::FrameArgs),
+    /// Contact thresholds mu_c / mu_leave from frames in air and in contact, into the config.
+    #[command(long_about = cmd::calibrate::LONG_ABOUT)]
+    Calibrate(cmd::calibrate::CalibrateArgs),
     /// Run the controller on a Franka Research 3 (or franka-sim, or the built-in simulator).
     #[command(long_about = cmd::run::LONG_ABOUT)]
     Run(cmd::run::RunArgs),
@@ -63,6 +66,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Frame(args) => cmd::frame::run(&args),
+        Command::Calibrate(args) => cmd::calibrate::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Log(args) => cmd::log::run(&args),
         Command::Replay(args) => cmd::replay::run(&args),

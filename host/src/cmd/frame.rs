@@ -60,6 +60,27 @@ impl From<LayoutArg> for Layout {
     }
 }
 
+/// Contact-centre estimator of `contactus frame --localizer`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LocalizerArg {
+    /// The paper's fixed-width parabola (L1-L4).
+    Parabola,
+    /// The visible edges of the coupled region.
+    Edges,
+    /// The lines whose tissue echoes start at the face.
+    Onset,
+}
+
+impl From<LocalizerArg> for contactus_core::config::Localizer {
+    fn from(l: LocalizerArg) -> Self {
+        match l {
+            LocalizerArg::Parabola => Self::Parabola,
+            LocalizerArg::Edges => Self::Edges,
+            LocalizerArg::Onset => Self::Onset,
+        }
+    }
+}
+
 /// Arguments of `contactus frame`.
 #[derive(Debug, Args)]
 pub struct FrameArgs {
@@ -87,6 +108,12 @@ pub struct FrameArgs {
     /// [default: 1].
     #[arg(long, value_name = "1|-1", value_parser = parse_direction, allow_negative_numbers = true)]
     pub direction: Option<f64>,
+    /// Contact-centre estimator: parabola (the paper's fixed-width fit, L1-L4), edges (the
+    /// visible edges of the coupled region; without the loop's indentation it uses its
+    /// nominal half-width) or onset (the lines whose echoes start at the face, from the frame
+    /// alone) [default: parabola].
+    #[arg(long, value_enum, value_name = "NAME")]
+    pub localizer: Option<LocalizerArg>,
     /// Frame files (PGM, PNG, or raw with --raw).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
@@ -112,6 +139,9 @@ fn params_from(args: &FrameArgs) -> Result<Params, String> {
     }
     if let Some(d) = args.direction {
         p.image.direction = d;
+    }
+    if let Some(l) = args.localizer {
+        p.image.localizer = l.into();
     }
     p.validate().map_err(|e| match e {
         contactus_core::Error::InvalidParameter(id) => describe_invalid(id, args, e),

@@ -6,6 +6,7 @@
 //! could not be processed (the others still were), [`EXIT_USAGE`] for a usage error (clap's
 //! own status for bad arguments, also used for out-of-range parameters).
 
+pub mod calibrate;
 pub mod frame;
 pub mod log;
 pub mod replay;

@@ -67,13 +67,14 @@ pub fn localizer_name(l: Localizer) -> &'static str {
     match l {
         Localizer::Parabola => "parabola",
         Localizer::Edges => "edges",
+        Localizer::Onset => "onset",
     }
 }
 
 /// Every estimator the core offers, the paper's first.
-pub const LOCALIZERS: [Localizer; 2] = [Localizer::Parabola, Localizer::Edges];
+pub const LOCALIZERS: [Localizer; 3] = [Localizer::Parabola, Localizer::Edges, Localizer::Onset];
 
-/// Parses `parabola` / `edges`.
+/// Parses `parabola` / `edges` / `onset`.
 #[must_use]
 pub fn parse_localizer(s: &str) -> Option<Localizer> {
     LOCALIZERS.iter().copied().find(|l| localizer_name(*l) == s)

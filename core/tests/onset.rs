@@ -1,0 +1,119 @@
+//! The echo-onset localiser on frames whose coupled columns are known by construction: a
+//! coupled block lit from the face, a wedge beside it lit from a depth growing with the
+//! distance from the edge (the beam-spread case), a lens ring-down over the uncoupled lines'
+//! first rows, speckle everywhere (a fixed-seed generator). The oracle is the construction.
+//! Every storage order and pixel type gives the same region.
+
+use contactus_core::config::Localizer;
+use contactus_core::onset::{OnsetParams, coupled_region};
+use contactus_core::{FrameProcessor, FrameView, Layout, Params};
+
+const M: usize = 512;
+const N: usize = 128;
+
+/// xorshift64*: a fixed, dependency-free speckle source.
+struct Rng(u64);
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Row-major u8 frame: coupled `first..=last`; beside it, line `j` at distance `k` columns
+/// from the edge is lit from row `rows_per_col * k` down; ring-down on uncoupled lines.
+fn frame(first: usize, last: usize, rows_per_col: usize, ring: bool, seed: u64) -> Vec<u8> {
+    let mut rng = Rng(seed);
+    let mut px = vec![0u8; M * N];
+    for m in 0..M {
+        for j in 0..N {
+            let k = if j < first {
+                first - j
+            } else if j > last {
+                j - last
+            } else {
+                0
+            };
+            let speckle = 120.0 + 110.0 * rng.unit(); // 120..230
+            let lit = m >= rows_per_col * k;
+            let wedge_level = if k == 0 { 1.0 } else { 0.75 };
+            let mut v = if lit { speckle * wedge_level } else { 3.0 * rng.unit() };
+            if ring && k > 0 && m < 40 {
+                // bright bands every 9 rows, decaying over 40 rows
+                v = v.max(220.0 * (-(m as f64) / 15.0).exp() * if (m / 4) % 2 == 0 { 1.0 } else { 0.4 });
+            }
+            px[m * N + j] = v.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    px
+}
+
+fn region(px: &[u8]) -> (usize, usize) {
+    let view = FrameView::new(px, M, N, Layout::RowMajor).unwrap();
+    let peak = view.profile().unwrap().peak();
+    let r = coupled_region(&view, peak, &OnsetParams::of(&Params::paper().image)).unwrap();
+    (r.first, r.last)
+}
+
+#[test]
+fn the_coupled_block_is_found_beside_a_wedge_and_a_ring_down() {
+    for (first, last, rows_per_col, ring) in
+        [(30, 90, 10, false), (30, 90, 10, true), (0, 40, 8, true), (70, 127, 12, false), (50, 60, 20, true)]
+    {
+        let (f, l) = region(&frame(first, last, rows_per_col, ring, 7));
+        // top = 5 % of 64 bands = 4 bands = 32 rows: wedge lines lit above row 32 count
+        let slack = 32usize.div_ceil(rows_per_col);
+        assert!(f <= first && first - f <= slack, "first {f} for {first} ({rows_per_col} rows/col, ring {ring})");
+        assert!(l >= last && l - last <= slack, "last {l} for {last} ({rows_per_col} rows/col, ring {ring})");
+    }
+}
+
+#[test]
+fn the_parabola_drifts_on_the_same_frame_and_the_onset_does_not() {
+    // one edge cut by the image: the wedge on the free side pulls the paper's fit outwards
+    let px = frame(0, 40, 8, false, 3);
+    let view = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
+    let mut p = Params::paper();
+    let paper = FrameProcessor::new(&p).process(&view, 0.0).unwrap().loc.unwrap().b;
+    p.image.localizer = Localizer::Onset;
+    let onset = FrameProcessor::new(&p).process(&view, 0.0).unwrap().loc.unwrap().b;
+    assert!((onset - 20.0).abs() <= 2.5, "onset {onset}");
+    assert!((paper - 20.0).abs() > (onset - 20.0).abs() + 3.0, "paper {paper}, onset {onset}");
+}
+
+#[test]
+fn every_layout_and_pixel_type_gives_the_same_region() {
+    let px = frame(20, 100, 10, true, 11);
+    let expected = region(&px);
+    let scan: Vec<u8> = (0..N).flat_map(|j| (0..M).map(move |m| (m, j))).map(|(m, j)| px[m * N + j]).collect();
+    let wide: Vec<u16> = px.iter().map(|&v| u16::from(v) * 256).collect();
+    let float: Vec<f32> = px.iter().map(|&v| f32::from(v) / 255.0).collect();
+    let p = OnsetParams::of(&Params::paper().image);
+    let of = |r: contactus_core::onset::Coupled| (r.first, r.last);
+    let v = FrameView::new(&scan, M, N, Layout::ScanLineMajor).unwrap();
+    assert_eq!(of(coupled_region(&v, v.profile().unwrap().peak(), &p).unwrap()), expected);
+    let v = FrameView::new(&wide, M, N, Layout::RowMajor).unwrap();
+    assert_eq!(of(coupled_region(&v, v.profile().unwrap().peak(), &p).unwrap()), expected);
+    let v = FrameView::new(&float, M, N, Layout::RowMajor).unwrap();
+    assert_eq!(of(coupled_region(&v, v.profile().unwrap().peak(), &p).unwrap()), expected);
+}
+
+#[test]
+fn no_signal_is_an_error_and_a_ring_down_alone_is_not_contact() {
+    let p = OnsetParams::of(&Params::paper().image);
+    let black = vec![0u8; M * N];
+    let v = FrameView::new(&black, M, N, Layout::RowMajor).unwrap();
+    assert!(coupled_region(&v, 0.0, &p).is_err());
+    assert!(coupled_region(&v, f64::NAN, &p).is_err());
+    // air with a ring-down on every line: bright first rows, nothing after
+    let air: Vec<u8> = (0..M * N).map(|i| if i / N < 40 { 200 } else { 1 }).collect();
+    let v = FrameView::new(&air, M, N, Layout::RowMajor).unwrap();
+    assert!(coupled_region(&v, v.profile().unwrap().peak(), &p).is_err());
+    // a tiny frame (fewer rows than bands) still works
+    let tiny: Vec<u8> = (0..8 * 16).map(|i| if (4..12).contains(&(i % 16)) { 200 } else { 0 }).collect();
+    let v = FrameView::new(&tiny, 8, 16, Layout::RowMajor).unwrap();
+    let r = coupled_region(&v, v.profile().unwrap().peak(), &p).unwrap();
+    assert_eq!((r.first, r.last), (4, 11));
+}

@@ -1,0 +1,245 @@
+//! `contactus calibrate`: the contact threshold from a few frames in air and a few in full
+//! contact, written into the run configuration.
+//!
+//! The paper's `mu_c` = 2000 is in the pixel-sum units of its scanner at its gain and depth;
+//! another scanner, gain or depth moves both the air and the contact peaks `A_c` (P1–P2). A
+//! lens ring-down in air can leave a column sum above 2000 on its own. Calibration measures
+//! both populations on the user's own set-up:
+//! ```text
+//! hi       = max A_c over the air frames        lo = min A_c over the contact frames
+//! mu_c     = sqrt(hi lo)                        (the middle of the gap on a log scale:
+//!                                                a gain change scales both peaks)
+//! mu_leave = hi^(2/3) lo^(1/3)                  (a third of the way up: hysteresis, so a
+//!                                                frame near mu_c does not toggle the state)
+//! ```
+//! It refuses when `lo < margin * hi` (default 2): the two populations are not separable by a
+//! threshold on the peak, and the files responsible are named.
+
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Args;
+use contactus_core::FrameView;
+
+use super::{EXIT_FAILURE, EXIT_USAGE};
+use crate::image_io::{Pixels, decode_image, read_image_file};
+
+/// Long help of `contactus calibrate`.
+pub const LONG_ABOUT: &str = "\
+Derive the contact thresholds mu_c and mu_leave from frames in air and frames in full contact.
+
+Every frame's column-sum peak A_c is computed as `contactus frame` does. With hi the largest
+air peak and lo the smallest contact peak:
+  mu_c     = sqrt(hi * lo)            (the middle of the gap on a log scale)
+  mu_leave = hi^(2/3) * lo^(1/3)      (hysteresis: leave a third of the way up the gap)
+Calibration is refused when lo < MARGIN * hi. The values are printed as an [image] table;
+with --config FILE they are written into that TOML file (other keys and comments kept).
+
+Frames: PGM (P5) or greyscale PNG, scan-line frames as `contactus frame` reads them.
+
+Exit status: 0 written/printed, 1 a file failed or the populations overlap, 2 usage error.";
+
+/// Arguments of `contactus calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Frames with the probe in air (gel on the face is fine, no tissue).
+    #[arg(long, required = true, num_args = 1.., value_name = "FILE")]
+    pub air: Vec<PathBuf>,
+    /// Frames with the probe in full contact.
+    #[arg(long, required = true, num_args = 1.., value_name = "FILE")]
+    pub contact: Vec<PathBuf>,
+    /// Smallest accepted ratio of the dimmest contact peak to the brightest air peak.
+    #[arg(long, default_value_t = 2.0, value_name = "X")]
+    pub margin: f64,
+    /// Run configuration (TOML) to write `image.mu_c` and `image.mu_leave` into; created if
+    /// missing.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+/// The thresholds of one calibration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Thresholds {
+    /// Largest air peak.
+    pub air_max: f64,
+    /// Smallest contact peak.
+    pub contact_min: f64,
+    /// Contact enter threshold.
+    pub mu_c: f64,
+    /// Contact leave threshold.
+    pub mu_leave: f64,
+}
+
+/// The rule of the module documentation.
+///
+/// # Errors
+/// A message when either population is empty, a peak is not finite, or the populations are
+/// closer than `margin`.
+pub fn thresholds(air: &[f64], contact: &[f64], margin: f64) -> Result<Thresholds, String> {
+    if air.is_empty() || contact.is_empty() {
+        return Err("need at least one air and one contact frame".into());
+    }
+    if !(margin.is_finite() && margin >= 1.0) {
+        return Err(format!("--margin {margin} must be at least 1"));
+    }
+    if air.iter().chain(contact).any(|v| !v.is_finite() || *v < 0.0) {
+        return Err("a peak is not a finite, non-negative number".into());
+    }
+    let hi = air.iter().copied().fold(0.0, f64::max);
+    let lo = contact.iter().copied().fold(f64::INFINITY, f64::min);
+    // An air set of black frames (hi = 0) still needs a positive threshold: use one pixel sum.
+    let hi_eff = hi.max(1.0);
+    if lo < margin * hi_eff {
+        return Err(format!(
+            "air and contact frames are not separable: brightest air peak {hi:.0}, dimmest contact peak {lo:.0} \
+             (ratio {:.2} < margin {margin})",
+            lo / hi_eff
+        ));
+    }
+    let mu_c = (hi_eff * lo).sqrt();
+    let mu_leave = hi_eff.powf(2.0 / 3.0) * lo.powf(1.0 / 3.0);
+    Ok(Thresholds { air_max: hi, contact_min: lo, mu_c, mu_leave })
+}
+
+/// Column-sum peak of one frame file.
+fn peak(path: &Path) -> Result<f64, String> {
+    let bytes = read_image_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let frame = decode_image(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (rows, cols, layout) = (frame.rows, frame.cols, frame.layout);
+    let profile = match &frame.pixels {
+        Pixels::U8(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
+        Pixels::U16(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
+        Pixels::F32(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
+    };
+    profile.map(|p| p.peak()).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Sets `image.mu_c` / `image.mu_leave` in the TOML text, keeping everything else.
+///
+/// # Errors
+/// A message when the text is not TOML or `image` is not a table.
+pub fn write_into(text: &str, t: &Thresholds) -> Result<String, String> {
+    let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| e.to_string())?;
+    let image = doc
+        .entry("image")
+        .or_insert_with(|| toml_edit::Item::Table(toml_edit::Table::new()))
+        .as_table_like_mut()
+        .ok_or("`image` is not a table")?;
+    image.insert("mu_c", toml_edit::value(t.mu_c.round()));
+    image.insert("mu_leave", toml_edit::value(t.mu_leave.round()));
+    Ok(doc.to_string())
+}
+
+/// Runs `contactus calibrate`.
+pub fn run(args: &CalibrateArgs) -> ExitCode {
+    let mut err = io::stderr().lock();
+    let mut read = |files: &[PathBuf]| -> Option<Vec<(PathBuf, f64)>> {
+        let mut out = Vec::new();
+        for f in files {
+            match peak(f) {
+                Ok(p) => out.push((f.clone(), p)),
+                Err(e) => {
+                    let _ = writeln!(err, "error: {e}");
+                    return None;
+                }
+            }
+        }
+        Some(out)
+    };
+    let (Some(air), Some(contact)) = (read(&args.air), read(&args.contact)) else {
+        return ExitCode::from(EXIT_FAILURE);
+    };
+    let a: Vec<f64> = air.iter().map(|x| x.1).collect();
+    let c: Vec<f64> = contact.iter().map(|x| x.1).collect();
+    let t = match thresholds(&a, &c, args.margin) {
+        Ok(t) => t,
+        Err(e) => {
+            let name = |v: &[(PathBuf, f64)], max: bool| {
+                let pick = if max {
+                    v.iter().max_by(|x, y| x.1.total_cmp(&y.1))
+                } else {
+                    v.iter().min_by(|x, y| x.1.total_cmp(&y.1))
+                };
+                pick.map(|x| x.0.display().to_string()).unwrap_or_default()
+            };
+            let _ = writeln!(
+                err,
+                "error: {e}; brightest air frame {}, dimmest contact frame {}",
+                name(&air, true),
+                name(&contact, false)
+            );
+            return ExitCode::from(if e.starts_with("--margin") { EXIT_USAGE } else { EXIT_FAILURE });
+        }
+    };
+    let mut report = String::new();
+    let _ = writeln!(
+        report,
+        "# contactus calibrate: {} air frames (max peak {:.0}), {} contact frames (min peak {:.0})\n[image]\nmu_c = {:.0}\nmu_leave = {:.0}",
+        a.len(),
+        t.air_max,
+        c.len(),
+        t.contact_min,
+        t.mu_c,
+        t.mu_leave
+    );
+    let mut out = io::stdout().lock();
+    let _ = write!(out, "{report}");
+    if let Some(path) = &args.config {
+        let text = match std::fs::read_to_string(path) {
+            Ok(s) => s,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => String::new(),
+            Err(e) => {
+                let _ = writeln!(err, "error: {}: {e}", path.display());
+                return ExitCode::from(EXIT_FAILURE);
+            }
+        };
+        let written = write_into(&text, &t).and_then(|s| std::fs::write(path, s).map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            let _ = writeln!(err, "error: {}: {e}", path.display());
+            return ExitCode::from(EXIT_FAILURE);
+        }
+        let _ = writeln!(out, "# written into {}", path.display());
+    }
+    ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_thresholds_sit_in_the_gap_and_scale_with_the_gain() {
+        let t = thresholds(&[100.0, 900.0], &[40_000.0, 90_000.0], 2.0).unwrap();
+        assert!(t.air_max < t.mu_leave && t.mu_leave < t.mu_c && t.mu_c < t.contact_min, "{t:?}");
+        // a gain of 3 on every frame scales both thresholds by 3
+        let g = thresholds(&[300.0, 2700.0], &[120_000.0, 270_000.0], 2.0).unwrap();
+        assert!((g.mu_c / t.mu_c - 3.0).abs() < 1e-12 && (g.mu_leave / t.mu_leave - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn overlapping_populations_and_bad_margins_are_refused() {
+        assert!(thresholds(&[5000.0], &[8000.0], 2.0).unwrap_err().contains("not separable"));
+        assert!(thresholds(&[1.0], &[8000.0], 0.5).is_err());
+        assert!(thresholds(&[], &[8000.0], 2.0).is_err());
+        assert!(thresholds(&[f64::NAN], &[8000.0], 2.0).is_err());
+    }
+
+    #[test]
+    fn writing_keeps_the_rest_of_the_file() {
+        let t = Thresholds { air_max: 1.0, contact_min: 4.0, mu_c: 2.0, mu_leave: 1.6 };
+        let text =
+            "# my lab\n[image]\n# keep me\ndebounce = 2\nmu_c = 2000.0\n\n[law]\nmode = \"proposed\"\n";
+        let out = write_into(text, &t).unwrap();
+        assert!(out.contains("# my lab") && out.contains("# keep me") && out.contains("debounce = 2"));
+        assert!(
+            out.contains("mu_c = 2.0")
+                && out.contains("mu_leave = 2.0")
+                && out.contains("mode = \"proposed\"")
+        );
+        let fresh = write_into("", &t).unwrap();
+        assert!(fresh.contains("[image]") && fresh.contains("mu_c = 2.0"));
+        assert!(write_into("image = 3\n", &t).is_err());
+    }
+}
