@@ -26,7 +26,7 @@ fn params(u: &mut Unstructured<'_>) -> Result<Params> {
         return Ok(p);
     }
     let i = &mut p.image;
-    i.localizer = if u.arbitrary()? { Localizer::Edges } else { Localizer::Parabola };
+    i.localizer = *u.choose(&[Localizer::Parabola, Localizer::Edges, Localizer::Onset])?;
     i.direction = if u.arbitrary()? { -1.0 } else { 1.0 };
     i.debounce = u.int_in_range(0..=3)?;
     let any_mu = f64::from(u.arbitrary::<u32>()?);
@@ -37,6 +37,9 @@ fn params(u: &mut Unstructured<'_>) -> Result<Params> {
     i.edge_fraction = f64::from(u.int_in_range(1..=99u8)?) / 100.0;
     i.edge_half_width = f64::from(u.int_in_range(0..=320u16)?) / 100.0;
     i.edge_learn_rate = *u.choose(&[0.3, 0.001, 1.0])?;
+    i.onset_fraction = f64::from(u.int_in_range(1..=99u8)?) / 100.0;
+    i.onset_top = f64::from(u.int_in_range(0..=100u8)?) / 100.0;
+    i.onset_run = f64::from(u.int_in_range(0..=100u8)?) / 100.0;
     p.probe.span = *u.choose(&[p.probe.span, 1e-3, 3.0])?;
     p.probe.radius = *u.choose(&[p.probe.radius, 1e-3, 1.0])?;
     Ok(if p.validate().is_ok() { p } else { Params::paper() })
