@@ -87,16 +87,27 @@ impl FrameProcessor {
     /// state is left unchanged by a rejected frame.
     pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement> {
         let profile = frame.profile()?;
-        let mut m = self.process_profile(&profile, t)?;
-        // The onset localiser reads the frame itself; the profile's fit is its fallback.
-        if self.params.image.localizer == Localizer::Onset
-            && let Some(loc) = m.loc.as_mut()
-            && let Ok(region) = coupled_region(frame, m.peak, &OnsetParams::of(&self.params.image))
-        {
-            loc.b = region.centre();
-            loc.theta =
-                column_to_angle(loc.b, profile.len(), self.params.probe.span, self.params.image.direction);
+        if self.params.image.localizer != Localizer::Onset {
+            return self.process_profile(&profile, t);
         }
+        // The onset localiser reads the frame itself, and gates the contact state: a frame
+        // where no line's echoes start at the face (air, a lens ring-down alone) counts as a
+        // peak of 0 for P2 (hysteresis and debounce still apply). The profile's fit is the
+        // fallback centre while the state machine still holds contact.
+        if !t.is_finite() {
+            return Err(Error::NonFinite);
+        }
+        let peak = profile.peak();
+        let region = coupled_region(frame, peak, &OnsetParams::of(&self.params.image)).ok();
+        let contact = self.detector.update(if region.is_some() { peak } else { 0.0 }, &self.params.image);
+        let mut loc = if contact { self.localize(&profile).ok() } else { None };
+        if let (Some(l), Some(r)) = (loc.as_mut(), region) {
+            l.b = r.centre();
+            l.theta =
+                column_to_angle(l.b, profile.len(), self.params.probe.span, self.params.image.direction);
+        }
+        let m = Measurement { t, seq: self.seq, peak, contact, loc };
+        self.seq = self.seq.wrapping_add(1);
         Ok(m)
     }
 

@@ -65,7 +65,10 @@ fn the_coupled_block_is_found_beside_a_wedge_and_a_ring_down() {
         let (f, l) = region(&frame(first, last, rows_per_col, ring, 7));
         // top = 5 % of 64 bands = 4 bands = 32 rows: wedge lines lit above row 32 count
         let slack = 32usize.div_ceil(rows_per_col);
-        assert!(f <= first && first - f <= slack, "first {f} for {first} ({rows_per_col} rows/col, ring {ring})");
+        assert!(
+            f <= first && first - f <= slack,
+            "first {f} for {first} ({rows_per_col} rows/col, ring {ring})"
+        );
         assert!(l >= last && l - last <= slack, "last {l} for {last} ({rows_per_col} rows/col, ring {ring})");
     }
 }
@@ -84,10 +87,30 @@ fn the_parabola_drifts_on_the_same_frame_and_the_onset_does_not() {
 }
 
 #[test]
+fn with_the_onset_localizer_a_ring_down_in_air_is_not_contact() {
+    // air with a ring-down on every line: its column sums pass the paper's mu_c = 2000
+    let air: Vec<u8> = (0..M * N).map(|i| if i / N < 40 { 200 } else { 1 }).collect();
+    let view = FrameView::new(&air, M, N, Layout::RowMajor).unwrap();
+    let mut p = Params::paper();
+    let paper = FrameProcessor::new(&p).process(&view, 0.0).unwrap();
+    assert!(paper.contact && paper.peak > 2000.0);
+    p.image.localizer = Localizer::Onset;
+    let mut fp = FrameProcessor::new(&p);
+    let m = fp.process(&view, 0.0).unwrap();
+    assert!(!m.contact && m.loc.is_none() && m.peak == paper.peak);
+    // tissue after it: contact, and a non-finite time is still refused
+    let px = frame(30, 90, 10, true, 5);
+    let v = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
+    assert!(fp.process(&v, 0.1).unwrap().contact);
+    assert!(fp.process(&v, f64::NAN).is_err());
+}
+
+#[test]
 fn every_layout_and_pixel_type_gives_the_same_region() {
     let px = frame(20, 100, 10, true, 11);
     let expected = region(&px);
-    let scan: Vec<u8> = (0..N).flat_map(|j| (0..M).map(move |m| (m, j))).map(|(m, j)| px[m * N + j]).collect();
+    let scan: Vec<u8> =
+        (0..N).flat_map(|j| (0..M).map(move |m| (m, j))).map(|(m, j)| px[m * N + j]).collect();
     let wide: Vec<u16> = px.iter().map(|&v| u16::from(v) * 256).collect();
     let float: Vec<f32> = px.iter().map(|&v| f32::from(v) / 255.0).collect();
     let p = OnsetParams::of(&Params::paper().image);

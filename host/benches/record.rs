@@ -101,6 +101,70 @@ fn bench(c: &mut Criterion) {
         });
     }
     group.finish();
+    paired(&mut mrx);
+}
+
+/// The two variants interleaved: rounds of one block of each, the order alternating, so that
+/// load from other processes on a shared machine falls on both alike. Prints the median
+/// per-call time of each variant's blocks and the median of the per-round ratios.
+fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>) {
+    const ROUNDS: usize = 2000;
+    const CALLS: usize = 256;
+    let (mut plain, mut input_a) = body();
+    let (mut rec, mut input_b) = body();
+    let mut q: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+    let (mut tx, mut rx) = q.split();
+    let mut a_ns = Vec::with_capacity(ROUNDS);
+    let mut b_ns = Vec::with_capacity(ROUNDS);
+    for round in 0..ROUNDS {
+        for variant in [round % 2, 1 - round % 2] {
+            let t0 = std::time::Instant::now();
+            for _ in 0..CALLS {
+                if variant == 0 {
+                    input_a.t += 1e-3;
+                    let a = ArmState { input: input_a, success_rate: 1.0 };
+                    black_box(plain.cycle(black_box(&a), mrx, false).command);
+                } else {
+                    input_b.t += 1e-3;
+                    let a = ArmState { input: input_b, success_rate: 1.0 };
+                    let out = rec.cycle(black_box(&a), mrx, false);
+                    let (finish, tau) = match out.command {
+                        Command::Finish => (true, out.tau),
+                        Command::Torques(t) => (false, t),
+                    };
+                    let r = InputRecord {
+                        wall_ns: 0,
+                        cycle: out.cycle,
+                        input: a.input.to_array(),
+                        success_rate: a.success_rate,
+                        stop: false,
+                        drained: 0,
+                        finish,
+                        tau,
+                    };
+                    black_box((out.command, tx.enqueue(r).is_ok()));
+                }
+            }
+            let per_call = t0.elapsed().as_nanos() as f64 / CALLS as f64;
+            if variant == 0 {
+                a_ns.push(per_call)
+            } else {
+                b_ns.push(per_call)
+            }
+            while rx.dequeue().is_some() {}
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut ratios: Vec<f64> = a_ns.iter().zip(&b_ns).map(|(a, b)| b / a).collect();
+    let (ma, mb, mr) = (median(&mut a_ns), median(&mut b_ns), median(&mut ratios));
+    println!(
+        "callback/paired: {ROUNDS} rounds of {CALLS} calls each, order alternating: cycle median {ma:.1} ns/call, \
+         cycle_and_record median {mb:.1} ns/call, median per-round ratio {mr:.4} ({:+.1} %)",
+        (mr - 1.0) * 100.0
+    );
 }
 
 criterion_group! {

@@ -14,6 +14,9 @@ fn main() {
     let phantom = Phantom::new(PhantomParams::agar(0.5, &mount), mount);
     let mut params = Params::paper();
     params.probe = mount.probe_params();
+    if std::env::args().any(|a| a == "onset") {
+        params.image.localizer = contactus_core::config::Localizer::Onset;
+    }
     let mut px = vec![0u8; PIXELS];
     println!("roll_deg truth_deg fit_mean_deg fit_sd_deg error_mm(arc) valid_cols");
     for deg in 0..=15 {
