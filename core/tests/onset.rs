@@ -3,6 +3,7 @@
 //! distance from the edge (the beam-spread case), a lens ring-down over the uncoupled lines'
 //! first rows, speckle everywhere (a fixed-seed generator). The oracle is the construction.
 //! Every storage order and pixel type gives the same region.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
 
 use contactus_core::config::Localizer;
 use contactus_core::onset::{OnsetParams, coupled_region};
@@ -29,13 +30,7 @@ fn frame(first: usize, last: usize, rows_per_col: usize, ring: bool, seed: u64) 
     let mut px = vec![0u8; M * N];
     for m in 0..M {
         for j in 0..N {
-            let k = if j < first {
-                first - j
-            } else if j > last {
-                j - last
-            } else {
-                0
-            };
+            let k = if j < first { first - j } else { j.saturating_sub(last) };
             let speckle = 120.0 + 110.0 * rng.unit(); // 120..230
             let lit = m >= rows_per_col * k;
             let wedge_level = if k == 0 { 1.0 } else { 0.75 };
