@@ -22,6 +22,11 @@ pub enum Localizer {
     /// alone, for frames where beam spread lights the tissue beside the coupled region. Not
     /// in the paper.
     Onset,
+    /// The lowest arc point from the onset localiser's coupled region: its midpoint when
+    /// both edges are in the image, else the visible edge moved inwards by the expected
+    /// half-width (the edge estimator's rule, `edges` module). For the loop, where the
+    /// indentation is known. Not in the paper.
+    Lowest,
 }
 
 // Defaults of fields added after the first records and fixtures were written (absent there).

@@ -19,11 +19,11 @@ use serde::{Deserialize, Serialize};
 use crate::angle::column_to_angle;
 use crate::config::{Localizer, Params};
 use crate::contact::ContactDetector;
-use crate::edges::{EdgeTracker, coupled_half_angle, find_edges};
+use crate::edges::{EdgeTracker, Edges, coupled_half_angle, find_edges};
 use crate::error::{Error, Result};
 use crate::fit::{FitParams, fit_parabola};
 use crate::frame::{ColumnProfile, FrameView, Pixel};
-use crate::onset::{OnsetParams, coupled_region};
+use crate::onset::{Coupled, OnsetParams, coupled_region};
 
 /// Contact-centre estimate of one frame (L1–L5), present in contact.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -87,7 +87,7 @@ impl FrameProcessor {
     /// state is left unchanged by a rejected frame.
     pub fn process<P: Pixel>(&mut self, frame: &FrameView<'_, P>, t: f64) -> Result<Measurement> {
         let profile = frame.profile()?;
-        if self.params.image.localizer != Localizer::Onset {
+        if !matches!(self.params.image.localizer, Localizer::Onset | Localizer::Lowest) {
             return self.process_profile(&profile, t);
         }
         // The onset localiser reads the frame itself, and gates the contact state: a frame
@@ -100,12 +100,7 @@ impl FrameProcessor {
         let peak = profile.peak();
         let region = coupled_region(frame, peak, &OnsetParams::of(&self.params.image)).ok();
         let contact = self.detector.update(if region.is_some() { peak } else { 0.0 }, &self.params.image);
-        let mut loc = if contact { self.localize(&profile).ok() } else { None };
-        if let (Some(l), Some(r)) = (loc.as_mut(), region) {
-            l.b = r.centre();
-            l.theta =
-                column_to_angle(l.b, profile.len(), self.params.probe.span, self.params.image.direction);
-        }
+        let loc = if contact { self.localize(&profile, region).ok() } else { None };
         let m = Measurement { t, seq: self.seq, peak, contact, loc };
         self.seq = self.seq.wrapping_add(1);
         Ok(m)
@@ -122,37 +117,43 @@ impl FrameProcessor {
         let image = &self.params.image;
         let peak = profile.peak();
         let contact = self.detector.update(peak, image);
-        let loc = if contact { self.localize(profile).ok() } else { None };
+        let loc = if contact { self.localize(profile, None).ok() } else { None };
         let m = Measurement { t, seq: self.seq, peak, contact, loc };
         self.seq = self.seq.wrapping_add(1);
         Ok(m)
     }
 
-    fn localize(&mut self, profile: &ColumnProfile) -> Result<Localization> {
+    /// `region`: the onset localiser's coupled region of the frame, when it has one.
+    fn localize(&mut self, profile: &ColumnProfile, region: Option<Coupled>) -> Result<Localization> {
         let image = &self.params.image;
         let n = profile.len();
         let fit = fit_parabola(
             profile.sums(),
             FitParams { valid_fraction: image.valid_fraction, width_divisor: image.width_divisor },
         )?;
-        let b = match image.localizer {
-            // From a profile alone the onset localiser has no frame: the parabola's vertex
-            // (`process` replaces it with the onset estimate).
-            Localizer::Parabola | Localizer::Onset => fit.b,
-            Localizer::Edges => {
+        let half = (n as f64 - 1.0) / 2.0;
+        let to_cols = half / (0.5 * self.params.probe.span);
+        let geometric = self.indentation.map(|d| coupled_half_angle(d, self.params.probe.radius) * to_cols);
+        let nominal = image.edge_half_width * to_cols;
+        let b = match (image.localizer, region) {
+            // Without a region (from a profile alone, or none found) the onset localisers
+            // fall back to the parabola's vertex.
+            (Localizer::Parabola, _) | (Localizer::Onset | Localizer::Lowest, None) => fit.b,
+            (Localizer::Onset, Some(r)) => r.centre(),
+            (Localizer::Lowest, Some(r)) => {
+                // The coupled columns' outer boundaries, half a column beyond the last ones.
+                let last = n.saturating_sub(1);
+                let edges = Edges {
+                    left: r.first as f64 - 0.5,
+                    right: r.last as f64 + 0.5,
+                    left_cut: r.first == 0,
+                    right_cut: r.last >= last,
+                };
+                self.edges.centre(&edges, n, geometric, nominal, image.edge_learn_rate, fit.b)
+            }
+            (Localizer::Edges, _) => {
                 let edges = find_edges(profile.sums(), image.edge_fraction)?;
-                let half = (n as f64 - 1.0) / 2.0;
-                let to_cols = half / (0.5 * self.params.probe.span);
-                let geometric =
-                    self.indentation.map(|d| coupled_half_angle(d, self.params.probe.radius) * to_cols);
-                self.edges.centre(
-                    &edges,
-                    n,
-                    geometric,
-                    image.edge_half_width * to_cols,
-                    image.edge_learn_rate,
-                    fit.b,
-                )
+                self.edges.centre(&edges, n, geometric, nominal, image.edge_learn_rate, fit.b)
             }
         };
         Ok(Localization {

@@ -85,8 +85,9 @@ fn band_means<P: Pixel>(frame: &FrameView<'_, P>, j: usize, bands: usize, out: &
     let cols = frame.cols();
     let data = frame.data();
     for (k, o) in out.iter_mut().enumerate().take(bands) {
-        let m0 = k * rows / bands;
-        let m1 = (k + 1) * rows / bands;
+        // in u64: k * rows cannot overflow a 32-bit usize on the board
+        let edge = |k: usize| (k as u64 * rows as u64 / bands.max(1) as u64) as usize;
+        let (m0, m1) = (edge(k), edge(k + 1));
         let mut s = 0.0;
         for m in m0..m1 {
             let idx = match frame.layout() {

@@ -101,6 +101,31 @@ fn with_the_onset_localizer_a_ring_down_in_air_is_not_contact() {
 }
 
 #[test]
+fn lowest_moves_the_visible_edge_in_by_the_geometric_half_width() {
+    // coupled region cut by column 0; with the loop's indentation known, the centre is the
+    // visible (right) boundary minus acos(1 - d / r) in columns
+    let px = frame(0, 40, 8, true, 9);
+    let view = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
+    let mut p = Params::paper();
+    p.image.localizer = Localizer::Lowest;
+    let region = coupled_region(&view, view.profile().unwrap().peak(), &OnsetParams::of(&p.image)).unwrap();
+    assert_eq!(region.first, 0);
+    let d = 0.001;
+    let cols_per_rad = (N as f64 - 1.0) / 2.0 / (p.probe.span / 2.0);
+    let half = (1.0 - d / p.probe.radius).acos() * cols_per_rad;
+    let mut fp = FrameProcessor::new(&p);
+    fp.set_indentation(Some(d));
+    let b = fp.process(&view, 0.0).unwrap().loc.unwrap().b;
+    assert!((b - (region.last as f64 + 0.5 - half)).abs() < 1e-9, "b {b}, region {region:?}, half {half}");
+    // both edges in the image: the midpoint of the boundaries, as `onset`
+    let px = frame(30, 90, 10, false, 9);
+    let view = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
+    let region = coupled_region(&view, view.profile().unwrap().peak(), &OnsetParams::of(&p.image)).unwrap();
+    let b = FrameProcessor::new(&p).process(&view, 0.0).unwrap().loc.unwrap().b;
+    assert!((b - region.centre()).abs() < 1e-12);
+}
+
+#[test]
 fn every_layout_and_pixel_type_gives_the_same_region() {
     let px = frame(20, 100, 10, true, 11);
     let expected = region(&px);

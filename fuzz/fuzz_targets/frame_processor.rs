@@ -26,7 +26,7 @@ fn params(u: &mut Unstructured<'_>) -> Result<Params> {
         return Ok(p);
     }
     let i = &mut p.image;
-    i.localizer = *u.choose(&[Localizer::Parabola, Localizer::Edges, Localizer::Onset])?;
+    i.localizer = *u.choose(&[Localizer::Parabola, Localizer::Edges, Localizer::Onset, Localizer::Lowest])?;
     i.direction = if u.arbitrary()? { -1.0 } else { 1.0 };
     i.debounce = u.int_in_range(0..=3)?;
     let any_mu = f64::from(u.arbitrary::<u32>()?);

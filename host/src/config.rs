@@ -559,7 +559,7 @@ pub fn defaults_toml() -> String {
                                 .into()
                         }
                         "image.localizer" => {
-                            "\"parabola\" (the paper's, L1-L4), \"edges\" or \"onset\"".into()
+                            "\"parabola\" (the paper's, L1-L4), \"edges\", \"onset\" or \"lowest\"".into()
                         }
                         "law.wrench_feedforward" => "feed the tared wrench forward (C6-C7)".into(),
                         _ => String::new(),

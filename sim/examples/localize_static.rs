@@ -1,6 +1,6 @@
 //! Static localisation check: the probe rolled by 0..15 deg with its lowest arc point 3 mm
 //! deep; prints the core's fitted theta against the lowest point's, averaged over seeds.
-//! `cargo run --release -p contactus-sim --example localize_static`
+//! `cargo run --release -p contactus-sim --example localize_static [-- onset|lowest]`
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 use contactus_core::geometry::rot_x;
 use contactus_core::types::{Jac, Vec3, Vec6};
@@ -14,8 +14,14 @@ fn main() {
     let phantom = Phantom::new(PhantomParams::agar(0.5, &mount), mount);
     let mut params = Params::paper();
     params.probe = mount.probe_params();
-    if std::env::args().any(|a| a == "onset") {
-        params.image.localizer = contactus_core::config::Localizer::Onset;
+    // `-- onset` or `-- lowest`: that localizer instead of the paper's parabola
+    use contactus_core::config::Localizer;
+    for a in std::env::args() {
+        match a.as_str() {
+            "onset" => params.image.localizer = Localizer::Onset,
+            "lowest" => params.image.localizer = Localizer::Lowest,
+            _ => {}
+        }
     }
     let mut px = vec![0u8; PIXELS];
     println!("roll_deg truth_deg fit_mean_deg fit_sd_deg error_mm(arc) valid_cols");

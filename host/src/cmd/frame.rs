@@ -69,6 +69,8 @@ pub enum LocalizerArg {
     Edges,
     /// The lines whose tissue echoes start at the face.
     Onset,
+    /// The lowest arc point from the onset region's edges.
+    Lowest,
 }
 
 impl From<LocalizerArg> for contactus_core::config::Localizer {
@@ -77,6 +79,7 @@ impl From<LocalizerArg> for contactus_core::config::Localizer {
             LocalizerArg::Parabola => Self::Parabola,
             LocalizerArg::Edges => Self::Edges,
             LocalizerArg::Onset => Self::Onset,
+            LocalizerArg::Lowest => Self::Lowest,
         }
     }
 }
@@ -110,8 +113,10 @@ pub struct FrameArgs {
     pub direction: Option<f64>,
     /// Contact-centre estimator: parabola (the paper's fixed-width fit, L1-L4), edges (the
     /// visible edges of the coupled region; without the loop's indentation it uses its
-    /// nominal half-width) or onset (the lines whose echoes start at the face, from the frame
-    /// alone) [default: parabola].
+    /// nominal half-width), onset (the midpoint of the lines whose echoes start at the face,
+    /// from the frame alone) or lowest (the lowest arc point from those lines' edges, the
+    /// visible edge moved in by the nominal half-width when the image cuts the region)
+    /// [default: parabola].
     #[arg(long, value_enum, value_name = "NAME")]
     pub localizer: Option<LocalizerArg>,
     /// Frame files (PGM, PNG, or raw with --raw).

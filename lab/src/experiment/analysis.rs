@@ -68,13 +68,15 @@ pub fn localizer_name(l: Localizer) -> &'static str {
         Localizer::Parabola => "parabola",
         Localizer::Edges => "edges",
         Localizer::Onset => "onset",
+        Localizer::Lowest => "lowest",
     }
 }
 
 /// Every estimator the core offers, the paper's first.
-pub const LOCALIZERS: [Localizer; 3] = [Localizer::Parabola, Localizer::Edges, Localizer::Onset];
+pub const LOCALIZERS: [Localizer; 4] =
+    [Localizer::Parabola, Localizer::Edges, Localizer::Onset, Localizer::Lowest];
 
-/// Parses `parabola` / `edges` / `onset`.
+/// Parses `parabola` / `edges` / `onset` / `lowest`.
 #[must_use]
 pub fn parse_localizer(s: &str) -> Option<Localizer> {
     LOCALIZERS.iter().copied().find(|l| localizer_name(*l) == s)
