@@ -86,6 +86,51 @@ impl Default for BModeParams {
     }
 }
 
+/// Which pixel model renders the frames.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BModeModel {
+    /// [`BModeSynth`]: each line from its own element's coupling (the default; fixtures and
+    /// tests depend on its bits).
+    Simple,
+    /// [`crate::bmode_physics::PhysicsSynth`]: transmit and receive apertures masked by the
+    /// coupled elements, PSF speckle, TGC, log compression, ring-down.
+    Physics(crate::bmode_physics::PhysicsParams),
+}
+
+/// A renderer of either model.
+#[derive(Clone, Debug)]
+pub enum Renderer {
+    /// The simple model.
+    Simple(Box<BModeSynth>),
+    /// The physics model.
+    Physics(Box<crate::bmode_physics::PhysicsSynth>),
+}
+
+impl Renderer {
+    /// The renderer of `model` (`simple` holds the simple model's parameters), seeded by `seed`,
+    /// for a probe of arc `radius` (m) and `span` (rad).
+    #[must_use]
+    pub fn new(model: BModeModel, simple: BModeParams, radius: f64, span: f64, seed: u64) -> Self {
+        match model {
+            BModeModel::Simple => Renderer::Simple(Box::new(BModeSynth::new(simple, seed))),
+            BModeModel::Physics(p) => {
+                Renderer::Physics(Box::new(crate::bmode_physics::PhysicsSynth::new(p, radius, span, seed)))
+            }
+        }
+    }
+
+    /// Renders one frame (scan-line-major, `PIXELS` long) from the per-line penetrations, m.
+    ///
+    /// # Panics
+    /// If `out.len() != PIXELS`.
+    pub fn render(&mut self, penetration: &[f64; LINES], out: &mut [u8]) {
+        match self {
+            Renderer::Simple(s) => s.render(penetration, out),
+            Renderer::Physics(s) => s.render(penetration, out),
+        }
+    }
+}
+
 /// Entries of the inverse-CDF tables that draw speckle and noise (12-bit quantiles).
 const QUANTILES: usize = 4096;
 
@@ -106,7 +151,7 @@ pub struct BModeSynth {
 
 /// Inverse of the standard normal CDF (Acklam's rational approximation, relative error
 /// below 1.2e-9), for the half-normal table.
-fn normal_quantile(p: f64) -> f64 {
+pub(crate) fn normal_quantile(p: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969683028665376e1,
         2.209460984245205e2,

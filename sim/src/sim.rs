@@ -24,7 +24,7 @@ use contactus_core::types::{Mat3, Vec3, Vec6, Vec7};
 use contactus_core::{Controller, Params, RobotInput};
 
 use crate::arm::{ArmError, ArmParams, SimArm};
-use crate::bmode::{BModeParams, BModeSynth, Frame, FrameStream, FrameTimingParams, PIXELS};
+use crate::bmode::{BModeModel, BModeParams, Frame, FrameStream, FrameTimingParams, PIXELS, Renderer};
 use crate::phantom::{Phantom, PhantomParams};
 use crate::sensing::{ForcePlate, ForcePlateParams, PlateSample, WrenchSensor, WrenchSensorParams};
 
@@ -53,8 +53,10 @@ pub struct SimConfig {
     pub sensor: WrenchSensorParams,
     /// Force plate.
     pub plate: ForcePlateParams,
-    /// Pixel model.
+    /// Parameters of the simple pixel model.
     pub bmode: BModeParams,
+    /// Which pixel model renders the frames (`Simple` in [`SimConfig::paper`]).
+    pub bmode_model: BModeModel,
     /// Frame stream.
     pub frames: FrameTimingParams,
 }
@@ -77,6 +79,7 @@ impl SimConfig {
             sensor: WrenchSensorParams::default(),
             plate: ForcePlateParams::default(),
             bmode: BModeParams::default(),
+            bmode_model: BModeModel::Simple,
             frames: FrameTimingParams::default(),
         }
     }
@@ -109,7 +112,7 @@ pub struct Sim {
     phantom: Phantom,
     sensor: WrenchSensor,
     plate: ForcePlate,
-    synth: BModeSynth,
+    synth: Renderer,
     stream: FrameStream,
     surface: Vec<[f64; 3]>,
     k: u64,
@@ -153,7 +156,13 @@ impl Sim {
             phantom: Phantom::new(cfg.phantom, cfg.arm.mount),
             sensor: WrenchSensor::new(cfg.sensor, sub_seed(cfg.seed, 1)),
             plate: ForcePlate::new(cfg.plate, sub_seed(cfg.seed, 2)),
-            synth: BModeSynth::new(cfg.bmode, sub_seed(cfg.seed, 3)),
+            synth: Renderer::new(
+                cfg.bmode_model,
+                cfg.bmode,
+                cfg.arm.mount.radius,
+                cfg.arm.mount.span,
+                sub_seed(cfg.seed, 3),
+            ),
             stream: FrameStream::new(cfg.frames, sub_seed(cfg.seed, 4), 0.0),
             cfg,
             arm,
