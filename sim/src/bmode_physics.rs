@@ -50,8 +50,10 @@
 //!   the coupled elements at the edge of its aperture, echoes of insonified tissue on the same
 //!   isochrone; the reference frames show this as a shelf about 20 dB under the plateau that
 //!   ends where the aperture stops reaching coupled elements. `kappa` = -13 dB and `q` = 0.65
-//!   are fitted (least squares on the flank profiles) to the development frames of
-//!   `tools/simus_frames.py` (assumption: an empirical law, not derived).
+//!   are fitted (least squares on the flank profiles, 1.7 dB RMS) to two development
+//!   geometries of `tools/simus_frames.py` (3 mm at +12 deg, 1 mm at -20 deg, rendered at a low
+//!   scatterer density), not to the `check_*` frames (assumption: an empirical law, not
+//!   derived; to be refitted on the full-density development frames).
 //! - `r / rho`: cylindrical spreading of the diverging wave. `exp(gamma^2 z^2 s_f^2)`: the
 //!   time-gain compensation restores the two-way attenuation at `fc`, but a Gaussian pulse
 //!   spectrum (std `s_f`) loses less than that (`gamma` = two-way amplitude attenuation,
