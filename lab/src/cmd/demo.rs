@@ -38,9 +38,15 @@ pub struct DemoArgs {
     /// Trials per experiment.
     #[arg(long, default_value_t = 5)]
     pub trials: usize,
-    /// The controller's contact-centre estimator: parabola (the paper's) or edges.
+    /// The controller's contact-centre estimator: parabola (the paper's), edges, onset or
+    /// lowest.
     #[arg(long, default_value = "parabola")]
     pub localizer: String,
+    /// The simulator's B-mode frames: simple (each line from its own element's coupling),
+    /// physics (apertures, beam spread, PSF speckle, TGC, log compression; fast mode) or
+    /// faithful (the physics model with fresh scatterers and per-pixel PSF every frame).
+    #[arg(long, value_enum, default_value = "simple")]
+    pub bmode: crate::experiment::BModeArg,
     /// One trial, 3 s roll and 3 s sweeps (pipeline check).
     #[arg(long)]
     pub quick: bool,
@@ -63,10 +69,11 @@ pub fn run(args: &DemoArgs) -> ExitCode {
 fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let Some(localizer) = parse_localizer(&args.localizer) else {
-        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges)", args.localizer);
+        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges, onset, lowest)", args.localizer);
     };
     let mut o = Options::paper(args.seed);
     o.localizer = localizer;
+    o.bmode = args.bmode.model();
     o.trials = args.trials.max(1);
     if args.quick {
         o.trials = 1;
@@ -123,6 +130,7 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
             quick: args.quick,
             threads: o.threads,
             localizer: localizer_name(localizer),
+            bmode: args.bmode.name(),
             roll_duration_s: o.roll_duration,
             sweep_duration_s: o.sweep_duration,
             sim_seconds,

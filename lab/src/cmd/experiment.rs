@@ -74,9 +74,15 @@ pub struct ExperimentArgs {
     /// Law: localize and scan default to proposed, static to both.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
-    /// The controller's contact-centre estimator: parabola (the paper's) or edges.
+    /// The controller's contact-centre estimator: parabola (the paper's), edges, onset or
+    /// lowest.
     #[arg(long, default_value = "parabola")]
     pub localizer: String,
+    /// The simulator's B-mode frames: simple (each line from its own element's coupling),
+    /// physics (apertures, beam spread, PSF speckle, TGC, log compression; fast mode) or
+    /// faithful (the physics model with fresh scatterers and per-pixel PSF every frame).
+    #[arg(long, value_enum, default_value = "simple")]
+    pub bmode: crate::experiment::BModeArg,
     /// Duration of the main phase, s: the roll (localize, static; default 20) or each sweep
     /// (scan; default 50 mm / 2.75 mm/s).
     #[arg(long)]
@@ -136,7 +142,7 @@ pub fn run(args: &ExperimentArgs) -> ExitCode {
 
 fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
     let Some(localizer) = parse_localizer(&args.localizer) else {
-        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges)", args.localizer);
+        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges, onset, lowest)", args.localizer);
     };
     if args.trials == 0 {
         anyhow::bail!("--trials must be at least 1");
@@ -144,6 +150,7 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
     let mut o = Options::paper(args.seed);
     o.trials = args.trials;
     o.localizer = localizer;
+    o.bmode = args.bmode.model();
     if let Some(t) = args.threads {
         o.threads = t.max(1);
     }
@@ -209,6 +216,7 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         trials: o.trials,
         seed: o.seed,
         localizer: localizer_name(localizer),
+        bmode: args.bmode.name(),
         roll_duration_s: o.roll_duration,
         sweep_duration_s: o.sweep_duration,
         realtime_factor: experiment::realtime_factor(&outs),

@@ -136,6 +136,7 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
         localizer: Localizer::Parabola,
         tap_frames: true,
         static_tare: false,
+        bmode: contactus_sim::bmode::BModeModel::Simple,
     };
     let cfg = sim_config(&run);
     let params = cfg.core;

@@ -386,6 +386,8 @@ pub struct DemoRun {
     pub threads: usize,
     /// The controller's estimator.
     pub localizer: &'static str,
+    /// The simulator's B-mode model (`--bmode`).
+    pub bmode: &'static str,
     /// Roll phase, s.
     pub roll_duration_s: f64,
     /// Each sweep, s.
@@ -438,6 +440,8 @@ pub struct ExperimentRun {
     pub seed: u64,
     /// The controller's estimator.
     pub localizer: &'static str,
+    /// The simulator's B-mode model (`--bmode`).
+    pub bmode: &'static str,
     /// Roll phase, s.
     pub roll_duration_s: f64,
     /// Each sweep, s.

@@ -22,6 +22,7 @@ use anyhow::Context as _;
 use contactus_core::config::{Localizer, Mode};
 use contactus_core::plan::{self as protocol, Phase, Protocol, SWEEP_LENGTH, SWEEP_SPEED};
 use contactus_core::types::Vec3;
+use contactus_sim::bmode::BModeModel;
 use indicatif::ProgressBar;
 use serde::Serialize;
 
@@ -83,6 +84,42 @@ pub enum Task {
     Scan(Axis),
 }
 
+/// The simulator's B-mode pixel model on the command line (`--bmode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum BModeArg {
+    /// Each line from its own element's coupling (the default; the demo's reference table).
+    #[default]
+    Simple,
+    /// The physics-grade model, fast mode (a precomputed speckle texture).
+    Physics,
+    /// The physics-grade model, faithful mode (fresh scatterers, per-pixel PSF).
+    Faithful,
+}
+
+impl BModeArg {
+    /// The simulator's model.
+    #[must_use]
+    pub fn model(self) -> BModeModel {
+        match self {
+            BModeArg::Simple => BModeModel::Simple,
+            BModeArg::Physics => BModeModel::Physics(contactus_sim::bmode_physics::PhysicsParams::fast()),
+            BModeArg::Faithful => {
+                BModeModel::Physics(contactus_sim::bmode_physics::PhysicsParams::faithful())
+            }
+        }
+    }
+
+    /// Name in reports.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            BModeArg::Simple => "simple",
+            BModeArg::Physics => "physics",
+            BModeArg::Faithful => "faithful",
+        }
+    }
+}
+
 /// Options shared by the experiments.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Options {
@@ -98,6 +135,8 @@ pub struct Options {
     pub sweep_duration: f64,
     /// Worker threads.
     pub threads: usize,
+    /// The simulator's B-mode pixel model.
+    pub bmode: BModeModel,
 }
 
 impl Options {
@@ -111,6 +150,7 @@ impl Options {
             roll_duration: protocol::ROLL_DURATION,
             sweep_duration: SWEEP_LENGTH / SWEEP_SPEED,
             threads: runner::default_threads(),
+            bmode: BModeModel::Simple,
         }
     }
 }
@@ -163,7 +203,7 @@ fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow:
     };
     let static_tare = matches!(task, Task::Rolling { static_tare: true, .. });
     let proto = task_protocol(task, o);
-    let cfg = RunConfig { seed, mode, localizer: o.localizer, tap_frames: tap, static_tare };
+    let cfg = RunConfig { seed, mode, localizer: o.localizer, tap_frames: tap, static_tare, bmode: o.bmode };
     let run = runner::run(&proto, &cfg, pb)?;
     let mut transitions = Vec::new();
     for k in 0..2 {
@@ -239,6 +279,7 @@ pub fn measure_realtime(seconds: f64) -> anyhow::Result<f64> {
         localizer: Localizer::Parabola,
         tap_frames: false,
         static_tare: false,
+        bmode: BModeModel::Simple,
     };
     let run = runner::run(&proto, &cfg, None)?;
     Ok(run.sim_seconds / run.wall_seconds.max(1e-9))
@@ -256,6 +297,7 @@ pub fn phantom_force_at_3mm() -> anyhow::Result<f64> {
         localizer: Localizer::Parabola,
         tap_frames: false,
         static_tare: false,
+        bmode: BModeModel::Simple,
     }))
     .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     let mut kin = sim.arm().kinematics();

@@ -8,6 +8,7 @@ use contactus_core::Plan;
 use contactus_core::config::{Localizer, Mode};
 use contactus_core::plan::{Phase, Protocol, SurfaceFrame};
 use contactus_core::types::{Mat3, Vec3};
+use contactus_sim::bmode::BModeModel;
 use contactus_sim::closed_loop::{SimLoop, TappedFrame};
 use contactus_sim::sim::{Sim, SimConfig};
 use indicatif::ProgressBar;
@@ -26,6 +27,8 @@ pub struct RunConfig {
     /// Set the tare's initial offset to the mean raw wrench of the first protocol second
     /// (out of contact), measured in a pre-run with the same seed: a one-off static tare.
     pub static_tare: bool,
+    /// The simulator's B-mode pixel model.
+    pub bmode: BModeModel,
 }
 
 /// One 1 kHz cycle of a run. Positions in the surface frame S, m; angles rad.
@@ -103,6 +106,7 @@ pub fn sim_config(run: &RunConfig) -> SimConfig {
     let mut cfg = SimConfig::paper(run.seed);
     cfg.core.law.mode = run.mode;
     cfg.core.image.localizer = run.localizer;
+    cfg.bmode_model = run.bmode;
     cfg.initial_gap = contactus_core::plan::HOVER_HEIGHT;
     cfg
 }
