@@ -32,6 +32,18 @@
 //! on_write_error = "stop"         # or "continue": what a failed log write (disk full) does
 //! frames_every = 1                # log every frame as an image (0: none, k: every k-th)
 //!
+//! [image.fan]        # optional: the probe streams scan-converted fan images (crate::fan)
+//! apex = [319.5, -150.0]           # centre of curvature, pixels [column, row]
+//! spacing_mm = 0.3                # mm per pixel, or [along a row, down a column]
+//! radius_start_mm = 50.0          # first sample's radius from the apex (the face), mm
+//! radius_stop_mm = 150.0          # last sample's radius, mm
+//! theta_start_deg = -24.0         # scan line 0 (column 0, the fan's left edge), degrees
+//! theta_stop_deg = 24.0           # last scan line; the span must equal probe.span
+//! lines = 128                     # output scan lines N (default 128)
+//! samples = 512                   # output samples per line M (default 512)
+//! width = 640                     # optional: the fan image's size, checked at load and per frame
+//! height = 480
+//!
 //! [stream]
 //! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
 //! max_rows = 8192                 # largest frame height a file may declare
@@ -261,6 +273,124 @@ impl Default for StreamSection {
     }
 }
 
+/// A spacing given as one number (square pixels) or `[along a row, down a column]`, mm.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum SpacingValue {
+    /// Square pixels.
+    One(f64),
+    /// `[x, z]`.
+    Two([f64; 2]),
+}
+
+impl SpacingValue {
+    /// `[x, z]`, mm per pixel.
+    #[must_use]
+    pub fn xz(self) -> [f64; 2] {
+        match self {
+            SpacingValue::One(s) => [s, s],
+            SpacingValue::Two(s) => s,
+        }
+    }
+}
+
+fn default_lines() -> usize {
+    crate::fan::DEFAULT_LINES
+}
+
+fn default_samples() -> usize {
+    crate::fan::DEFAULT_SAMPLES
+}
+
+/// `[image.fan]`: the probe stream (OpenIGTLink or a replay directory) sends scan-converted
+/// fan images, resampled to `lines x samples` scan lines before the core sees them. Keys,
+/// units and frames as in [`crate::fan::FanGeometry`]; PLUS's keys map onto them as tabled
+/// in [`crate::fan`].
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FanSection {
+    /// Apex `[column, row]`, pixels.
+    pub apex: [f64; 2],
+    /// mm per pixel.
+    pub spacing_mm: SpacingValue,
+    /// Radius of the first sample, mm.
+    pub radius_start_mm: f64,
+    /// Radius of the last sample, mm.
+    pub radius_stop_mm: f64,
+    /// Angle of scan line 0, degrees.
+    pub theta_start_deg: f64,
+    /// Angle of the last scan line, degrees.
+    pub theta_stop_deg: f64,
+    /// Output scan lines `N`.
+    #[serde(default = "default_lines")]
+    pub lines: usize,
+    /// Output samples per line `M`.
+    #[serde(default = "default_samples")]
+    pub samples: usize,
+    /// The fan image's width, pixels; unset: the first frame's.
+    #[serde(default)]
+    pub width: Option<usize>,
+    /// The fan image's height, pixels; unset: the first frame's.
+    #[serde(default)]
+    pub height: Option<usize>,
+}
+
+impl FanSection {
+    /// The geometry.
+    #[must_use]
+    pub fn geometry(&self) -> crate::fan::FanGeometry {
+        crate::fan::FanGeometry {
+            apex: self.apex,
+            spacing_mm: self.spacing_mm.xz(),
+            radius_start_mm: self.radius_start_mm,
+            radius_stop_mm: self.radius_stop_mm,
+            theta_start_deg: self.theta_start_deg,
+            theta_stop_deg: self.theta_stop_deg,
+        }
+    }
+}
+
+/// Largest difference between the fan's angular span and `probe.span`, rad (0.05 deg).
+pub const FAN_SPAN_TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
+
+/// Reads and checks `[image.fan]` against the core parameters.
+fn parse_fan(v: Value, params: &Params) -> Result<FanSection, ConfigError> {
+    let key = "image.fan";
+    let fan: FanSection =
+        v.try_into().map_err(|e: toml::de::Error| err(key, e.message().trim().replace('\n', " ")))?;
+    let g = fan.geometry();
+    g.validate().map_err(|e| err(key, e.to_string()))?;
+    crate::fan::check_output(fan.lines, fan.samples).map_err(|e| match e {
+        crate::fan::FanError::Lines(_) => err("image.fan.lines", e.to_string()),
+        _ => err("image.fan.samples", e.to_string()),
+    })?;
+    if (g.span() - params.probe.span).abs() > FAN_SPAN_TOLERANCE {
+        return Err(err(
+            key,
+            format!(
+                "theta_stop_deg - theta_start_deg = {} deg but probe.span = {} deg: the core spreads the scan lines over probe.span, so they must agree; set probe.span = {:.6} (rad) or correct the angles",
+                g.theta_stop_deg - g.theta_start_deg,
+                params.probe.span.to_degrees(),
+                g.span()
+            ),
+        ));
+    }
+    match (fan.width, fan.height) {
+        (None, None) => {}
+        (Some(w), Some(h)) => {
+            crate::fan::FanTable::new(&g, w, h, fan.lines, fan.samples)
+                .map_err(|e| err(key, e.to_string()))?;
+        }
+        _ => {
+            return Err(err(
+                key,
+                "give both width and height, or neither (the first frame's size is then used)",
+            ));
+        }
+    }
+    Ok(fan)
+}
+
 /// The non-core part of the file.
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -306,6 +436,8 @@ pub struct RunConfig {
     pub stream: StreamSection,
     /// Where the experiment protocols run.
     pub task: TaskSection,
+    /// Scan-converted input (`[image.fan]`); `None`: the stream sends scan-line frames.
+    pub fan: Option<FanSection>,
 }
 
 impl Default for RunConfig {
@@ -319,6 +451,7 @@ impl Default for RunConfig {
             telemetry: TelemetrySection::default(),
             stream: StreamSection::default(),
             task: TaskSection::default(),
+            fan: None,
         }
     }
 }
@@ -342,6 +475,11 @@ pub fn load(path: Option<&Path>) -> Result<RunConfig, ConfigError> {
 /// [`ConfigError`] naming the key.
 pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
     let mut user: Table = text.parse().map_err(|e: toml::de::Error| err("", format!("bad TOML: {e}")))?;
+    // `[image.fan]` is ours, not a core parameter: taken out before the core merge.
+    let fan_value = match user.get_mut("image") {
+        Some(Value::Table(t)) => t.remove("fan"),
+        _ => None,
+    };
 
     // Core part: merge onto the serialised paper preset, key by key.
     let mut merged = Value::try_from(Params::paper()).map_err(|e| err("", format!("internal: {e}")))?;
@@ -376,6 +514,7 @@ pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
         err("", msg.trim().replace('\n', " "))
     })?;
     check_extra(&extra)?;
+    let fan = fan_value.map(|v| parse_fan(v, &params)).transpose()?;
     let surface = match &extra.surface {
         Some(s) => read_points(&base.join(&s.points))?,
         None => Vec::new(),
@@ -389,6 +528,7 @@ pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
         telemetry: extra.telemetry,
         stream: extra.stream,
         task: extra.task,
+        fan,
     })
 }
 
@@ -602,6 +742,15 @@ pub fn defaults_toml() -> String {
             toml::to_string(&d.stream),
         ),
     ];
+    out.push_str(
+        "\n# Scan-converted input (none by default): the probe sends fan images, turned back into\n\
+         # scan lines before the core sees them. Apex [column, row] px, spacing mm/px, radii mm\n\
+         # from the apex, angles deg (column 0 = theta_start = the fan's left edge; the span must\n\
+         # equal probe.span). `contactus frame --detect-fan IMAGE` proposes this section.\n\
+         # [image.fan]\n# apex = [319.5, -150.0]\n# spacing_mm = 0.3\n# radius_start_mm = 50.0\n\
+         # radius_stop_mm = 150.0\n# theta_start_deg = -24.0\n# theta_stop_deg = 24.0\n\
+         # lines = 128\n# samples = 512\n# width = 640\n# height = 480\n",
+    );
     for (name, comment, body) in extra {
         let _ = writeln!(out, "\n# {comment}");
         if name == "surface" {
@@ -713,6 +862,56 @@ mod tests {
             assert!(text.contains(&format!("\n{key} = ")), "{} missing", p.name);
         }
         assert_eq!(p(&text).unwrap(), RunConfig::default());
+    }
+
+    const FAN: &str = "[image.fan]\napex = [319.5, -150.0]\nspacing_mm = 0.3\nradius_start_mm = 50\n\
+                       radius_stop_mm = 150.0\ntheta_start_deg = -24.0\ntheta_stop_deg = 24.0\n";
+
+    #[test]
+    fn a_fan_section_is_read_beside_the_image_parameters_with_default_output_size() {
+        let c = p(&format!("[image]\nmu_c = 3000\n{FAN}")).unwrap();
+        assert_eq!(c.params.image.mu_c, 3000.0);
+        let fan = c.fan.unwrap();
+        assert_eq!((fan.lines, fan.samples, fan.width, fan.height), (128, 512, None, None));
+        assert_eq!(fan.geometry().spacing_mm, [0.3, 0.3]);
+        assert_eq!(fan.geometry().radius_start_mm, 50.0);
+        let c = p(&format!("{FAN}spacing_mm = [0.2, 0.3]\nlines = 64\nwidth = 640\nheight = 480\n")
+            .replace("spacing_mm = 0.3\n", ""))
+        .unwrap();
+        let fan = c.fan.unwrap();
+        assert_eq!((fan.geometry().spacing_mm, fan.lines, fan.width), ([0.2, 0.3], 64, Some(640)));
+        assert_eq!(p("").unwrap().fan, None);
+    }
+
+    #[test]
+    fn a_bad_fan_section_names_image_fan_and_what_is_wrong() {
+        for (change, key, says) in [
+            (("radius_stop_mm = 150.0", "radius_stop_mm = 20.0"), "image.fan", "need 0 <= start < stop"),
+            (("theta_start_deg = -24.0", "theta_start_deg = 30.0"), "image.fan", "need -90 <= start < stop"),
+            (("theta_stop_deg = 24.0", "theta_stop_deg = 36.0"), "image.fan", "set probe.span = 1.047198"),
+            (("apex = [319.5, -150.0]", "apex = [319.5]"), "image.fan", ""),
+            (
+                ("apex = [319.5, -150.0]", "apex = [900.0, -60.0]\nwidth = 640\nheight = 480"),
+                "image.fan",
+                "off the 640x480",
+            ),
+            (
+                ("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\nwidth = 640"),
+                "image.fan",
+                "both width and height",
+            ),
+            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\nlines = 1"), "image.fan.lines", "need 2"),
+            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\ndepth = 1"), "image.fan", "unknown field"),
+        ] {
+            let e = p(&FAN.replace(change.0, change.1)).unwrap_err();
+            assert_eq!(e.key, key, "{change:?}: {e}");
+            assert!(e.message.contains(says), "{change:?}: {e}");
+        }
+        // A wider fan with the matching span is fine.
+        let wide = FAN
+            .replace("theta_start_deg = -24.0", "theta_start_deg = -30.0")
+            .replace("theta_stop_deg = 24.0", "theta_stop_deg = 30.0");
+        assert!(p(&format!("[probe]\nspan = {}\n{wide}", 60f64.to_radians())).is_ok());
     }
 
     #[test]

@@ -93,11 +93,16 @@ pub enum ImageError {
         /// The cap.
         max_rows: usize,
     },
-    /// More scan lines than the core accepts.
-    #[error("{cols} columns (scan lines), more than the {MAX_COLUMNS} supported")]
+    /// More columns than accepted: [`MAX_COLUMNS`] scan lines for the core, or the fan image
+    /// cap ([`crate::fan::MAX_FAN_SIDE`]) when the file is a fan image.
+    #[error(
+        "{cols} columns, more than the {max} supported (scan lines; a scan-converted fan image needs --fan)"
+    )]
     TooManyColumns {
         /// Columns in the file.
         cols: usize,
+        /// The cap.
+        max: usize,
     },
     /// `width * height * bytes per sample` overflows or exceeds [`MAX_FILE_BYTES`].
     #[error("image size {cols}x{rows} is too large")]
@@ -390,14 +395,23 @@ pub fn decode_image(bytes: &[u8]) -> Result<Frame<'_>, ImageError> {
 /// # Errors
 /// See [`ImageError`].
 pub fn decode_image_capped(bytes: &[u8], max_rows: usize) -> Result<Frame<'_>, ImageError> {
+    decode_image_limited(bytes, max_rows, MAX_COLUMNS)
+}
+
+/// [`decode_image_capped`] with at most `max_cols` columns instead of the core's
+/// [`MAX_COLUMNS`] (a scan-converted fan image is wider than any scan-line frame).
+///
+/// # Errors
+/// See [`ImageError`].
+pub fn decode_image_limited(bytes: &[u8], max_rows: usize, max_cols: usize) -> Result<Frame<'_>, ImageError> {
     if bytes.starts_with(PNG_SIGNATURE) {
-        decode_png_capped(bytes, max_rows)
+        decode_png_limited(bytes, max_rows, max_cols)
     } else if bytes.first() == Some(&b'P') {
-        let h = parse_pgm_header(bytes)?;
+        let h = parse_pgm_header_limited(bytes, max_cols)?;
         if h.height > max_rows {
             return Err(ImageError::TooManyRows { rows: h.height, max_rows });
         }
-        decode_pgm(bytes)
+        decode_pgm_limited(bytes, max_cols)
     } else {
         Err(ImageError::UnknownFormat)
     }
@@ -497,6 +511,14 @@ impl HeaderCursor<'_> {
 /// [`ImageError::PgmHeader`], [`ImageError::Unsupported`] for other Netpbm variants,
 /// [`ImageError::UnknownFormat`], [`ImageError::Empty`], [`ImageError::TooManyColumns`].
 pub fn parse_pgm_header(bytes: &[u8]) -> Result<PgmHeader, ImageError> {
+    parse_pgm_header_limited(bytes, MAX_COLUMNS)
+}
+
+/// [`parse_pgm_header`] with at most `max_cols` columns.
+///
+/// # Errors
+/// See [`parse_pgm_header`].
+pub fn parse_pgm_header_limited(bytes: &[u8], max_cols: usize) -> Result<PgmHeader, ImageError> {
     match bytes.get(..2) {
         Some(b"P5") => {}
         Some(b"P2") => {
@@ -542,8 +564,8 @@ pub fn parse_pgm_header(bytes: &[u8]) -> Result<PgmHeader, ImageError> {
     if width == 0 || height == 0 {
         return Err(ImageError::Empty);
     }
-    if width > MAX_COLUMNS {
-        return Err(ImageError::TooManyColumns { cols: width });
+    if width > max_cols {
+        return Err(ImageError::TooManyColumns { cols: width, max: max_cols });
     }
     Ok(PgmHeader { width, height, maxval, raster_offset: cur.pos })
 }
@@ -570,7 +592,15 @@ fn position(i: usize, rows: usize, cols: usize, layout: Layout) -> (usize, usize
 /// See [`parse_pgm_header`]; [`ImageError::Dimensions`], [`ImageError::Truncated`],
 /// [`ImageError::TrailingData`], [`ImageError::AboveMaxval`].
 pub fn decode_pgm(bytes: &[u8]) -> Result<Frame<'_>, ImageError> {
-    let h = parse_pgm_header(bytes)?;
+    decode_pgm_limited(bytes, MAX_COLUMNS)
+}
+
+/// [`decode_pgm`] with at most `max_cols` columns.
+///
+/// # Errors
+/// See [`decode_pgm`].
+pub fn decode_pgm_limited(bytes: &[u8], max_cols: usize) -> Result<Frame<'_>, ImageError> {
+    let h = parse_pgm_header_limited(bytes, max_cols)?;
     let (rows, cols) = (h.height, h.width);
     let expected = cols
         .checked_mul(rows)
@@ -622,6 +652,18 @@ pub fn decode_png(bytes: &[u8]) -> Result<Frame<'static>, ImageError> {
 /// # Errors
 /// See [`ImageError`].
 pub fn decode_png_capped(bytes: &[u8], max_rows: usize) -> Result<Frame<'static>, ImageError> {
+    decode_png_limited(bytes, max_rows, MAX_COLUMNS)
+}
+
+/// [`decode_png_capped`] with at most `max_cols` columns.
+///
+/// # Errors
+/// See [`ImageError`].
+pub fn decode_png_limited(
+    bytes: &[u8],
+    max_rows: usize,
+    max_cols: usize,
+) -> Result<Frame<'static>, ImageError> {
     let mut decoder = png::Decoder::new(bytes);
     decoder.set_transformations(png::Transformations::IDENTITY);
     let mut reader = decoder.read_info()?;
@@ -657,8 +699,8 @@ pub fn decode_png_capped(bytes: &[u8], max_rows: usize) -> Result<Frame<'static>
     if cols == 0 || rows == 0 {
         return Err(ImageError::Empty);
     }
-    if cols > MAX_COLUMNS {
-        return Err(ImageError::TooManyColumns { cols });
+    if cols > max_cols {
+        return Err(ImageError::TooManyColumns { cols, max: max_cols });
     }
     if rows > max_rows {
         return Err(ImageError::TooManyRows { rows, max_rows });
@@ -862,7 +904,10 @@ mod tests {
     fn pgm_zero_size_and_too_many_columns_are_rejected() {
         assert!(matches!(parse_pgm_header(b"P5 0 2 255\n"), Err(ImageError::Empty)));
         assert!(matches!(parse_pgm_header(b"P5 2 0 255\n"), Err(ImageError::Empty)));
-        assert!(matches!(parse_pgm_header(b"P5 257 1 255\n"), Err(ImageError::TooManyColumns { cols: 257 })));
+        assert!(matches!(
+            parse_pgm_header(b"P5 257 1 255\n"),
+            Err(ImageError::TooManyColumns { cols: 257, max: MAX_COLUMNS })
+        ));
         assert!(parse_pgm_header(b"P5 256 1 255\n").is_ok());
     }
 

@@ -3,12 +3,14 @@
 //! `host` owns the world (files, sockets, threads, clocks); the method itself lives in
 //! `contactus-core`, the lab side (experiments, demo, report, plots, fixtures, bench) in
 //! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each;
-//! image files are read by [`image_io`], run logs written and read by [`telemetry`], the run
+//! image files are read by [`image_io`], scan-converted fan images turned back into scan
+//! lines by [`fan`], run logs written and read by [`telemetry`], the run
 //! configuration loaded by [`config`]. The binary is [`main`].
 #![forbid(unsafe_code)]
 
 pub mod cmd;
 pub mod config;
+pub mod fan;
 pub mod image_io;
 pub mod scene;
 pub mod telemetry;

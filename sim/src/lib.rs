@@ -10,6 +10,8 @@
 //! - [`sensing`]: emulated FR3 `O_F_ext_hat_K` (bias, drift, noise, filter) and a 100 Hz force
 //!   plate.
 //! - [`bmode`]: 512 x 128 u8 B-mode frames from the per-line coupling, and their ~9 Hz stream.
+//! - [`fan`]: forward scan conversion of such frames into the fan image a curvilinear scanner
+//!   streams (the oracle for the host's fan input).
 //! - [`sim`]: the world — all of the above at 1 kHz, without a controller.
 //! - [`closed_loop`]: the world under the robot's own loop body (`contactus_core::LoopBody`),
 //!   one thread, deterministic: what the experiments, the demo and the fixtures run.
@@ -25,6 +27,7 @@
 pub mod arm;
 pub mod bmode;
 pub mod closed_loop;
+pub mod fan;
 pub mod phantom;
 pub mod sensing;
 pub mod sim;

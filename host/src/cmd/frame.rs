@@ -16,8 +16,13 @@ use contactus_core::{FrameProcessor, FrameView, Layout, Measurement, Params};
 use serde::Serialize;
 
 use super::{EXIT_FAILURE, EXIT_USAGE};
+use crate::fan::{
+    DEFAULT_LINES, DEFAULT_SAMPLES, DetectError, FanError, FanGeometry, FanTable, MAX_FAN_SIDE, check_output,
+    detect,
+};
 use crate::image_io::{
-    Endian, Frame, ImageError, Pixels, RawSpec, decode_image, decode_raw, read_image_file, read_raw_file,
+    Endian, Frame, ImageError, MAX_ROWS, Pixels, RawSpec, decode_image, decode_image_limited, decode_raw,
+    read_image_file, read_raw_file,
 };
 
 /// Long help of `contactus frame`.
@@ -34,6 +39,20 @@ formats, detected by signature:
 --layout and --endian apply to raw frames only and are usage errors without --raw (PGM and
 PNG rasters are always row-major with a fixed byte order). Pixel values are used as stored
 (maxval does not rescale them), so --mu-c is in stored-pixel-sum units.
+
+Scan-converted (fan) images, as PLUS and 3D Slicer stream them: --fan gives the geometry
+and each PGM/PNG (up to 8192 pixels wide) is resampled (bilinear) to --fan-lines scan lines
+of --fan-samples samples before it is measured. The fan frame: apex = centre of curvature of
+the array in pixels (column, row; pixel centres at integers; usually above the image, row <
+0); x along the rows, z down the image, spacing in mm per pixel; a scan line at angle theta
+(degrees from straight down, positive towards larger columns) and radius r (mm from the
+apex) lies at pixel (apex_x + r sin(theta) / sx, apex_y + r cos(theta) / sz). Column 0 of the
+resampled frame is THETA_START, the fan's left edge as displayed; Psi_p becomes THETA_STOP -
+THETA_START. Samples outside the image are 0. PLUS's TransducerCenterPixel (cx, cy) is the
+middle element on the face: apex = (cx - 0.5, cy - RadiusStartMm / sy).
+--detect-fan proposes that geometry from each image's non-zero region (side edges -> apex
+and angles, inner and outer arcs -> radii) and prints it as an [image.fan] TOML section for
+`contactus run --config` (give --spacing, which an image does not show).
 
 Each file is processed on its own: a fresh frame processor, out of contact, at t = 0. A
 file that fails prints one 'error: <file>: <reason>' line on stderr; the other files are
@@ -87,9 +106,47 @@ pub struct FrameArgs {
     /// [default: 1].
     #[arg(long, value_name = "1|-1", value_parser = parse_direction, allow_negative_numbers = true)]
     pub direction: Option<f64>,
+    /// The files are scan-converted fan images: resample each to scan lines first. APEX_X,
+    /// APEX_Y: the apex (centre of curvature) in pixels, column and row; SPACING: mm per pixel
+    /// (SX:SZ when not square); R_START, R_STOP: radii of the first and last sample from the
+    /// apex, mm; THETA_START, THETA_STOP: angles of the first (column 0) and last scan line,
+    /// degrees, positive towards larger columns. Sets --psi-deg to THETA_STOP - THETA_START
+    /// (given as well, they must agree). Example: --fan 319.5,-150,0.3,50,150,-24,24
+    #[arg(
+        long,
+        value_name = "APEX_X,APEX_Y,SPACING,R_START,R_STOP,THETA_START,THETA_STOP",
+        allow_hyphen_values = true,
+        conflicts_with_all = ["raw", "detect_fan"]
+    )]
+    pub fan: Option<FanGeometry>,
+    /// Scan lines N of the resampled frame [default: 128]. Needs --fan.
+    #[arg(long, value_name = "N", requires = "fan")]
+    pub fan_lines: Option<usize>,
+    /// Samples M per resampled scan line [default: 512]. Needs --fan.
+    #[arg(long, value_name = "M", requires = "fan")]
+    pub fan_samples: Option<usize>,
+    /// Propose each FILE's fan geometry from its non-zero region and print it as an
+    /// [image.fan] TOML section (and the --fan argument); nothing is measured.
+    #[arg(long, conflicts_with_all = ["raw", "json"])]
+    pub detect_fan: bool,
+    /// Pixel spacing of the images for --detect-fan, mm per pixel (SX or SX:SZ); without it
+    /// the radii come out in pixels.
+    #[arg(long, value_name = "MM", requires = "detect_fan", value_parser = parse_spacing)]
+    pub spacing: Option<[f64; 2]>,
     /// Frame files (PGM, PNG, or raw with --raw).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
+}
+
+fn parse_spacing(s: &str) -> Result<[f64; 2], String> {
+    let num = |v: &str| match v.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("'{s}' is not a spacing; expected a positive number of mm per pixel (or SX:SZ)")),
+    };
+    match s.split_once(':') {
+        Some((x, z)) => Ok([num(x)?, num(z)?]),
+        None => num(s).map(|x| [x, x]),
+    }
 }
 
 fn parse_direction(s: &str) -> Result<f64, String> {
@@ -109,6 +166,18 @@ fn params_from(args: &FrameArgs) -> Result<Params, String> {
     }
     if let Some(psi) = args.psi_deg {
         p.probe.span = psi.to_radians();
+    }
+    if let Some(fan) = &args.fan {
+        let span = fan.theta_stop_deg - fan.theta_start_deg;
+        match args.psi_deg {
+            Some(psi) if (psi.to_radians() - fan.span()).abs() > crate::config::FAN_SPAN_TOLERANCE => {
+                return Err(format!(
+                    "--psi-deg {psi} differs from the fan's span of {span} deg (THETA_STOP - THETA_START); the columns are spread over that span, so drop --psi-deg or correct the angles"
+                ));
+            }
+            Some(_) => {}
+            None => p.probe.span = fan.span(),
+        }
     }
     if let Some(d) = args.direction {
         p.image.direction = d;
@@ -153,6 +222,10 @@ enum FileError {
     Image(#[from] ImageError),
     #[error("frame rejected: {0}")]
     Core(#[from] contactus_core::Error),
+    #[error("fan: {0}")]
+    Fan(#[from] FanError),
+    #[error("fan not detected: {0}")]
+    Detect(#[from] DetectError),
 }
 
 /// How the files are to be read.
@@ -162,6 +235,8 @@ enum Source {
     Image,
     /// Raw frames.
     Raw { spec: RawSpec, endian: Endian, layout: Layout },
+    /// PGM or PNG fan images, resampled to `lines x samples`.
+    Fan { geometry: FanGeometry, lines: usize, samples: usize },
 }
 
 /// One line of output (the JSON keys, in this order).
@@ -178,12 +253,16 @@ struct Report {
     theta_deg: Option<f64>,
     residual: Option<f64>,
     valid: Option<u16>,
+    /// `[width, height]` of the fan image the frame was resampled from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fan: Option<[usize; 2]>,
 }
 
 impl Report {
     fn new(path: &Path, frame: &Frame<'_>, m: &Measurement) -> Self {
         let loc = m.loc.filter(|_| m.contact);
         Self {
+            fan: None,
             file: path.display().to_string(),
             format: frame.format.name(),
             rows: frame.rows,
@@ -212,6 +291,9 @@ impl Report {
             s.push_str(&format!("  residual {residual:.3e}  valid {valid}"));
         }
         s.push_str(&format!("  [{}x{} {}]", self.rows, self.cols, self.format));
+        if let Some([w, h]) = self.fan {
+            s.push_str(&format!(" from a {w}x{h} fan"));
+        }
         s
     }
 }
@@ -238,9 +320,59 @@ fn analyse(path: &Path, source: Source, params: &Params) -> Result<Report, FileE
             bytes = read_raw_file(path, spec)?;
             frame = decode_raw(&bytes, spec, endian, layout)?;
         }
+        Source::Fan { geometry, lines, samples } => {
+            bytes = read_image_file(path)?;
+            let fan = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
+            let lines = resample(&fan, &geometry, lines, samples)?;
+            let m = measure(&lines, params)?;
+            let mut report = Report::new(path, &lines, &m);
+            report.fan = Some([fan.cols, fan.rows]);
+            return Ok(report);
+        }
     }
     let m = measure(&frame, params)?;
     Ok(Report::new(path, &frame, &m))
+}
+
+/// A fan image resampled to scan lines (scan-line-major, `lines` of `samples`).
+fn resample(
+    fan: &Frame<'_>,
+    geometry: &FanGeometry,
+    lines: usize,
+    samples: usize,
+) -> Result<Frame<'static>, FanError> {
+    let table = FanTable::new(geometry, fan.cols, fan.rows, lines, samples)?;
+    let pixels = match &fan.pixels {
+        Pixels::U8(p) => {
+            let mut out = vec![0u8; lines * samples];
+            table.convert(p, &mut out)?;
+            Pixels::U8(std::borrow::Cow::Owned(out))
+        }
+        Pixels::U16(p) => {
+            let mut out = vec![0u16; lines * samples];
+            table.convert(p, &mut out)?;
+            Pixels::U16(out)
+        }
+        Pixels::F32(p) => {
+            let mut out = vec![0f32; lines * samples];
+            table.convert(p, &mut out)?;
+            Pixels::F32(out)
+        }
+    };
+    Ok(Frame { pixels, rows: samples, cols: lines, layout: Layout::ScanLineMajor, format: fan.format })
+}
+
+/// `--detect-fan`: the proposed `[image.fan]` section of one image.
+fn detect_file(path: &Path, spacing: Option<[f64; 2]>) -> Result<String, FileError> {
+    let bytes = read_image_file(path)?;
+    let frame = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
+    let mask: Vec<bool> = match &frame.pixels {
+        Pixels::U8(p) => p.iter().map(|&v| v != 0).collect(),
+        Pixels::U16(p) => p.iter().map(|&v| v != 0).collect(),
+        Pixels::F32(p) => p.iter().map(|&v| v != 0.0).collect(),
+    };
+    let found = detect(&mask, frame.cols, frame.rows, spacing)?;
+    Ok(found.to_toml(&path.display().to_string(), spacing.is_some()))
 }
 
 /// Makes a message fit on its line.
@@ -258,15 +390,43 @@ pub fn run(args: &FrameArgs) -> ExitCode {
             return ExitCode::from(EXIT_USAGE);
         }
     };
-    let source = match args.raw {
-        None => Source::Image,
-        Some(spec) => Source::Raw {
+    let mut stdout = io::stdout().lock();
+    if args.detect_fan {
+        let mut failed = false;
+        for path in &args.files {
+            match detect_file(path, args.spacing) {
+                Ok(toml) => {
+                    if writeln!(stdout, "{toml}").is_err() {
+                        return ExitCode::from(EXIT_FAILURE);
+                    }
+                }
+                Err(e) => {
+                    failed = true;
+                    let _ = stdout.flush();
+                    let _ = writeln!(stderr, "error: {}: {}", path.display(), one_line(&e.to_string()));
+                }
+            }
+        }
+        let _ = stdout.flush();
+        return if failed { ExitCode::from(EXIT_FAILURE) } else { ExitCode::SUCCESS };
+    }
+    let source = match (args.raw, args.fan) {
+        (_, Some(geometry)) => {
+            let (lines, samples) =
+                (args.fan_lines.unwrap_or(DEFAULT_LINES), args.fan_samples.unwrap_or(DEFAULT_SAMPLES));
+            if let Err(e) = check_output(lines, samples) {
+                let _ = writeln!(stderr, "error: --fan-lines/--fan-samples: {e}");
+                return ExitCode::from(EXIT_USAGE);
+            }
+            Source::Fan { geometry, lines, samples }
+        }
+        (None, None) => Source::Image,
+        (Some(spec), None) => Source::Raw {
             spec,
             endian: args.endian.unwrap_or_default(),
             layout: args.layout.map_or(Layout::RowMajor, Layout::from),
         },
     };
-    let mut stdout = io::stdout().lock();
     let mut failed = false;
     for path in &args.files {
         match analyse(path, source, &params) {

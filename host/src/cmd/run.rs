@@ -54,7 +54,8 @@ use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
 use contactus_sim::sim::SimConfig;
 use contactus_sim::torque_arm::SimTorqueArm;
 
-use crate::config::{self, RunConfig, SURFACE_CAPACITY, Timestamps};
+use crate::config::{self, FanSection, RunConfig, SURFACE_CAPACITY, Timestamps};
+use crate::fan::FanTable;
 use crate::image_io;
 use crate::telemetry::{
     CycleQueue, CycleRecord, Event, FRAMES_PENDING_MAX, FrameImage, InputQueue, InputRecord, LogWriter, Note,
@@ -71,6 +72,9 @@ contact point from the B-mode stream; `--task approach|localize|static|scan` run
 experiment protocols (the code `contactus experiment` runs in simulation) in a surface frame: \
 `task.surface_origin` in the configuration, or 5 mm below the probe at start. Frames come over OpenIGTLink (`--probe igtl://HOST:PORT`, e.g. PLUS or \
 3D Slicer) or from PGM/PNG files replayed in name order (`--probe replay:DIR`, `--replay-hz`). \
+Scan-converted fan images (what PLUS and 3D Slicer usually stream) need `[image.fan]` in the \
+configuration: they are resampled to scan lines before the core sees them (`contactus frame \
+--detect-fan IMAGE` proposes the section); a frame of another size is refused with an event. \
 Parameters come from `--config FILE` (TOML; the paper preset by default; `--print-config` \
 prints every key with its unit and range). Ctrl-C ramps the \
 torques to zero and ends the motion. Every run writes an MCAP log (`--log`, default \
@@ -383,7 +387,9 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
         return Err(RunError::Usage("--replay-hz must be in (0, 1000]".into()));
     }
     let replay = match probe {
-        Some(ProbeSpec::Replay(dir)) => Some(load_replay(dir, cfg.stream.max_rows).map_err(RunError::Usage)?),
+        Some(ProbeSpec::Replay(dir)) => {
+            Some(load_replay(dir, cfg.stream.max_rows, cfg.fan.is_some()).map_err(RunError::Usage)?)
+        }
         _ => None,
     };
 
@@ -397,6 +403,9 @@ fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     md.insert("params".to_string(), serde_json::to_string(&cfg.params).unwrap_or_default());
     md.insert("mount_f_t_ee".to_string(), format!("{:?}", cfg.mount.f_t_ee()));
     md.insert("decimation".to_string(), cfg.telemetry.decimation.to_string());
+    if let Some(fan) = &cfg.fan {
+        md.insert("fan".to_string(), serde_json::to_string(fan).unwrap_or_default());
+    }
     let log = LogWriter::create(&log_path, md).map_err(RunError::Failed)?;
 
     let mut cycle_q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
@@ -544,13 +553,14 @@ fn session<'s, 'e>(
     let probe = target.probe.cloned();
     let (replay_hz, stamps, hello) = (args.replay_hz, cfg.stream.timestamps, cfg.stream.igtl_hello);
     let frames_every = cfg.telemetry.frames_every;
+    let fan = cfg.fan;
     let probe_thread = s.spawn(move || {
         let src = match (replay, probe) {
             (Some(r), _) => Source::Replay(r, replay_hz),
             (None, Some(p)) => Source::Igtl(p),
             (None, None) => Source::Sim(frame_rx),
         };
-        probe_loop(src, stamps, hello, processor, m_tx, wall, status, notes, frames_every, shared);
+        probe_loop(src, stamps, hello, fan, processor, m_tx, wall, status, notes, frames_every, shared);
     });
     let watch = StreamWatch {
         max_turn: params.tare.max_turn,
@@ -1199,9 +1209,11 @@ impl StreamWatch {
 struct Replay {
     files: Vec<(PathBuf, Vec<u8>)>,
     max_rows: usize,
+    /// The files are fan images (wider than scan-line frames may be).
+    fan: bool,
 }
 
-fn load_replay(dir: &Path, max_rows: usize) -> Result<Replay, String> {
+fn load_replay(dir: &Path, max_rows: usize, fan: bool) -> Result<Replay, String> {
     let rd = std::fs::read_dir(dir).map_err(|e| format!("replay: cannot read {}: {e}", dir.display()))?;
     let mut paths: Vec<PathBuf> = rd
         .filter_map(Result::ok)
@@ -1219,11 +1231,84 @@ fn load_replay(dir: &Path, max_rows: usize) -> Result<Replay, String> {
     let mut files = Vec::new();
     for p in paths {
         let bytes = image_io::read_image_file(&p).map_err(|e| format!("replay: {}: {e}", p.display()))?;
-        image_io::decode_image_capped(&bytes, max_rows)
+        image_io::decode_image_limited(&bytes, max_rows, replay_max_cols(fan))
             .map_err(|e| format!("replay: {}: {e}", p.display()))?;
         files.push((p, bytes));
     }
-    Ok(Replay { files, max_rows })
+    Ok(Replay { files, max_rows, fan })
+}
+
+/// Widest replayed file: a scan-line frame's `MAX_COLUMNS`, or a fan image's.
+fn replay_max_cols(fan: bool) -> usize {
+    if fan { crate::fan::MAX_FAN_SIDE } else { contactus_core::frame::MAX_COLUMNS }
+}
+
+/// The probe thread's fan stage (`[image.fan]`): fan images in, scan-line frames out. The
+/// table and the output buffers are made once, for the configured size or else the first
+/// frame's; after that a frame costs the resampling and no allocation. A frame of another
+/// size, or one for which no table can be built, is refused with an event.
+struct FanStage {
+    section: FanSection,
+    table: Option<FanTable>,
+    /// The frame size for which building the table failed, and why (not retried).
+    unusable: Option<((usize, usize), String)>,
+    out_u8: Vec<u8>,
+    out_u16: Vec<u16>,
+    out_f32: Vec<f32>,
+}
+
+impl FanStage {
+    fn new(section: FanSection) -> Self {
+        let mut stage = Self {
+            section,
+            table: None,
+            unusable: None,
+            out_u8: Vec::new(),
+            out_u16: Vec::new(),
+            out_f32: Vec::new(),
+        };
+        if let (Some(w), Some(h)) = (section.width, section.height) {
+            // Checked when the configuration was loaded; an error here is reported per frame.
+            let _ = stage.build(w, h);
+        }
+        stage
+    }
+
+    fn build(&mut self, width: usize, height: usize) -> Result<(), String> {
+        let s = &self.section;
+        match FanTable::new(&s.geometry(), width, height, s.lines, s.samples) {
+            Ok(t) => {
+                let n = s.lines * s.samples;
+                (self.out_u8, self.out_u16, self.out_f32) = (vec![0; n], vec![0; n], vec![0.0; n]);
+                self.table = Some(t);
+                Ok(())
+            }
+            Err(e) => {
+                let why = format!("image.fan does not fit the {width}x{height} frames: {e}");
+                self.unusable = Some(((width, height), why.clone()));
+                Err(why)
+            }
+        }
+    }
+
+    /// Resamples a fan frame of `cols x rows` (row-major) into the stage's buffers.
+    fn convert(&mut self, pixels: PixelsRef<'_>, rows: usize, cols: usize) -> Result<FrameData<'_>, String> {
+        if self.table.is_none() {
+            match &self.unusable {
+                Some((size, why)) if *size == (cols, rows) => return Err(why.clone()),
+                _ => self.build(cols, rows)?,
+            }
+        }
+        let Some(table) = &self.table else { return Err("image.fan: no table".into()) };
+        table.check_size(cols, rows).map_err(|e| format!("frame refused: {e}"))?;
+        let r = match pixels {
+            PixelsRef::U8(p) => table.convert(p, &mut self.out_u8).map(|()| PixelsRef::U8(&self.out_u8)),
+            PixelsRef::U16(p) => table.convert(p, &mut self.out_u16).map(|()| PixelsRef::U16(&self.out_u16)),
+            PixelsRef::F32(p) => table.convert(p, &mut self.out_f32).map(|()| PixelsRef::F32(&self.out_f32)),
+        };
+        let pixels = r.map_err(|e| format!("frame refused: {e}"))?;
+        Ok(FrameData { pixels, rows: table.samples(), cols: table.lines(), layout: Layout::ScanLineMajor })
+    }
 }
 
 enum Source {
@@ -1239,6 +1324,7 @@ fn probe_loop(
     src: Source,
     stamps: Timestamps,
     hello: bool,
+    fan: Option<FanSection>,
     mut processor: FrameProcessor,
     mut tx: heapless::spsc::Producer<'_, Measurement>,
     wall: &WallClock,
@@ -1333,6 +1419,32 @@ fn probe_loop(
             }
         }
     };
+    // Fan images are resampled to scan lines before the hand-off; refusals are counted, with an
+    // event when the reason changes and at most one a second otherwise.
+    let mut fan = fan.map(FanStage::new);
+    let mut fan_refusal: Option<(Instant, String)> = None;
+    let mut fan_refused = |at: Instant, why: String| {
+        status.rejected.fetch_add(1, Ordering::Relaxed);
+        let due = fan_refusal.as_ref().is_none_or(|(t, w)| *w != why || at.duration_since(*t) >= WATCH_EVERY);
+        if due {
+            let _ = notes.send(Note::Event(Event {
+                wall_ns: wall.at_ns(at),
+                level: "warn",
+                message: why.clone(),
+            }));
+            fan_refusal = Some((at, why));
+        }
+    };
+    if fan.is_some() && matches!(src, Source::Sim(_)) {
+        fan = None;
+        let _ = notes.send(Note::Event(Event {
+            wall_ns: wall.now_ns(),
+            level: "info",
+            message:
+                "image.fan is ignored: the simulator streams scan-line frames (give --probe for a fan stream)"
+                    .into(),
+        }));
+    }
     match src {
         Source::Sim(rx) => {
             while !status.over.load(Ordering::Relaxed) {
@@ -1362,19 +1474,26 @@ fn probe_loop(
                         std::thread::sleep((next - Instant::now()).min(Duration::from_millis(20)));
                     }
                     next += period;
-                    match image_io::decode_image_capped(bytes, r.max_rows) {
+                    match image_io::decode_image_limited(bytes, r.max_rows, replay_max_cols(r.fan)) {
                         Ok(f) => {
                             let pixels = match &f.pixels {
                                 image_io::Pixels::U8(p) => PixelsRef::U8(p),
                                 image_io::Pixels::U16(p) => PixelsRef::U16(p),
                                 image_io::Pixels::F32(p) => PixelsRef::F32(p),
                             };
-                            hand_off(
-                                &mut processor,
-                                FrameData { pixels, rows: f.rows, cols: f.cols, layout: f.layout },
-                                Instant::now(),
-                                None,
-                            );
+                            let at = Instant::now();
+                            match fan.as_mut() {
+                                Some(stage) => match stage.convert(pixels, f.rows, f.cols) {
+                                    Ok(frame) => hand_off(&mut processor, frame, at, None),
+                                    Err(why) => fan_refused(at, format!("replay: {}: {why}", path.display())),
+                                },
+                                None => hand_off(
+                                    &mut processor,
+                                    FrameData { pixels, rows: f.rows, cols: f.cols, layout: f.layout },
+                                    at,
+                                    None,
+                                ),
+                            }
                         }
                         Err(e) => {
                             status.rejected.fetch_add(1, Ordering::Relaxed);
@@ -1468,17 +1587,19 @@ fn probe_loop(
                         Pixels::U16(p) => PixelsRef::U16(p),
                         Pixels::F32(p) => PixelsRef::F32(p),
                     };
-                    hand_off(
-                        &mut processor,
-                        FrameData {
-                            pixels,
-                            rows: rx.frame.rows,
-                            cols: rx.frame.cols,
-                            layout: Layout::RowMajor,
+                    let (rows, cols) = (rx.frame.rows, rx.frame.cols);
+                    match fan.as_mut() {
+                        Some(stage) => match stage.convert(pixels, rows, cols) {
+                            Ok(frame) => hand_off(&mut processor, frame, at, None),
+                            Err(why) => fan_refused(at, format!("probe stream: {why}")),
                         },
-                        at,
-                        None,
-                    );
+                        None => hand_off(
+                            &mut processor,
+                            FrameData { pixels, rows, cols, layout: Layout::RowMajor },
+                            at,
+                            None,
+                        ),
+                    }
                 }
                 let st = client.stats();
                 status.rejected.store(st.rejected_total(), Ordering::Relaxed);

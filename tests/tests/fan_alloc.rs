@@ -1,0 +1,85 @@
+//! The fan stage allocates only at setup: building the table allocates, converting a frame
+//! (u8, u16, f32) allocates nothing, counted by a global allocator over 100 frames each.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use contactus::fan::{FanGeometry, FanTable};
+
+struct Counting;
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    /// Allocations on this thread while armed (per thread, so the tests do not see each other).
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; it only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if ARMED.with(Cell::get) {
+            ALLOCS.with(|n| n.set(n.get() + 1));
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if ARMED.with(Cell::get) {
+            ALLOCS.with(|n| n.set(n.get() + 1));
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn count(f: impl FnOnce()) -> u64 {
+    let before = ALLOCS.with(Cell::get);
+    ARMED.with(|a| a.set(true));
+    f();
+    ARMED.with(|a| a.set(false));
+    ALLOCS.with(Cell::get) - before
+}
+
+const GEOMETRY: FanGeometry = FanGeometry {
+    apex: [319.5, -150.0],
+    spacing_mm: [0.3, 0.3],
+    radius_start_mm: 50.0,
+    radius_stop_mm: 150.0,
+    theta_start_deg: -24.0,
+    theta_stop_deg: 24.0,
+};
+
+#[test]
+fn converting_fan_frames_allocates_nothing_after_the_table_is_built() {
+    let mut table = None;
+    let setup = count(|| table = Some(FanTable::new(&GEOMETRY, 640, 480, 128, 512).unwrap()));
+    assert!(setup >= 1, "the table is allocated at setup");
+    let table = table.unwrap();
+    let img8: Vec<u8> = (0..640 * 480).map(|i| (i % 251) as u8).collect();
+    let img16: Vec<u16> = img8.iter().map(|&v| u16::from(v) * 200).collect();
+    let imgf: Vec<f32> = img8.iter().map(|&v| f32::from(v)).collect();
+    let (mut o8, mut o16, mut of) = (vec![0u8; 128 * 512], vec![0u16; 128 * 512], vec![0f32; 128 * 512]);
+    let n = count(|| {
+        for _ in 0..100 {
+            table.convert(std::hint::black_box(&img8), &mut o8).unwrap();
+            table.convert(std::hint::black_box(&img16), &mut o16).unwrap();
+            table.convert(std::hint::black_box(&imgf), &mut of).unwrap();
+        }
+        // A refused frame allocates nothing either.
+        assert!(table.convert(&img8[1..], &mut o8).is_err());
+        assert!(table.check_size(800, 600).is_err());
+    });
+    assert_eq!(n, 0, "heap allocations over 300 frame conversions");
+    assert!(o8.iter().any(|&v| v != 0) && o16.iter().any(|&v| v != 0) && of.iter().any(|&v| v != 0.0));
+}
+
+#[test]
+fn the_counter_sees_an_allocation_while_armed() {
+    let n = count(|| drop(std::hint::black_box(vec![1u8; 10])));
+    assert!(n >= 1);
+}
