@@ -63,5 +63,10 @@ fn fan_to_scan_lines(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, fan_to_scan_lines);
+criterion_group! {
+    name = benches;
+    // No plots: criterion's plotting needs fonts this machine may not have.
+    config = Criterion::default().without_plots();
+    targets = fan_to_scan_lines
+}
 criterion_main!(benches);

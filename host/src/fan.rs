@@ -578,13 +578,14 @@ impl FanTable {
         let w = self.width;
         for (o, t) in out.iter_mut().zip(&self.taps) {
             let i = t.index as usize;
-            // The table keeps `i + w + 1 < n` (built for this size), so these reads are always
-            // in bounds; `get` keeps that a property of the table rather than a panic.
-            let (Some(&[a, b]), Some(&[c, d])) = (image.get(i..i + 2), image.get(i + w..i + w + 2)) else {
-                *o = P::default();
-                continue;
+            // The table keeps `i + w + 1 < n` (built for this size), so both pairs are always
+            // there; `get` keeps that a property of the table rather than a panic.
+            let top = image.get(i..).and_then(<[P]>::first_chunk::<2>);
+            let bottom = image.get(i + w..).and_then(<[P]>::first_chunk::<2>);
+            *o = match (top, bottom) {
+                (Some(&[a, b]), Some(&[c, d])) => P::blend([a, b, c, d], t.w),
+                _ => P::default(),
             };
-            *o = P::blend([a, b, c, d], t.w);
         }
         Ok(())
     }
