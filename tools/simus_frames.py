@@ -37,7 +37,8 @@ Output: 8-bit greyscale PNG, 128 columns by 512 rows (row-major, the core's defa
 `manifest.csv` with each frame's geometry and truth: the coupled columns, their midpoint and
 the lowest arc point, in columns and degrees.
 
-  tools/simus_frames.py OUTDIR [--set dev|check|all] [--jobs K]   (about 40 s per geometry)
+  tools/simus_frames.py OUTDIR [--set dev|check|all] [--jobs K]   (1-3 min per geometry)
+  SIMUS_FC=5e6 SIMUS_DEPTH=0.07 SIMUS_DR=60 tools/simus_frames.py OUTDIR2 --set vary
 
 The raw beamformed I/Q of each geometry is cached in OUTDIR/cache (not committed), so the
 compression pass can be rerun cheaply.
@@ -56,13 +57,13 @@ N_EL = 128
 RADIUS = 0.050
 SPAN = math.radians(48.0)
 ROWS = 512
-DEPTH = 0.050
-FC = 3.5e6
+DEPTH = float(os.environ.get("SIMUS_DEPTH", 0.050))
+FC = float(os.environ.get("SIMUS_FC", 3.5e6))
 BANDWIDTH = 75
 ATTEN = 0.5  # dB/cm/MHz
 DENSITY = float(os.environ.get("SIMUS_DENSITY", 8e6))  # scatterers per m^2
 MARGIN = math.radians(6.0)
-DR_DB = 55.0
+DR_DB = float(os.environ.get("SIMUS_DR", 55.0))
 NOISE_DB = -75.0
 LENS_L = 0.6e-3
 LENS_C = 1000.0
@@ -77,6 +78,10 @@ DEV = [(f"dev_d{d}_r{r:+d}", float(d), float(r), 1000 + 10 * i + k)
 CHECK = [(f"check_d{d}_r{r:+d}", d, float(r), 5000 + 10 * i + k)
          for i, d in enumerate([1.5, 2.5, 3.5])
          for k, r in enumerate([-15, 5, 17])]
+# robustness set: run with other imaging settings (SIMUS_FC, SIMUS_DEPTH, SIMUS_DR) into
+# its own directory; it has its own reference frame, so its gain is set the same way
+VARY = [(f"vary_d{d}_r{r:+d}", d, float(r), 7000 + k)
+        for k, (d, r) in enumerate([(2.0, -12), (3.0, 8), (1.5, 18)])]
 REFERENCE = ("ref_d4_r+0", 4.0, 0.0, 999)
 AIR = [("air", 0.0, 0.0, 7)]
 
@@ -221,12 +226,12 @@ def write_png(path, img):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out")
-    ap.add_argument("--set", choices=["dev", "check", "all"], default="all")
+    ap.add_argument("--set", choices=["dev", "check", "all", "vary"], default="all")
     ap.add_argument("--jobs", type=int, default=1)
     a = ap.parse_args()
     cache = os.path.join(a.out, "cache")
     os.makedirs(cache, exist_ok=True)
-    geos = [REFERENCE] + AIR + (DEV if a.set in ("dev", "all") else []) + (CHECK if a.set in ("check", "all") else [])
+    geos = [REFERENCE] + AIR + (DEV if a.set in ("dev", "all") else []) + (CHECK if a.set in ("check", "all") else []) + (VARY if a.set == "vary" else [])
     jobs = [(n, dmm, r, s, cache) for n, dmm, r, s in geos]
     with ProcessPoolExecutor(max_workers=a.jobs) as ex:
         for name in ex.map(simulate, jobs):

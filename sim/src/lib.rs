@@ -13,6 +13,8 @@
 //! - [`bmode_physics`]: the physics-grade pixel model (apertures masked by the coupled
 //!   elements, PSF speckle, TGC, log compression, ring-down), selected by
 //!   [`bmode::BModeModel`].
+//! - [`fan`]: forward scan conversion of such frames into the fan image a curvilinear scanner
+//!   streams (the oracle for the host's fan input).
 //! - [`sim`]: the world — all of the above at 1 kHz, without a controller.
 //! - [`closed_loop`]: the world under the robot's own loop body (`contactus_core::LoopBody`),
 //!   one thread, deterministic: what the experiments, the demo and the fixtures run.
@@ -29,6 +31,7 @@ pub mod arm;
 pub mod bmode;
 pub mod bmode_physics;
 pub mod closed_loop;
+pub mod fan;
 pub mod phantom;
 pub mod sensing;
 pub mod sim;
