@@ -110,7 +110,7 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let rtf_pool = experiment::realtime_factor(&outs);
     // Measured alone after the pool, on one thread (the pool's own figure shares the cores
     // with the other worker and whatever else runs on the machine).
-    let rtf = experiment::measure_realtime(if args.quick { 5.0 } else { 14.0 })?;
+    let rtf = experiment::measure_realtime(if args.quick { 5.0 } else { 14.0 }, o.bmode)?;
     let (frames_processed, frames_lost) = experiment::metrics::frames(&outs);
     let mut metrics = DemoMetrics {
         localize: LocalizeMetrics::of(&proposed, localizer),

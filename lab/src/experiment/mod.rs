@@ -267,11 +267,12 @@ pub fn run_tasks(
 }
 
 /// The closed loop's real-time factor on one thread, measured alone: `seconds` of the
-/// rolling protocol (proposed law, the paper's estimator) per wall second.
+/// rolling protocol (proposed law, the paper's estimator, the given B-mode model) per wall
+/// second.
 ///
 /// # Errors
 /// When the simulator cannot be set up.
-pub fn measure_realtime(seconds: f64) -> anyhow::Result<f64> {
+pub fn measure_realtime(seconds: f64, bmode: BModeModel) -> anyhow::Result<f64> {
     let proto = Protocol::rolling("realtime", (seconds - 4.0).max(0.0));
     let cfg = RunConfig {
         seed: 1,
@@ -279,7 +280,7 @@ pub fn measure_realtime(seconds: f64) -> anyhow::Result<f64> {
         localizer: Localizer::Parabola,
         tap_frames: false,
         static_tare: false,
-        bmode: BModeModel::Simple,
+        bmode,
     };
     let run = runner::run(&proto, &cfg, None)?;
     Ok(run.sim_seconds / run.wall_seconds.max(1e-9))
