@@ -86,7 +86,7 @@ fn bench(c: &mut Criterion) {
                     let rec = InputRecord {
                         wall_ns: 0,
                         cycle: out.cycle,
-                        input: a.input.to_array(),
+                        input: a.input,
                         success_rate: a.success_rate,
                         stop: false,
                         drained: 0,
@@ -135,7 +135,7 @@ fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>) {
                     let r = InputRecord {
                         wall_ns: 0,
                         cycle: out.cycle,
-                        input: a.input.to_array(),
+                        input: a.input,
                         success_rate: a.success_rate,
                         stop: false,
                         drained: 0,

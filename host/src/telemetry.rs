@@ -88,8 +88,10 @@ pub struct InputRecord {
     pub wall_ns: u64,
     /// Cycle index (1 for the first cycle of the motion).
     pub cycle: u64,
-    /// [`contactus_core::controller::RobotInput::to_array`] of the state.
-    pub input: [f64; contactus_core::controller::ROBOT_INPUT_LEN],
+    /// The state as the loop body read it (written as
+    /// [`contactus_core::controller::RobotInput::to_array`]; the conversion runs on the writer
+    /// thread, not in the callback).
+    pub input: contactus_core::controller::RobotInput,
     /// `control_command_success_rate` of the state.
     pub success_rate: f64,
     /// The stop request passed to the loop body.
@@ -115,7 +117,7 @@ impl InputRecord {
     pub fn to_bytes(&self) -> [u8; INPUT_RECORD_BYTES] {
         let mut out = [0u8; INPUT_RECORD_BYTES];
         let words = core::iter::once(self.cycle)
-            .chain(self.input.iter().map(|v| v.to_bits()))
+            .chain(self.input.to_array().into_iter().map(f64::to_bits))
             .chain(core::iter::once(self.success_rate.to_bits()))
             .chain(self.tau.iter().map(|v| v.to_bits()));
         for (chunk, w) in out.chunks_exact_mut(8).zip(words) {
@@ -153,7 +155,7 @@ impl InputRecord {
         Some(Self {
             wall_ns,
             cycle,
-            input,
+            input: contactus_core::controller::RobotInput::from_array(&input),
             success_rate,
             stop: flags & 1 != 0,
             drained,
@@ -596,7 +598,7 @@ pub fn run_writer(
             if ok(shared) {
                 keep(log.input(&r));
                 if probe.is_some() {
-                    let x = contactus_core::controller::RobotInput::from_array(&r.input);
+                    let x = r.input;
                     if poses.len() >= 2 * INPUT_QUEUE {
                         poses.pop_front();
                     }
@@ -800,7 +802,9 @@ mod tests {
         let input = InputRecord {
             wall_ns: 11,
             cycle: 3,
-            input: core::array::from_fn(|i| (i as f64).sqrt() - 4.5),
+            input: contactus_core::controller::RobotInput::from_array(&core::array::from_fn(|i| {
+                (i as f64).sqrt() - 4.5
+            })),
             success_rate: 0.97,
             stop: true,
             drained: 2,

@@ -169,7 +169,7 @@ pub fn replay_collect(
             }
             report.measurements += 1;
         }
-        let arm = ArmState { input: RobotInput::from_array(&rec.input), success_rate: rec.success_rate };
+        let arm = ArmState { input: rec.input, success_rate: rec.success_rate };
         let out = body.cycle(&arm, &mut rx, rec.stop);
         report.cycles += 1;
         if let Some(s) = samples.as_deref_mut() {

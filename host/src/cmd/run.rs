@@ -974,7 +974,7 @@ impl HostLoop<'_> {
         let input = InputRecord {
             wall_ns: self.wall.at_ns(now),
             cycle: c.cycle,
-            input: a.input.to_array(),
+            input: a.input,
             success_rate: a.success_rate,
             stop,
             drained,
