@@ -24,7 +24,8 @@ use clap::Args;
 use contactus_core::FrameView;
 
 use super::{EXIT_FAILURE, EXIT_USAGE};
-use crate::image_io::{Pixels, decode_image, read_image_file};
+use crate::fan::{DEFAULT_LINES, DEFAULT_SAMPLES, FanGeometry, MAX_FAN_SIDE, detect};
+use crate::image_io::{MAX_ROWS, Pixels, decode_image, decode_image_limited, read_image_file};
 
 /// Long help of `contactus calibrate`.
 pub const LONG_ABOUT: &str = "\
@@ -37,7 +38,11 @@ air peak and lo the smallest contact peak:
 Calibration is refused when lo < MARGIN * hi. The values are printed as an [image] table;
 with --config FILE they are written into that TOML file (other keys and comments kept).
 
-Frames: PGM (P5) or greyscale PNG, scan-line frames as `contactus frame` reads them.
+Frames: PGM (P5) or greyscale PNG, scan-line frames as `contactus frame` reads them. With
+--detect-fan they are scan-converted fan images (what PLUS and 3D Slicer stream): the fan's
+geometry is detected from the contact frames' non-zero mask (as `contactus frame
+--detect-fan`), every frame is resampled to 128 scan lines of 512 samples before its peak is
+taken (so mu_c is in the units the core sees), and the geometry is written as [image.fan].
 
 Exit status: 0 written/printed, 1 a file failed or the populations overlap, 2 usage error.";
 
@@ -57,6 +62,14 @@ pub struct CalibrateArgs {
     /// missing.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// The frames are fan images: detect the fan from the contact frames, resample every
+    /// frame to scan lines, and write `[image.fan]` too.
+    #[arg(long)]
+    pub detect_fan: bool,
+    /// mm per fan-image pixel for --detect-fan (SX:SZ when not square) [default: 1, the radii
+    /// are then in pixels].
+    #[arg(long, value_name = "MM", requires = "detect_fan", value_parser = super::frame::parse_spacing)]
+    pub spacing: Option<[f64; 2]>,
 }
 
 /// The thresholds of one calibration.
@@ -103,24 +116,66 @@ pub fn thresholds(air: &[f64], contact: &[f64], margin: f64) -> Result<Threshold
     Ok(Thresholds { air_max: hi, contact_min: lo, mu_c, mu_leave })
 }
 
-/// Column-sum peak of one frame file.
-fn peak(path: &Path) -> Result<f64, String> {
-    let bytes = read_image_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let frame = decode_image(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+/// Column-sum peak of one frame file (resampled through `fan` first when given).
+fn peak(path: &Path, fan: Option<&FanGeometry>) -> Result<f64, String> {
+    let name = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let bytes = read_image_file(path).map_err(|e| name(&e))?;
+    let frame = match fan {
+        None => decode_image(&bytes).map_err(|e| name(&e))?,
+        Some(g) => {
+            let image = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE).map_err(|e| name(&e))?;
+            super::frame::resample(&image, g, DEFAULT_LINES, DEFAULT_SAMPLES).map_err(|e| name(&e))?
+        }
+    };
     let (rows, cols, layout) = (frame.rows, frame.cols, frame.layout);
     let profile = match &frame.pixels {
         Pixels::U8(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
         Pixels::U16(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
         Pixels::F32(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
     };
-    profile.map(|p| p.peak()).map_err(|e| format!("{}: {e}", path.display()))
+    profile.map(|p| p.peak()).map_err(|e| name(&e))
+}
+
+/// The fan of the contact frames: detected on the union of their non-zero masks (an air
+/// frame can be black inside its fan).
+fn detect_fan(files: &[PathBuf], spacing: Option<[f64; 2]>) -> Result<FanGeometry, String> {
+    let mut mask: Vec<bool> = Vec::new();
+    let mut size = None;
+    for path in files {
+        let name = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        let bytes = read_image_file(path).map_err(|e| name(&e))?;
+        let f = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE).map_err(|e| name(&e))?;
+        match size {
+            None => {
+                size = Some((f.cols, f.rows));
+                mask = vec![false; f.cols * f.rows];
+            }
+            Some(s) if s != (f.cols, f.rows) => {
+                return Err(name(&format!(
+                    "{}x{} differs from the first frame's {}x{}",
+                    f.cols, f.rows, s.0, s.1
+                )));
+            }
+            Some(_) => {}
+        }
+        let lit: Vec<bool> = match &f.pixels {
+            Pixels::U8(p) => p.iter().map(|&v| v != 0).collect(),
+            Pixels::U16(p) => p.iter().map(|&v| v != 0).collect(),
+            Pixels::F32(p) => p.iter().map(|&v| v != 0.0).collect(),
+        };
+        for (m, l) in mask.iter_mut().zip(lit) {
+            *m |= l;
+        }
+    }
+    let (w, h) = size.ok_or("no contact frame")?;
+    detect(&mask, w, h, spacing).map(|d| d.geometry).map_err(|e| format!("fan detection: {e}"))
 }
 
 /// Sets `image.mu_c` / `image.mu_leave` in the TOML text, keeping everything else.
 ///
 /// # Errors
 /// A message when the text is not TOML or `image` is not a table.
-pub fn write_into(text: &str, t: &Thresholds) -> Result<String, String> {
+pub fn write_into(text: &str, t: &Thresholds, fan: Option<&FanGeometry>) -> Result<String, String> {
     let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| e.to_string())?;
     let image = doc
         .entry("image")
@@ -129,16 +184,39 @@ pub fn write_into(text: &str, t: &Thresholds) -> Result<String, String> {
         .ok_or("`image` is not a table")?;
     image.insert("mu_c", toml_edit::value(t.mu_c.round()));
     image.insert("mu_leave", toml_edit::value(t.mu_leave.round()));
+    if let Some(g) = fan {
+        let mut s = toml_edit::Table::new();
+        let arr = |v: &[f64]| toml_edit::value(v.iter().copied().collect::<toml_edit::Array>());
+        let r3 = |v: f64| (v * 1000.0).round() / 1000.0;
+        s.insert("apex", arr(&g.apex.map(r3)));
+        s.insert("spacing_mm", arr(&g.spacing_mm));
+        s.insert("radius_start_mm", toml_edit::value(r3(g.radius_start_mm)));
+        s.insert("radius_stop_mm", toml_edit::value(r3(g.radius_stop_mm)));
+        s.insert("theta_start_deg", toml_edit::value(r3(g.theta_start_deg)));
+        s.insert("theta_stop_deg", toml_edit::value(r3(g.theta_stop_deg)));
+        image.insert("fan", toml_edit::Item::Table(s));
+    }
     Ok(doc.to_string())
 }
 
 /// Runs `contactus calibrate`.
 pub fn run(args: &CalibrateArgs) -> ExitCode {
     let mut err = io::stderr().lock();
+    let fan = if args.detect_fan {
+        match detect_fan(&args.contact, args.spacing) {
+            Ok(g) => Some(g),
+            Err(e) => {
+                let _ = writeln!(err, "error: {e}");
+                return ExitCode::from(EXIT_FAILURE);
+            }
+        }
+    } else {
+        None
+    };
     let mut read = |files: &[PathBuf]| -> Option<Vec<(PathBuf, f64)>> {
         let mut out = Vec::new();
         for f in files {
-            match peak(f) {
+            match peak(f, fan.as_ref()) {
                 Ok(p) => out.push((f.clone(), p)),
                 Err(e) => {
                     let _ = writeln!(err, "error: {e}");
@@ -184,6 +262,20 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
         t.mu_c,
         t.mu_leave
     );
+    if let Some(g) = &fan {
+        let _ = writeln!(
+            report,
+            "[image.fan]\napex = [{:.3}, {:.3}]\nspacing_mm = [{}, {}]\nradius_start_mm = {:.3}\nradius_stop_mm = {:.3}\ntheta_start_deg = {:.3}\ntheta_stop_deg = {:.3}",
+            g.apex[0],
+            g.apex[1],
+            g.spacing_mm[0],
+            g.spacing_mm[1],
+            g.radius_start_mm,
+            g.radius_stop_mm,
+            g.theta_start_deg,
+            g.theta_stop_deg
+        );
+    }
     let mut out = io::stdout().lock();
     let _ = write!(out, "{report}");
     if let Some(path) = &args.config {
@@ -195,7 +287,8 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
                 return ExitCode::from(EXIT_FAILURE);
             }
         };
-        let written = write_into(&text, &t).and_then(|s| std::fs::write(path, s).map_err(|e| e.to_string()));
+        let written = write_into(&text, &t, fan.as_ref())
+            .and_then(|s| std::fs::write(path, s).map_err(|e| e.to_string()));
         if let Err(e) = written {
             let _ = writeln!(err, "error: {}: {e}", path.display());
             return ExitCode::from(EXIT_FAILURE);
@@ -231,15 +324,28 @@ mod tests {
         let t = Thresholds { air_max: 1.0, contact_min: 4.0, mu_c: 2.0, mu_leave: 1.6 };
         let text =
             "# my lab\n[image]\n# keep me\ndebounce = 2\nmu_c = 2000.0\n\n[law]\nmode = \"proposed\"\n";
-        let out = write_into(text, &t).unwrap();
+        let out = write_into(text, &t, None).unwrap();
         assert!(out.contains("# my lab") && out.contains("# keep me") && out.contains("debounce = 2"));
         assert!(
             out.contains("mu_c = 2.0")
                 && out.contains("mu_leave = 2.0")
                 && out.contains("mode = \"proposed\"")
         );
-        let fresh = write_into("", &t).unwrap();
+        let fresh = write_into("", &t, None).unwrap();
         assert!(fresh.contains("[image]") && fresh.contains("mu_c = 2.0"));
-        assert!(write_into("image = 3\n", &t).is_err());
+        assert!(write_into("image = 3\n", &t, None).is_err());
+        // with a fan: the section parses back as the run configuration's [image.fan]
+        let g = FanGeometry {
+            apex: [320.0, -20.5],
+            spacing_mm: [0.3, 0.3],
+            radius_start_mm: 50.0,
+            radius_stop_mm: 150.0,
+            theta_start_deg: -24.0,
+            theta_stop_deg: 24.0,
+        };
+        let out = write_into("", &t, Some(&g)).unwrap();
+        let cfg = crate::config::parse(&out, std::path::Path::new(".")).unwrap();
+        let fan = cfg.fan.expect("[image.fan]");
+        assert_eq!((fan.geometry().apex, fan.geometry().theta_stop_deg), (g.apex, 24.0));
     }
 }

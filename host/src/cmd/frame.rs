@@ -170,7 +170,7 @@ pub struct FrameArgs {
     pub files: Vec<PathBuf>,
 }
 
-fn parse_spacing(s: &str) -> Result<[f64; 2], String> {
+pub(crate) fn parse_spacing(s: &str) -> Result<[f64; 2], String> {
     let num = |v: &str| match v.trim().parse::<f64>() {
         Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
         _ => Err(format!("'{s}' is not a spacing; expected a positive number of mm per pixel (or SX:SZ)")),
@@ -370,7 +370,7 @@ fn analyse(path: &Path, source: Source, params: &Params) -> Result<Report, FileE
 }
 
 /// A fan image resampled to scan lines (scan-line-major, `lines` of `samples`).
-fn resample(
+pub(crate) fn resample(
     fan: &Frame<'_>,
     geometry: &FanGeometry,
     lines: usize,
