@@ -138,7 +138,7 @@ fn the_onset_localizer_meets_the_targets_where_the_parabola_drifts() {
     println!("set    localizer  frames  state  mid RMSE / max (mm)  lowest RMSE / max (mm)");
     for set in ["dev", "check"] {
         let rows: Vec<&Row> = all.iter().filter(|r| (set == "check") == (r.set == "check")).collect();
-        for localizer in [Localizer::Parabola, Localizer::Edges, Localizer::Onset] {
+        for localizer in [Localizer::Parabola, Localizer::Edges, Localizer::Onset, Localizer::Lowest] {
             let mut p = Params::paper();
             p.image.localizer = localizer;
             p.image.mu_c = mu_c;
@@ -159,14 +159,16 @@ fn the_onset_localizer_meets_the_targets_where_the_parabola_drifts() {
                 rows.iter().filter(|r| r.contact).count(),
                 "{set}: a frame in contact not localised"
             );
+            if matches!(localizer, Localizer::Onset | Localizer::Lowest) {
+                // their gate (a line's echoes must start at the face) keeps the state right
+                // with the paper's absolute threshold too
+                let mut paper = Params::paper();
+                paper.image.localizer = localizer;
+                let g = score(&rows, &paper);
+                assert_eq!(g.state_right, g.n, "{set}: {localizer:?}-gated contact state with mu_c = 2000");
+            }
             match localizer {
                 Localizer::Onset => {
-                    // its gate (a line's echoes must start at the face) keeps the state right
-                    // with the paper's absolute threshold too
-                    let mut paper = Params::paper();
-                    paper.image.localizer = Localizer::Onset;
-                    let g = score(&rows, &paper);
-                    assert_eq!(g.state_right, g.n, "{set}: onset-gated contact state with mu_c = 2000");
                     assert!(Score::rmse(&s.mid) <= 1.0, "{set}: onset RMSE {:.2} mm", Score::rmse(&s.mid));
                     assert!(Score::max(&s.mid) <= 2.5, "{set}: onset max {:.2} mm", Score::max(&s.mid));
                 }
@@ -175,7 +177,8 @@ fn the_onset_localizer_meets_the_targets_where_the_parabola_drifts() {
                 Localizer::Parabola => {
                     assert!(Score::rmse(&s.mid) > 2.0, "{set}: parabola RMSE {:.2}", Score::rmse(&s.mid))
                 }
-                Localizer::Edges => {}
+                // frame by frame, without the loop's indentation: reported, no target
+                Localizer::Edges | Localizer::Lowest => {}
             }
         }
     }
