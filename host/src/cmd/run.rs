@@ -207,7 +207,8 @@ fn parse_robot(s: &str) -> Result<RobotSpec, String> {
 pub enum Speed {
     /// Robot seconds per wall-clock second.
     Times(f64),
-    /// As fast as the machine allows.
+    /// As fast as the machine allows (and the log writer keeps up with: at this speed the
+    /// simulated motion waits for room in the log queues rather than drop records).
     Max,
 }
 
@@ -656,6 +657,9 @@ fn session<'s, 'e>(
             shared,
             stop_on_log_error: cfg.telemetry.on_write_error == crate::config::OnWriteError::Stop,
             taken: 0,
+            // Robot time is virtual only on the simulator at `--speed max`: there the callback
+            // may wait for the log writer instead of dropping records it cannot keep up with.
+            wait_for_writer: matches!(target.robot, RobotSpec::Sim(_)) && args.speed == Speed::Max,
         };
         let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx, &mut input_tx));
         let wall_s = t0.elapsed().as_secs_f64();
@@ -947,7 +951,13 @@ struct HostLoop<'a> {
     stop_on_log_error: bool,
     /// Measurements the controller has taken from its queue so far (accepted + dropped).
     taken: u32,
+    /// The simulator at `--speed max`: a full log queue pauses the (virtual-time) motion until
+    /// the writer has room, for at most [`WRITER_WAIT`]; never on a real robot.
+    wait_for_writer: bool,
 }
+
+/// Longest a simulated cycle waits for room in the log queues before it drops a record.
+const WRITER_WAIT: Duration = Duration::from_secs(2);
 
 impl HostLoop<'_> {
     /// One 1 kHz cycle.
@@ -981,6 +991,12 @@ impl HostLoop<'_> {
             finish,
             tau,
         };
+        if self.wait_for_writer && !self.shared.failed.load(Ordering::Relaxed) {
+            let t0 = Instant::now();
+            while !(input_tx.ready() && cycle_tx.ready()) && t0.elapsed() < WRITER_WAIT {
+                std::thread::yield_now();
+            }
+        }
         if input_tx.enqueue(input).is_err() {
             self.shared.inputs_dropped.fetch_add(1, Ordering::Relaxed);
         }
