@@ -499,6 +499,7 @@ mod tests {
             trials: 0,
             seed: 1,
             localizer: "parabola",
+            bmode: "simple",
             roll_duration_s: 20.0,
             sweep_duration_s: 18.0,
             realtime_factor: 1.0,
