@@ -49,11 +49,12 @@
 //! - Clutter (`kappa`, `q`): a pixel beside the transmitting sector still receives, through
 //!   the coupled elements at the edge of its aperture, echoes of insonified tissue on the same
 //!   isochrone; the reference frames show this as a shelf about 20 dB under the plateau that
-//!   ends where the aperture stops reaching coupled elements. `kappa` = -13 dB and `q` = 0.65
-//!   are fitted (least squares on the flank profiles, 1.7 dB RMS) to two development
-//!   geometries of `tools/simus_frames.py` (3 mm at +12 deg, 1 mm at -20 deg, rendered at a low
-//!   scatterer density), not to the `check_*` frames (assumption: an empirical law, not
-//!   derived; to be refitted on the full-density development frames).
+//!   ends where the aperture stops reaching coupled elements. `kappa` = -14 dB and `q` = 0.45
+//!   are fitted (least squares on the free side's band profiles, 41 columns from the coupled
+//!   edge, on a 1 dB x 0.05 grid: 1.48 dB RMS) to the 20 full-density `dev_*` frames of
+//!   `fixtures/simus/`, not to the `check_*` ones (`sim/tests/bmode_simus.rs`,
+//!   `fit_the_empirical_constants_on_the_dev_frames`; assumption: an empirical law, not
+//!   derived).
 //! - `r / rho`: cylindrical spreading of the diverging wave. `exp(gamma^2 z^2 s_f^2)`: the
 //!   time-gain compensation restores the two-way attenuation at `fc`, but a Gaussian pulse
 //!   spectrum (std `s_f`) loses less than that (`gamma` = two-way amplitude attenuation,
@@ -92,11 +93,19 @@
 //!   gap (thickness `L` = 0.6 mm, `c_lens` = 1000 m/s: echoes every 0.92 mm of depth); drawn
 //!   along the element's own line, as on a line-by-line scanner and in the reference air
 //!   frame (assumption: the reference's diverging-wave beamformer maps the ring of elements
-//!   next to a coupled aperture into arcs beside its edge instead; see the README).
+//!   next to a coupled aperture into arcs beside its edge instead; see the README). The first
+//!   band's level `ring_db` = -5.5 dB and the drop per band `ring_decay_db` = 5 dB are fitted
+//!   to the ring's depth extent and level on the reference air frame (`air_ring.png`: SIMUS
+//!   puts the first echo at -6 dB and halves the amplitude per round trip, 6 dB; a band here
+//!   is one Gaussian per bounce, SIMUS's the beamformed pulse, so the fitted numbers differ).
 //! - Display: log compression over `DR` = 55 dB with one fixed gain: `I_ref` is the 99.9th
 //!   percentile of the echo intensity of a full-contact frame (4 mm at zero roll), computed
 //!   once from the model's own expected energy map (as the reference frames set theirs), so
-//!   an air frame stays dark.
+//!   an air frame stays dark, raised by `reference_db` = +2.5 dB: the mean plateau difference
+//!   to the `dev_*` frames (SIMUS takes its percentile on one finite frame of about three
+//!   scatterers per resolution cell, whose tail is heavier than the Rayleigh law the model's
+//!   map assumes; empirical). Noise and ring-down are set against this `I_ref`, as SIMUS sets
+//!   them against its reference.
 //!
 //! All units SI unless a name says otherwise; see [`PhysicsParams`].
 
@@ -147,6 +156,9 @@ pub struct PhysicsParams {
     pub dynamic_range: f64,
     /// Display gain added to the fixed reference, dB.
     pub gain_db: f64,
+    /// Offset of the reference `I_ref` above the 99.9th percentile of the model's expected
+    /// full-contact energy, dB (fitted on the SIMUS development frames, module docs).
+    pub reference_db: f64,
     /// Electronic noise per channel-sum, dB of `I_ref` (before TGC).
     pub noise_db: f64,
     /// Ring-down of uncoupled elements on/off.
@@ -184,14 +196,15 @@ impl PhysicsParams {
             attenuation: 0.5,
             coupling_depth: 0.0001,
             gel: 0.0,
-            clutter_db: -13.0,
-            clutter_exponent: 0.65,
+            clutter_db: -14.0,
+            clutter_exponent: 0.45,
             dynamic_range: 55.0,
             gain_db: 0.0,
+            reference_db: 2.5,
             noise_db: -75.0,
             ring: false,
-            ring_db: -6.0,
-            ring_decay_db: 3.7,
+            ring_db: -5.5,
+            ring_decay_db: 5.0,
             ring_first: 0.0020,
             lens_thickness: 0.6e-3,
             lens_c: 1000.0,
@@ -481,7 +494,7 @@ impl PhysicsSynth {
             field: vec![[0.0; 2]; PIXELS],
             field2: vec![[0.0; 2]; PIXELS],
         };
-        s.i_ref = s.reference_intensity();
+        s.i_ref = s.reference_intensity() * 10f64.powf(p.reference_db / 10.0);
         s.texture = s.make_texture(seed ^ 0x5EED_7E47);
         s
     }
