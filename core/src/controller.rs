@@ -30,7 +30,7 @@ use crate::law::{Gains, LawInput, impedance};
 use crate::measurement::Measurement;
 use crate::record::Telemetry;
 use crate::safety::{Fault, Safety};
-use crate::surface::Surface;
+use crate::surface::{NearestHint, Surface};
 use crate::tare::TarePhase;
 use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
 use crate::wrench::WrenchStage;
@@ -228,6 +228,8 @@ pub struct Controller<const S: usize = 1024> {
     measurements: u32,
     indentation: Option<f64>,
     cycle: u32,
+    /// The last potential contact point's neighbours, tried first by the next one.
+    nearest: NearestHint,
 }
 
 impl<const S: usize> Controller<S> {
@@ -248,6 +250,7 @@ impl<const S: usize> Controller<S> {
             measurements: 0,
             indentation: None,
             cycle: 0,
+            nearest: NearestHint::default(),
         })
     }
 
@@ -358,7 +361,13 @@ impl<const S: usize> Controller<S> {
             && (uses_geometry || self.cycle.is_multiple_of(INDENTATION_EVERY));
         let potential = if evaluate {
             let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
-            self.surface.potential_contact(&o_c_p, &input.o_r_e, p.estimator.surface_k, p.probe.span)
+            self.surface.potential_contact_hinted(
+                &o_c_p,
+                &input.o_r_e,
+                p.estimator.surface_k,
+                p.probe.span,
+                &mut self.nearest,
+            )
         } else {
             None
         };

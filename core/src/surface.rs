@@ -8,8 +8,9 @@
 //! r_P   = (p_Pi - c_p^O) / |p_Pi - c_p^O|                      (S2)
 //! r_P^E = R_E^T r_P, x dropped, normalised; theta_P = atan2(-y, z), clamped to +-Psi_p/2
 //! ```
-//! Work is bounded: a linear scan of at most `CAP` points keeping the `k <= MAX_K` nearest by
-//! insertion, and a closed-form (trigonometric) 3x3 symmetric eigen-solve.
+//! Work is bounded: a linear scan of at most `CAP` points (after the previous cycle's `k`
+//! neighbours, [`Surface::nearest_hinted`]) keeping the `k <= MAX_K` nearest by insertion of
+//! their (distance, index), and a closed-form (trigonometric) 3x3 symmetric eigen-solve.
 //!
 //! Degenerate cases, all defined:
 //! - fewer than 3 points: `None` (no plane can be estimated);
@@ -77,6 +78,55 @@ impl<const CAP: usize> Surface<CAP> {
         &self.points
     }
 
+    /// The `k` points nearest `o_c_p` (`k` clamped to `3..=MAX_K`, squared Euclidean
+    /// distance, points whose distance is not finite skipped) into `out`, nearest first; equal
+    /// distances in the order of the set. Returns how many were written (`min(k, finite)`).
+    pub fn nearest(&self, o_c_p: &Vec3, k: usize, out: &mut [[f64; 3]; MAX_K]) -> usize {
+        self.nearest_hinted(o_c_p, k, out, &mut NearestHint::default())
+    }
+
+    /// [`Surface::nearest`], trying the points of `hint` (the previous answer) first; `hint`
+    /// is then set to this answer. The answer does not depend on the hint, only the work does.
+    ///
+    /// The `k` best are kept sorted by (squared distance, index), a strict total order, so
+    /// the answer is the same whatever order the points are offered in. Offered first, last
+    /// cycle's neighbours (the probe moves little in 1 ms) make the `k`-th distance nearly
+    /// final before the pass over the set begins, so almost every point of the pass costs one
+    /// distance and one comparison; an improving point costs at most `2 k` more comparisons
+    /// and moves 16-byte entries, not the points. Bounded: `hint.len + CAP` offers.
+    pub fn nearest_hinted(
+        &self,
+        o_c_p: &Vec3,
+        k: usize,
+        out: &mut [[f64; 3]; MAX_K],
+        hint: &mut NearestHint,
+    ) -> usize {
+        let mut sel = Selection::new(k.clamp(3, MAX_K));
+        for &i in hint.idx.get(..hint.len).unwrap_or(&[]) {
+            if let Some(p) = self.points.get(i) {
+                sel.insert(sq_dist(p, o_c_p), i);
+            }
+        }
+        // The hot loop: one distance and one comparison per point, the bound in registers.
+        let mut worst = sel.worst;
+        for (i, p) in self.points.iter().enumerate() {
+            let d = sq_dist(p, o_c_p);
+            if before((d, i), worst) {
+                sel.insert(d, i);
+                worst = sel.worst;
+            }
+        }
+        let chosen = sel.entries.get(..sel.n).unwrap_or(&[]);
+        for ((o, h), &(_, i)) in out.iter_mut().zip(hint.idx.iter_mut()).zip(chosen) {
+            if let Some(p) = self.points.get(i) {
+                *o = *p;
+            }
+            *h = i;
+        }
+        hint.len = chosen.len();
+        sel.n
+    }
+
     /// Potential contact point for the probe centre `o_c_p` and flange orientation `o_r_e`,
     /// from the `k` nearest points (`k` is clamped to `3..=MAX_K`). See the module docs for
     /// the degenerate cases.
@@ -88,57 +138,40 @@ impl<const CAP: usize> Surface<CAP> {
         k: usize,
         span: f64,
     ) -> Option<PotentialContact> {
-        let k = k.clamp(3, MAX_K);
-        let mut best_d = [f64::INFINITY; MAX_K];
+        self.potential_contact_hinted(o_c_p, o_r_e, k, span, &mut NearestHint::default())
+    }
+
+    /// [`Surface::potential_contact`] with the neighbours from [`Surface::nearest_hinted`]:
+    /// the same answer, bit for bit, with less work when `hint` holds the previous cycle's.
+    #[must_use]
+    pub fn potential_contact_hinted(
+        &self,
+        o_c_p: &Vec3,
+        o_r_e: &Mat3,
+        k: usize,
+        span: f64,
+        hint: &mut NearestHint,
+    ) -> Option<PotentialContact> {
         let mut best_p = [[0.0f64; 3]; MAX_K];
-        let mut found = 0usize;
-        for p in self.points.iter() {
-            let d = (Vec3::from(*p) - o_c_p).norm_squared();
-            if !d.is_finite() {
-                continue;
-            }
-            // Insert into the sorted prefix of length min(found, k).
-            let len = found.min(k);
-            let worst =
-                if len == k { best_d.get(k - 1).copied().unwrap_or(f64::INFINITY) } else { f64::INFINITY };
-            if d >= worst {
-                continue;
-            }
-            let mut i = len.min(k - 1);
-            while i > 0 {
-                let prev = best_d.get(i - 1).copied().unwrap_or(f64::INFINITY);
-                if prev <= d {
-                    break;
-                }
-                if let (Some(&pd), Some(&pp)) = (best_d.get(i - 1), best_p.get(i - 1)) {
-                    if let Some(slot) = best_d.get_mut(i) {
-                        *slot = pd;
-                    }
-                    if let Some(slot) = best_p.get_mut(i) {
-                        *slot = pp;
-                    }
-                }
-                i -= 1;
-            }
-            if let Some(slot) = best_d.get_mut(i) {
-                *slot = d;
-            }
-            if let Some(slot) = best_p.get_mut(i) {
-                *slot = *p;
-            }
-            found += 1;
-        }
-        let n = found.min(k);
+        let n = self.nearest_hinted(o_c_p, k, &mut best_p, hint);
         if n < 3 {
             return None;
         }
         let pts = best_p.get(..n)?;
         let inv = 1.0 / n as f64;
         let centroid = pts.iter().fold(Vec3::zeros(), |s, p| s + Vec3::from(*p)) * inv;
-        let cov = pts.iter().fold(Mat3::zeros(), |s, p| {
-            let d = Vec3::from(*p) - centroid;
-            s + d * d.transpose()
-        }) * inv;
+        // The six distinct sums of the outer products (d d^T), each in point order.
+        let mut c = [0.0f64; 6];
+        for p in pts {
+            let [px, py, pz] = *p;
+            let [x, y, z] = [px - centroid.x, py - centroid.y, pz - centroid.z];
+            let terms = [x * x, x * y, x * z, y * y, y * z, z * z];
+            for (acc, t) in c.iter_mut().zip(terms) {
+                *acc += t;
+            }
+        }
+        let [xx, xy, xz, yy, yz, zz] = c.map(|v| v * inv);
+        let cov = Mat3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz);
         let to_centre = o_c_p - centroid;
         let (vals, vecs) = sym3_eigen(&cov);
         // Variances below (1 nm)^2 count as zero: coincident points or a line.
@@ -172,6 +205,79 @@ impl<const CAP: usize> Surface<CAP> {
             return None;
         }
         Some(PotentialContact { theta, o_p_pi, o_n_s: -o_r_p, distance })
+    }
+}
+
+/// The indices of the last answer of [`Surface::nearest_hinted`], to be offered first next
+/// time. Any content is valid (indices past the set are ignored); the default is empty.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NearestHint {
+    idx: [usize; MAX_K],
+    len: usize,
+}
+
+/// The `k` best (squared distance, index) offered so far, sorted.
+struct Selection {
+    entries: [(f64, usize); MAX_K],
+    n: usize,
+    k: usize,
+    /// The `k`-th entry once `k` are selected, else `(inf, usize::MAX)`, which every finite
+    /// distance precedes.
+    worst: (f64, usize),
+}
+
+/// `(p - c).norm_squared()` as nalgebra evaluates it for a 3-vector (`(x^2 + y^2) + z^2`),
+/// without building the vector.
+#[inline(always)]
+fn sq_dist(p: &[f64; 3], c: &Vec3) -> f64 {
+    let [x, y, z] = [p[0] - c.x, p[1] - c.y, p[2] - c.z];
+    x * x + y * y + z * z
+}
+
+/// Strict total order on (squared distance, index): nearer first, then the earlier point.
+fn before(a: (f64, usize), b: (f64, usize)) -> bool {
+    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+impl Selection {
+    fn new(k: usize) -> Self {
+        Self { entries: [(f64::INFINITY, usize::MAX); MAX_K], n: 0, k, worst: (f64::INFINITY, usize::MAX) }
+    }
+
+    /// Inserts `(d, i)` unless it is not finite, not better than the `k`-th or already in.
+    #[inline(never)]
+    fn insert(&mut self, d: f64, i: usize) {
+        let e = (d, i);
+        if !d.is_finite() || !before(e, self.worst) {
+            return;
+        }
+        let len = self.n;
+        let chosen = self.entries.get(..len).unwrap_or(&[]);
+        // A hinted point comes again in the pass over the set.
+        if chosen.iter().any(|c| c.1 == i) {
+            return;
+        }
+        // Shift the entries after `e` up by one (the last falls off when full).
+        let mut j = len.min(self.k - 1);
+        while j > 0 {
+            let Some(&prev) = self.entries.get(j - 1) else { break };
+            if before(prev, e) {
+                break;
+            }
+            if let Some(slot) = self.entries.get_mut(j) {
+                *slot = prev;
+            }
+            j -= 1;
+        }
+        if let Some(slot) = self.entries.get_mut(j) {
+            *slot = e;
+        }
+        if self.n < self.k {
+            self.n += 1;
+        }
+        if self.n == self.k {
+            self.worst = self.entries.get(self.k - 1).copied().unwrap_or((f64::INFINITY, usize::MAX));
+        }
     }
 }
 
