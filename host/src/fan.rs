@@ -674,7 +674,7 @@ fn median(v: &mut [f64]) -> Option<f64> {
 ///
 /// Method: per row, the first and last non-zero pixel, moved out by half a pixel to the
 /// boundary between zero and non-zero, are points of the left and right side edges (rows cut
-/// by the image's sides are left out); a line through each ([`fit_edge`]) gives the angles
+/// by the image's sides are left out); a line through each (`fit_edge`) gives the angles
 /// (their directions) and the apex (their intersection). Along 64 rays from the apex across
 /// the middle 80 % of the fan, the first and last non-zero pixel give the inner and outer
 /// radius (medians over the rays, moved out by half a pixel).
