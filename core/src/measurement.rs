@@ -94,16 +94,8 @@ impl FrameProcessor {
         // where no line's echoes start at the face (air, a lens ring-down alone) counts as a
         // peak of 0 for P2 (hysteresis and debounce still apply). The profile's fit is the
         // fallback centre while the state machine still holds contact.
-        if !t.is_finite() {
-            return Err(Error::NonFinite);
-        }
-        let peak = profile.peak();
-        let region = coupled_region(frame, peak, &OnsetParams::of(&self.params.image)).ok();
-        let contact = self.detector.update(if region.is_some() { peak } else { 0.0 }, &self.params.image);
-        let loc = if contact { self.localize(&profile, region).ok() } else { None };
-        let m = Measurement { t, seq: self.seq, peak, contact, loc };
-        self.seq = self.seq.wrapping_add(1);
-        Ok(m)
+        let region = coupled_region(frame, profile.peak(), &OnsetParams::of(&self.params.image)).ok();
+        self.measure(&profile, t, region.is_some(), region)
     }
 
     /// Processes an already computed column profile.
@@ -111,13 +103,23 @@ impl FrameProcessor {
     /// # Errors
     /// [`Error::NonFinite`] if `t` is not finite.
     pub fn process_profile(&mut self, profile: &ColumnProfile, t: f64) -> Result<Measurement> {
+        self.measure(profile, t, true, None)
+    }
+
+    /// P2 on the profile's peak (0 when `gate` is false), then localisation in contact.
+    fn measure(
+        &mut self,
+        profile: &ColumnProfile,
+        t: f64,
+        gate: bool,
+        region: Option<Coupled>,
+    ) -> Result<Measurement> {
         if !t.is_finite() {
             return Err(Error::NonFinite);
         }
-        let image = &self.params.image;
         let peak = profile.peak();
-        let contact = self.detector.update(peak, image);
-        let loc = if contact { self.localize(profile, None).ok() } else { None };
+        let contact = self.detector.update(if gate { peak } else { 0.0 }, &self.params.image);
+        let loc = if contact { self.localize(profile, region).ok() } else { None };
         let m = Measurement { t, seq: self.seq, peak, contact, loc };
         self.seq = self.seq.wrapping_add(1);
         Ok(m)

@@ -79,21 +79,7 @@ fn bench(c: &mut Criterion) {
                     input.t += 1e-3;
                     let a = ArmState { input, success_rate: 1.0 };
                     let out = b.cycle(black_box(&a), &mut mrx, false);
-                    let (finish, tau) = match out.command {
-                        Command::Finish => (true, out.tau),
-                        Command::Torques(t) => (false, t),
-                    };
-                    let rec = InputRecord {
-                        wall_ns: 0,
-                        cycle: out.cycle,
-                        input: a.input,
-                        success_rate: a.success_rate,
-                        stop: false,
-                        drained: 0,
-                        finish,
-                        tau,
-                    };
-                    let pushed = tx.enqueue(rec).is_ok();
+                    let pushed = tx.enqueue(record(&a, &out)).is_ok();
                     black_box((out.command, pushed));
                 };
                 blocks(iters, &mut timed, || while rx.dequeue().is_some() {})
@@ -102,6 +88,24 @@ fn bench(c: &mut Criterion) {
     }
     group.finish();
     paired(&mut mrx);
+}
+
+/// The record `contactus run` pushes for one cycle.
+fn record(a: &ArmState, out: &contactus_core::CycleOut) -> InputRecord {
+    let (finish, tau) = match out.command {
+        Command::Finish => (true, out.tau),
+        Command::Torques(t) => (false, t),
+    };
+    InputRecord {
+        wall_ns: 0,
+        cycle: out.cycle,
+        input: a.input,
+        success_rate: a.success_rate,
+        stop: false,
+        drained: 0,
+        finish,
+        tau,
+    }
 }
 
 /// The two variants interleaved: rounds of one block of each, the order alternating, so that
@@ -128,21 +132,7 @@ fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>) {
                     input_b.t += 1e-3;
                     let a = ArmState { input: input_b, success_rate: 1.0 };
                     let out = rec.cycle(black_box(&a), mrx, false);
-                    let (finish, tau) = match out.command {
-                        Command::Finish => (true, out.tau),
-                        Command::Torques(t) => (false, t),
-                    };
-                    let r = InputRecord {
-                        wall_ns: 0,
-                        cycle: out.cycle,
-                        input: a.input,
-                        success_rate: a.success_rate,
-                        stop: false,
-                        drained: 0,
-                        finish,
-                        tau,
-                    };
-                    black_box((out.command, tx.enqueue(r).is_ok()));
+                    black_box((out.command, tx.enqueue(record(&a, &out)).is_ok()));
                 }
             }
             let per_call = t0.elapsed().as_nanos() as f64 / CALLS as f64;

@@ -386,27 +386,25 @@ pub trait FanPixel: Copy + Default {
     fn blend(p: [Self; 4], w: [u16; 4]) -> Self;
 }
 
+/// `sum(w_k p_k)` rounded and divided by `2^14`, for integer pixels: at most
+/// `65535 * 2^14 + 2^13 < 2^32`, and since the weights sum to `2^14` the result fits the pixel.
+#[inline]
+fn blend_int<P: Copy + Into<u32>>(p: [P; 4], w: [u16; 4]) -> u32 {
+    let s: u32 = p.iter().zip(w).map(|(&p, w)| u32::from(w) * p.into()).sum();
+    (s + ONE / 2) >> 14
+}
+
 impl FanPixel for u8 {
     #[inline]
     fn blend(p: [Self; 4], w: [u16; 4]) -> Self {
-        let s = u32::from(w[0]) * u32::from(p[0])
-            + u32::from(w[1]) * u32::from(p[1])
-            + u32::from(w[2]) * u32::from(p[2])
-            + u32::from(w[3]) * u32::from(p[3]);
-        // The weights sum to 2^14, so the rounded quotient is at most 255.
-        ((s + ONE / 2) >> 14) as u8
+        blend_int(p, w) as u8
     }
 }
 
 impl FanPixel for u16 {
     #[inline]
     fn blend(p: [Self; 4], w: [u16; 4]) -> Self {
-        let s = u32::from(w[0]) * u32::from(p[0])
-            + u32::from(w[1]) * u32::from(p[1])
-            + u32::from(w[2]) * u32::from(p[2])
-            + u32::from(w[3]) * u32::from(p[3]);
-        // At most 65535 * 2^14 + 2^13 < 2^32.
-        ((s + ONE / 2) >> 14) as u16
+        blend_int(p, w) as u16
     }
 }
 
