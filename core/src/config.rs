@@ -39,6 +39,12 @@ fn default_onset_top() -> f64 {
 fn default_onset_run() -> f64 {
     0.25
 }
+fn default_friction_smoothing() -> [f64; 7] {
+    [0.1; 7]
+}
+fn default_integral_max() -> f64 {
+    0.002
+}
 
 /// Which control point the law regulates (method.md §5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -119,6 +125,35 @@ pub struct LawParams {
     pub wrench_cutoff_hz: f64,
     /// Contact-aware or baseline.
     pub mode: Mode,
+    /// Joint Coulomb friction feed-forward `f_c` per joint (joints 1 to 7), N m:
+    /// `tau += f_c tanh(qdot / v_s)`. Zero (the paper) turns it off. Not in the paper;
+    /// `docs/design.md` "Beyond the paper".
+    #[serde(default)]
+    pub friction_coulomb: [f64; 7],
+    /// Smoothing velocity `v_s` of the friction feed-forward per joint, rad/s.
+    #[serde(default = "default_friction_smoothing")]
+    pub friction_smoothing: [f64; 7],
+    /// Integral rate `omega_i` of the contact-point error while the image shows contact, 1/s:
+    /// the law's setpoint becomes `p_d + omega_i * integral(p_d - p_C) dt`. Zero (the paper)
+    /// turns it off.
+    #[serde(default)]
+    pub integral_rate: f64,
+    /// Bound on each O component of the integral's setpoint offset, and on the force term's
+    /// offset along the normal, m.
+    #[serde(default = "default_integral_max")]
+    pub integral_max: f64,
+    /// Target compressive force along the contact normal for the force term, N; zero (the
+    /// paper) turns it off. In image contact, with a valid tare, the setpoint moves along the
+    /// contact normal `n_C` by `delta`, `delta' = force_rate (force_target - f . n_C) / k_n`.
+    #[serde(default)]
+    pub force_target: f64,
+    /// Rate of the force term, 1/s.
+    #[serde(default)]
+    pub force_rate: f64,
+    /// Proportional gain of the force term (dimensionless): a further setpoint offset
+    /// `force_gain (force_target - f . n_C) / k_n` along `n_C`, within the same bound.
+    #[serde(default)]
+    pub force_gain: f64,
 }
 
 /// Contact-conditioned tare (method.md §6).
@@ -161,6 +196,11 @@ pub struct EstimatorParams {
     pub blend: f64,
     /// Surface points used for the local plane of the potential contact point (S1), k.
     pub surface_k: usize,
+    /// Carry each image estimate from its frame's acquisition to now by the probe's roll
+    /// about its arc axis since then (`estimator` module docs, [`crate::estimator::Roll`]).
+    /// Off in the paper (zero-order hold).
+    #[serde(default)]
+    pub roll_compensation: bool,
 }
 
 /// Safety layer (`safety` module docs).
@@ -204,6 +244,14 @@ impl Default for Params {
     }
 }
 
+/// Panda joint Coulomb friction, N m: `phi1 / 2` of Gaz et al. (RA-L 2019, Table IV).
+pub const PANDA_FRICTION_COULOMB: [f64; 7] =
+    [0.273_075, 0.436_12, 0.320_34, 0.639_7, 0.419_52, 0.151_505, 0.282_445];
+
+/// Panda joint friction smoothing velocity, rad/s: `2 / phi2` of Gaz et al. (RA-L 2019).
+pub const PANDA_FRICTION_SMOOTHING: [f64; 7] =
+    [2.0 / 5.1181, 2.0 / 9.0657, 2.0 / 10.136, 2.0 / 5.5903, 2.0 / 8.3469, 2.0 / 17.133, 2.0 / 10.336];
+
 /// FR3 recommended torque bounds, N m.
 pub const FR3_TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
 
@@ -244,6 +292,13 @@ impl Params {
                 feedforward_moment_max: 5.0,
                 wrench_cutoff_hz: 30.0,
                 mode: Mode::Proposed,
+                friction_coulomb: [0.0; 7],
+                friction_smoothing: [0.1; 7],
+                integral_rate: 0.0,
+                integral_max: 0.002,
+                force_target: 0.0,
+                force_rate: 0.0,
+                force_gain: 0.0,
             },
             tare: TareParams {
                 window: 1000,
@@ -260,6 +315,7 @@ impl Params {
                 stale_after: 0.5,
                 blend: 0.2,
                 surface_k: 10,
+                roll_compensation: false,
             },
             safety: SafetyParams {
                 tau_max: FR3_TAU_MAX,
@@ -273,6 +329,29 @@ impl Params {
                 period: 0.001,
             },
         }
+    }
+
+    /// Our preset: the paper's method with the options that measured better in the
+    /// simulator's experiments (`docs/design.md` "Beyond the paper", `docs/experiments.md`):
+    /// - a joint Coulomb friction feed-forward with the published Panda identification (Gaz
+    ///   et al., RA-L 2019: `phi1 / 2` N m, smoothing `2 / phi2` rad/s; identify your own
+    ///   arm's);
+    /// - the force term along the contact normal, target 15 N (the paper's nominal), rate
+    ///   1/s, gain 1, within +-2 mm of the desired point;
+    /// - the image estimate carried to the present by the probe's roll since acquisition;
+    /// - the `lowest` estimator (the coupled region's onset edges).
+    #[must_use]
+    pub const fn contactus() -> Self {
+        let mut p = Self::paper();
+        p.law.friction_coulomb = PANDA_FRICTION_COULOMB;
+        p.law.friction_smoothing = PANDA_FRICTION_SMOOTHING;
+        p.law.force_target = 15.0;
+        p.law.force_rate = 1.0;
+        p.law.force_gain = 1.0;
+        p.law.integral_max = 0.002;
+        p.estimator.roll_compensation = true;
+        p.image.localizer = Localizer::Lowest;
+        p
     }
 
     /// Checks every parameter against its range in [`PARAMS`].
@@ -402,6 +481,13 @@ param_table! {
     SafetyRawForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.raw_force_max);
     SafetyMomentMax, "N m", 0.1, 1e3, |p| Values::one(p.safety.moment_max);
     SafetyPeriod, "s", 1e-4, 0.1, |p| Values::one(p.safety.period);
+    LawFrictionCoulomb, "N m", 0.0, 10.0, |p| Values::many(&p.law.friction_coulomb);
+    LawFrictionSmoothing, "rad/s", 1e-3, 10.0, |p| Values::many(&p.law.friction_smoothing);
+    LawIntegralRate, "1/s", 0.0, 100.0, |p| Values::one(p.law.integral_rate);
+    LawIntegralMax, "m", 0.0, 0.02, |p| Values::one(p.law.integral_max);
+    LawForceTarget, "N", 0.0, 100.0, |p| Values::one(p.law.force_target);
+    LawForceRate, "1/s", 0.0, 100.0, |p| Values::one(p.law.force_rate);
+    LawForceGain, "1", 0.0, 10.0, |p| Values::one(p.law.force_gain);
 }
 
 #[cfg(test)]

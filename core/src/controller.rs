@@ -24,7 +24,7 @@
 
 use crate::config::{Mode, Params};
 use crate::error::Result;
-use crate::estimator::{Estimator, ThetaEstimate};
+use crate::estimator::{Estimator, Roll, ThetaEstimate};
 use crate::geometry::{arc_velocity, contact_pose};
 use crate::law::{Gains, LawInput, impedance};
 use crate::measurement::Measurement;
@@ -155,7 +155,7 @@ pub struct Diagnostics {
     pub estimate: ThetaEstimate,
     /// Contact point `p_C`, O, m.
     pub o_p_c: Vec3,
-    /// Position error `x_p`, m.
+    /// Position error `x_p = p_d - p_C` (C1, before the integral term's offset), O, m.
     pub x_p: Vec3,
     /// Orientation error `x_R`, rad.
     pub x_r: Vec3,
@@ -230,6 +230,12 @@ pub struct Controller<const S: usize = 1024> {
     cycle: u32,
     /// The last potential contact point's neighbours, tried first by the next one.
     nearest: NearestHint,
+    /// The integral term's setpoint offset (`law.integral_rate`), O, m.
+    integral: Vec3,
+    /// The force term's setpoint offset along the contact normal (`law.force_target`), m.
+    force_offset: f64,
+    /// The probe's accumulated roll, for `estimator.roll_compensation`.
+    roll: RollHistory,
 }
 
 impl<const S: usize> Controller<S> {
@@ -251,6 +257,9 @@ impl<const S: usize> Controller<S> {
             indentation: None,
             cycle: 0,
             nearest: NearestHint::default(),
+            integral: Vec3::zeros(),
+            force_offset: 0.0,
+            roll: RollHistory::new(),
         })
     }
 
@@ -304,7 +313,11 @@ impl<const S: usize> Controller<S> {
     /// the estimator keeps (not out of order, finite) count in [`Diagnostics::measurements`].
     pub fn accept(&mut self, m: &Measurement) {
         let dropped = self.estimator.dropped();
-        self.estimator.on_measurement(m);
+        if self.params.estimator.roll_compensation {
+            self.estimator.on_measurement_rolled(m, self.roll.at(m.t));
+        } else {
+            self.estimator.on_measurement(m);
+        }
         if self.estimator.dropped() == dropped {
             self.measurements = self.measurements.wrapping_add(1);
         }
@@ -376,7 +389,12 @@ impl<const S: usize> Controller<S> {
             self.indentation = potential.map(|pc| p.probe.radius - pc.distance);
         }
         let theta_geo = if uses_geometry { potential.map(|pc| pc.theta) } else { None };
-        let estimate = self.estimator.update(&p.estimator, input.t, dt, theta_geo, half_span);
+        let estimate = if p.estimator.roll_compensation {
+            let roll = self.roll.advance(input, dt);
+            self.estimator.update_rolled(&p.estimator, input.t, dt, theta_geo, half_span, roll)
+        } else {
+            self.estimator.update(&p.estimator, input.t, dt, theta_geo, half_span)
+        };
         let (theta, theta_dot) = match p.law.mode {
             Mode::Proposed => (estimate.theta, estimate.theta_dot),
             Mode::Baseline => (0.0, 0.0),
@@ -392,8 +410,20 @@ impl<const S: usize> Controller<S> {
         };
 
         // Geometry (G1–G3) and the law (C1–C8).
-        let (o_p_c, _o_r_c) = contact_pose(&p.probe, &input.o_p_e, &input.o_r_e, theta);
+        let (o_p_c, o_r_c) = contact_pose(&p.probe, &input.o_p_e, &input.o_r_e, theta);
         let o_v_theta = arc_velocity(&p.probe, &input.o_r_e, theta, theta_dot);
+        let x_p = reference.o_p_d - o_p_c;
+        self.update_integral(&p, &x_p, estimate.contact, dt);
+        let n_c = o_r_c.column(2).into_owned();
+        let f_n = wrench.o_f_tared.fixed_rows::<3>(0).dot(&n_c);
+        self.update_force_offset(&p, f_n, &n_c, estimate.contact && wrench.valid, dt);
+        let o_p_set = if p.law.force_target > 0.0 {
+            let prop = self.force_proportional(&p, f_n, &n_c, estimate.contact && wrench.valid);
+            let off = (self.force_offset + prop).clamp(-p.law.integral_max, p.law.integral_max);
+            reference.o_p_d + self.integral + n_c * off
+        } else {
+            reference.o_p_d + self.integral
+        };
         let law = impedance(
             &self.gains,
             &LawInput {
@@ -405,13 +435,13 @@ impl<const S: usize> Controller<S> {
                 q: &input.q,
                 dq: &input.dq,
                 coriolis: &input.coriolis,
-                o_p_d: &reference.o_p_d,
+                o_p_d: &o_p_set,
                 o_r_d: &reference.o_r_d,
                 o_twist_d: &reference.o_twist_d,
                 o_f_e: &wrench.o_f_ff,
             },
         );
-        let tau = self.safety.limit(&p.safety, &law.tau);
+        let tau = self.safety.limit(&p.safety, &(law.tau + friction_feedforward(&p, &input.dq)));
         StepOutput {
             tau,
             diag: Diagnostics {
@@ -420,7 +450,7 @@ impl<const S: usize> Controller<S> {
                 theta_dot,
                 estimate,
                 o_p_c,
-                x_p: law.x_p,
+                x_p,
                 x_r: law.x_r,
                 o_f_tared: wrench.o_f_tared,
                 tare_offset: wrench.offset,
@@ -434,8 +464,60 @@ impl<const S: usize> Controller<S> {
         }
     }
 
+    /// The integral term (`law.integral_rate`): in image contact the offset integrates the
+    /// contact-point error `x_p`, bounded per component by `law.integral_max`; out of contact
+    /// it decays at the same rate, so it never presses into tissue that is not there.
+    fn update_integral(&mut self, p: &Params, x_p: &Vec3, contact: bool, dt: f64) {
+        let rate = p.law.integral_rate;
+        if rate == 0.0 {
+            self.integral = Vec3::zeros();
+            return;
+        }
+        let bound = p.law.integral_max;
+        for i in 0..3 {
+            let v = if contact {
+                self.integral[i] + rate * x_p[i] * dt
+            } else {
+                self.integral[i] * (1.0 - (rate * dt).min(1.0))
+            };
+            self.integral[i] = v.clamp(-bound, bound);
+        }
+    }
+
+    /// The force term (`law.force_target`): in image contact with a valid tare, the setpoint's
+    /// offset along the contact normal `n_C` (into the tissue) grows while the measured normal
+    /// force `f . n_C` is below the target and shrinks while above, at `force_rate` through the
+    /// law's stiffness along `n_C`, bounded by `law.integral_max`; otherwise it decays.
+    fn update_force_offset(&mut self, p: &Params, f_n: f64, n_c: &Vec3, engaged: bool, dt: f64) {
+        let l = &p.law;
+        if l.force_target <= 0.0 || l.force_rate == 0.0 {
+            self.force_offset = 0.0;
+            return;
+        }
+        let k_n = normal_stiffness(p, n_c);
+        let v = if engaged && k_n > 0.0 && f_n.is_finite() {
+            self.force_offset + l.force_rate * (l.force_target - f_n) / k_n * dt
+        } else {
+            self.force_offset * (1.0 - (l.force_rate * dt).min(1.0))
+        };
+        self.force_offset = v.clamp(-l.integral_max, l.integral_max);
+    }
+
+    /// The force term's proportional offset along `n_C` (`law.force_gain`), m; zero when not
+    /// engaged.
+    fn force_proportional(&self, p: &Params, f_n: f64, n_c: &Vec3, engaged: bool) -> f64 {
+        let k_n = normal_stiffness(p, n_c);
+        if engaged && k_n > 0.0 && f_n.is_finite() && p.law.force_gain > 0.0 {
+            p.law.force_gain * (p.law.force_target - f_n) / k_n
+        } else {
+            0.0
+        }
+    }
+
     /// Output in a latched fault: the previous torque ramped to zero at the rate limit.
     fn faulted(&mut self, t: f64) -> StepOutput {
+        self.integral = Vec3::zeros();
+        self.force_offset = 0.0;
         let tau = self.safety.limit(&self.params.safety, &Vec7::zeros());
         let filtered = self.wrench.filtered();
         StepOutput {
@@ -458,5 +540,71 @@ impl<const S: usize> Controller<S> {
                 indentation: self.indentation,
             },
         }
+    }
+}
+
+/// The joint friction feed-forward (`law.friction_coulomb`): `f_c tanh(qdot / v_s)` per joint,
+/// N m; zero where `f_c` is zero (the paper).
+fn friction_feedforward(p: &Params, dq: &Vec7) -> Vec7 {
+    let l = &p.law;
+    Vec7::from_fn(|i, _| {
+        let fc = l.friction_coulomb[i];
+        if fc == 0.0 { 0.0 } else { fc * libm::tanh(dq[i] / l.friction_smoothing[i]) }
+    })
+}
+
+/// The law's translational stiffness along the unit vector `n`, N/m.
+fn normal_stiffness(p: &Params, n: &Vec3) -> f64 {
+    (0..3).map(|i| p.law.stiffness[i] * n[i] * n[i]).sum()
+}
+
+/// Samples kept of the probe's accumulated roll: at one per cycle, half a second, more than
+/// any frame latency the stale timeout lets through by default.
+const ROLL_HISTORY: usize = 512;
+
+/// The probe's roll about its arc axis `x_E`, integrated from the joint velocities
+/// (`omega . x_E`, `omega` the angular rows of `J_E qdot`), with the last [`ROLL_HISTORY`]
+/// samples and their robot times, to look up the roll at a frame's acquisition.
+#[derive(Clone, Debug)]
+struct RollHistory {
+    t: [f64; ROLL_HISTORY],
+    phi: [f64; ROLL_HISTORY],
+    /// Index of the newest sample.
+    head: usize,
+    len: usize,
+    now: f64,
+}
+
+impl RollHistory {
+    const fn new() -> Self {
+        Self { t: [0.0; ROLL_HISTORY], phi: [0.0; ROLL_HISTORY], head: 0, len: 0, now: 0.0 }
+    }
+
+    /// Integrates one cycle; returns the roll now and its rate.
+    fn advance(&mut self, input: &RobotInput, dt: f64) -> Roll {
+        let w = input.j_e.fixed_rows::<3>(3) * input.dq;
+        let rate = w.dot(&input.o_r_e.column(0));
+        let rate = if rate.is_finite() { rate } else { 0.0 };
+        self.now += rate * dt;
+        self.head = (self.head + 1) % ROLL_HISTORY;
+        self.t[self.head] = input.t;
+        self.phi[self.head] = self.now;
+        self.len = (self.len + 1).min(ROLL_HISTORY);
+        Roll { phi: self.now, phi_dot: rate }
+    }
+
+    /// The roll at robot time `t`: the newest sample not after `t` (the oldest kept for older
+    /// times, the newest for later ones).
+    fn at(&self, t: f64) -> f64 {
+        if self.len == 0 {
+            return self.now;
+        }
+        for k in 0..self.len {
+            let i = (self.head + ROLL_HISTORY - k) % ROLL_HISTORY;
+            if self.t[i] <= t {
+                return self.phi[i];
+            }
+        }
+        self.phi[(self.head + ROLL_HISTORY + 1 - self.len) % ROLL_HISTORY]
     }
 }

@@ -43,6 +43,23 @@ pub struct ThetaEstimate {
     pub stale: bool,
 }
 
+/// The probe's accumulated roll about its own x axis (the arc's axis) `phi`, rad, and its rate
+/// `phidot`, rad/s, for [`Estimator::update_rolled`]. Rolling E by `a` about x_E on a flat
+/// surface moves the lowest arc point by `-a` in theta (G1: the arc direction is
+/// `R_x(theta) e3`).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Roll {
+    /// Accumulated roll, rad (any origin: only differences matter).
+    pub phi: f64,
+    /// Roll rate, rad/s.
+    pub phi_dot: f64,
+}
+
+impl Roll {
+    /// No roll compensation.
+    pub const NONE: Roll = Roll { phi: 0.0, phi_dot: 0.0 };
+}
+
 /// Tracker state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimator {
@@ -92,6 +109,12 @@ impl Estimator {
 
     /// Accepts one measurement.
     pub fn on_measurement(&mut self, m: &Measurement) {
+        self.on_measurement_rolled(m, 0.0);
+    }
+
+    /// Accepts one measurement whose frame was acquired at the accumulated roll `phi_acq`
+    /// (`estimator.roll_compensation`; see [`Roll`]).
+    pub fn on_measurement_rolled(&mut self, m: &Measurement, phi_acq: f64) {
         let theta_ok = m.loc.is_none_or(|l| l.theta.is_finite());
         if !m.t.is_finite() || m.t <= self.last_t || !theta_ok {
             self.dropped = self.dropped.wrapping_add(1);
@@ -100,7 +123,7 @@ impl Estimator {
         self.last_t = m.t;
         self.contact = m.contact;
         if let (true, Some(loc)) = (m.contact, m.loc) {
-            self.theta_img = loc.theta;
+            self.theta_img = loc.theta + phi_acq;
             self.has_img = true;
         }
         if !m.contact {
@@ -132,6 +155,22 @@ impl Estimator {
         theta_geo: Option<f64>,
         half_span: f64,
     ) -> ThetaEstimate {
+        self.update_rolled(params, t, dt, theta_geo, half_span, Roll::NONE)
+    }
+
+    /// [`Estimator::update`] with the probe's accumulated roll (`estimator.roll_compensation`):
+    /// the tracker then runs on `psi = theta + phi`, which pure rolling on a locally flat
+    /// surface leaves unchanged, and hands out `theta = psi - phi`, `thetadot = psidot - phidot`.
+    /// With [`Roll::NONE`] this is [`Estimator::update`] bit for bit.
+    pub fn update_rolled(
+        &mut self,
+        params: &EstimatorParams,
+        t: f64,
+        dt: f64,
+        theta_geo: Option<f64>,
+        half_span: f64,
+        roll: Roll,
+    ) -> ThetaEstimate {
         if self.last_t - t > params.stale_after {
             self.last_t = f64::NEG_INFINITY;
             self.contact = false;
@@ -142,7 +181,7 @@ impl Estimator {
         let image_on = self.image_on(params, t);
         let step = if params.blend > 0.0 { dt / params.blend } else { 1.0 };
         self.weight = if image_on { (self.weight + step).min(1.0) } else { (self.weight - step).max(0.0) };
-        let geo = theta_geo.filter(|g| g.is_finite()).unwrap_or(self.theta);
+        let geo = theta_geo.filter(|g| g.is_finite()).map_or(self.theta, |g| g + roll.phi);
         let target = if self.weight >= 1.0 {
             self.theta_img
         } else if self.weight <= 0.0 {
@@ -150,26 +189,29 @@ impl Estimator {
         } else {
             self.weight * self.theta_img + (1.0 - self.weight) * geo
         };
-        let target = clampf(target, -half_span, half_span);
+        // The tracker state (theta, theta_dot) is psi here; phi = 0 makes it theta itself.
+        let target = clampf(target - roll.phi, -half_span, half_span) + roll.phi;
         let w = params.omega;
         let accel = clampf(
-            w * w * (target - self.theta) - 2.0 * w * self.theta_dot,
+            w * w * (target - self.theta) - 2.0 * w * (self.theta_dot - roll.phi_dot),
             -params.max_accel,
             params.max_accel,
         );
-        self.theta_dot = clampf(self.theta_dot + accel * dt, -params.max_rate, params.max_rate);
+        let max = params.max_rate;
+        self.theta_dot = clampf(self.theta_dot + accel * dt, roll.phi_dot - max, roll.phi_dot + max);
         self.theta += self.theta_dot * dt;
-        if self.theta > half_span || self.theta < -half_span {
-            self.theta = clampf(self.theta, -half_span, half_span);
-            self.theta_dot = 0.0;
+        let theta = self.theta - roll.phi;
+        if theta > half_span || theta < -half_span {
+            self.theta = clampf(theta, -half_span, half_span) + roll.phi;
+            self.theta_dot = roll.phi_dot;
         }
         if !(self.theta.is_finite() && self.theta_dot.is_finite()) {
-            self.theta = 0.0;
-            self.theta_dot = 0.0;
+            self.theta = roll.phi;
+            self.theta_dot = roll.phi_dot;
         }
         ThetaEstimate {
-            theta: self.theta,
-            theta_dot: self.theta_dot,
+            theta: self.theta - roll.phi,
+            theta_dot: self.theta_dot - roll.phi_dot,
             weight: self.weight,
             contact: !stale && self.contact,
             stale,

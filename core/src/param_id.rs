@@ -76,4 +76,11 @@ param_ids! {
     SafetyRawForceMax, "safety.raw_force_max", "force watchdog on the raw (untared) force";
     SafetyMomentMax, "safety.moment_max", "moment watchdog on the raw moment at E";
     SafetyPeriod, "safety.period", "nominal loop period";
+    LawFrictionCoulomb, "law.friction_coulomb", "joint Coulomb friction feed-forward (0 = off)";
+    LawFrictionSmoothing, "law.friction_smoothing", "smoothing velocity of the friction feed-forward";
+    LawIntegralRate, "law.integral_rate", "integral rate on the contact-point error in contact (0 = off)";
+    LawIntegralMax, "law.integral_max", "bound on each component of the integral's setpoint offset";
+    LawForceTarget, "law.force_target", "target normal force of the force term (0 = off)";
+    LawForceRate, "law.force_rate", "rate of the force term";
+    LawForceGain, "law.force_gain", "proportional gain of the force term";
 }

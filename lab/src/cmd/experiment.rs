@@ -75,9 +75,28 @@ pub struct ExperimentArgs {
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
     /// The controller's contact-centre estimator: parabola (the paper's), edges, onset or
-    /// lowest.
-    #[arg(long, default_value = "parabola")]
-    pub localizer: String,
+    /// lowest; default: the preset's.
+    #[arg(long)]
+    pub localizer: Option<String>,
+    /// The proposed law's core parameter preset (the baseline always runs the paper's).
+    #[arg(long, value_enum, default_value = "paper")]
+    pub preset: crate::experiment::Preset,
+    /// Changes a core parameter of the proposed law, `KEY=VALUE` with the configuration's dotted
+    /// key (`law.integral_rate=0`, `law.friction_coulomb=[0,0,0,0,0,0,0]`); repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// The simulated world: factor on the phantom's stiffness.
+    #[arg(long, default_value_t = 1.0)]
+    pub phantom_stiffness: f64,
+    /// The simulated world: factor on the arm's joint friction.
+    #[arg(long, default_value_t = 1.0)]
+    pub friction: f64,
+    /// The simulated world: frame latency, ms: `LO,HI` (uniform) or one value.
+    #[arg(long, value_name = "MS[,MS]")]
+    pub latency_ms: Option<String>,
+    /// The simulated world: probability that a frame is lost (default 0.03).
+    #[arg(long)]
+    pub frame_loss: Option<f64>,
     /// The simulator's B-mode frames: simple (each line from its own element's coupling),
     /// physics (apertures, beam spread, PSF speckle, TGC, log compression; fast mode) or
     /// faithful (the physics model with fresh scatterers and per-pixel PSF every frame).
@@ -141,15 +160,25 @@ pub fn run(args: &ExperimentArgs) -> ExitCode {
 }
 
 fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
-    let Some(localizer) = parse_localizer(&args.localizer) else {
-        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges, onset, lowest)", args.localizer);
-    };
     if args.trials == 0 {
         anyhow::bail!("--trials must be at least 1");
     }
-    let mut o = Options::paper(args.seed);
+    let mut o = Options::paper(args.seed).with_preset(args.preset);
+    if let Some(name) = &args.localizer {
+        let Some(l) = parse_localizer(name) else {
+            anyhow::bail!("--localizer: unknown estimator {name:?} (parabola, edges, onset, lowest)");
+        };
+        o.localizer = l;
+    }
+    for kv in &args.set {
+        o.params = set_param(&o.params, kv)?;
+    }
+    if args.localizer.is_none() {
+        o.localizer = o.params.image.localizer;
+    }
+    let localizer = o.localizer;
+    o.world = world(args)?;
     o.trials = args.trials;
-    o.localizer = localizer;
     o.bmode = args.bmode.model();
     if let Some(t) = args.threads {
         o.threads = t.max(1);
@@ -252,6 +281,61 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         plots.len()
     );
     Ok(())
+}
+
+/// `params` with `KEY=VALUE` applied (a dotted key of the configuration, a JSON value).
+///
+/// # Errors
+/// An unknown key, a value of the wrong type, or a parameter out of its range.
+pub fn set_param(params: &contactus_core::Params, kv: &str) -> anyhow::Result<contactus_core::Params> {
+    let Some((key, value)) = kv.split_once('=') else { anyhow::bail!("--set {kv:?}: expected KEY=VALUE") };
+    let mut v = serde_json::to_value(params)?;
+    let mut slot = &mut v;
+    for part in key.trim().split('.') {
+        slot = slot.get_mut(part).ok_or_else(|| {
+            anyhow::anyhow!("--set {kv:?}: no parameter {key:?} (see `contactus run --print-config`)")
+        })?;
+    }
+    let value = value.trim();
+    *slot = serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_owned()));
+    let p: contactus_core::Params =
+        serde_json::from_value(v).map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
+    p.validate().map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
+    Ok(p)
+}
+
+/// The simulated world from the arguments.
+fn world(args: &ExperimentArgs) -> anyhow::Result<crate::experiment::World> {
+    let mut w = crate::experiment::World::NOMINAL;
+    anyhow::ensure!(
+        args.phantom_stiffness.is_finite() && args.phantom_stiffness > 0.0,
+        "--phantom-stiffness must be a positive factor"
+    );
+    anyhow::ensure!(args.friction.is_finite() && args.friction >= 0.0, "--friction must be a factor >= 0");
+    w.phantom_stiffness = args.phantom_stiffness;
+    w.friction = args.friction;
+    if let Some(s) = &args.latency_ms {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| anyhow::anyhow!("--latency-ms {s:?}: {e}"))?;
+        let (lo, hi) = match v.as_slice() {
+            [a] => (*a, *a),
+            [a, b] => (*a, *b),
+            _ => anyhow::bail!("--latency-ms {s:?}: one value or LO,HI"),
+        };
+        anyhow::ensure!(
+            lo.is_finite() && lo >= 0.0 && hi >= lo && hi < 10_000.0,
+            "--latency-ms {s:?}: need 0 <= LO <= HI"
+        );
+        w.latency = Some((lo * 1e-3, hi * 1e-3));
+    }
+    if let Some(l) = args.frame_loss {
+        anyhow::ensure!((0.0..1.0).contains(&l), "--frame-loss must be in [0, 1)");
+        w.loss = Some(l);
+    }
+    Ok(w)
 }
 
 /// The metrics without the long per-trial and per-bin lists (for the terminal).

@@ -137,6 +137,8 @@ pub fn generate(dir: &Path) -> anyhow::Result<usize> {
         tap_frames: true,
         static_tare: false,
         bmode: contactus_sim::bmode::BModeModel::Simple,
+        params: crate::experiment::Preset::Paper.params(),
+        world: crate::experiment::World::NOMINAL,
     };
     let cfg = sim_config(&run);
     let params = cfg.core;

@@ -191,8 +191,17 @@ pub struct StaticTrial {
     pub roll_rmse_deg: f64,
     /// Peak compressive force on the plate during the roll, N.
     pub peak_force_n: f64,
-    /// Peak excess over the nominal 15 N, N.
+    /// Peak excess over the nominal force (15 N; scaled with the phantom's stiffness in the
+    /// robustness runs), N.
     pub peak_excess_n: f64,
+    /// The nominal force of this run's phantom at 3 mm, N.
+    pub nominal_force_n: f64,
+    /// RMSE of the plate force about the nominal over the roll, N.
+    pub plate_rmse_n: f64,
+    /// Smallest plate force over the roll, N.
+    pub plate_min_n: f64,
+    /// Largest plate force over the roll (the peak), N.
+    pub plate_max_n: f64,
     /// Mean plate force over the last second of settling (before the roll), N.
     pub settled_force_n: f64,
     /// Deepest indentation of the lowest point during the roll, mm.
@@ -206,13 +215,20 @@ pub fn static_roll(run: &RunOutput) -> StaticTrial {
     let xp: Vec<f64> = roll.iter().map(|c| c.x_p.norm() * 1e3).collect();
     let peak = roll.iter().map(|c| c.plate).fold(f64::NEG_INFINITY, f64::max);
     let settle_end = roll.first().map_or(0.0, |c| c.t);
+    let stiffness =
+        run.sim.phantom.k_w / contactus_sim::phantom::PhantomParams::agar(0.0, &run.sim.arm.mount).k_w;
+    let nominal = CALIBRATION_FORCE * stiffness;
     StaticTrial {
         position_rmse_mm: rms(xp.iter().copied()),
         position_sd_mm: sd(&xp),
         lowest_point_rmse_mm: rms(roll.iter().map(|c| (c.p_low - c.p_d).norm() * 1e3)),
         roll_rmse_deg: rms(roll.iter().map(|c| (c.roll - c.roll_d).to_degrees())),
         peak_force_n: peak,
-        peak_excess_n: peak - CALIBRATION_FORCE,
+        peak_excess_n: peak - nominal,
+        nominal_force_n: nominal,
+        plate_rmse_n: rms(roll.iter().map(|c| c.plate - nominal)),
+        plate_min_n: roll.iter().map(|c| c.plate).fold(f64::INFINITY, f64::min),
+        plate_max_n: peak,
         settled_force_n: mean(
             run.cycles
                 .iter()

@@ -159,6 +159,12 @@ pub struct StaticModeMetrics {
     pub settled_force_n: f64,
     /// Deepest indentation of the lowest point during the roll, mm.
     pub max_depth_mm: f64,
+    /// RMSE of the plate force about the nominal over the roll, N (mean over trials).
+    pub plate_rmse_n: f64,
+    /// Smallest plate force over the roll, N (the smallest over trials).
+    pub plate_min_n: f64,
+    /// Largest plate force over the roll, N (the largest over trials).
+    pub plate_max_n: f64,
     /// Per trial.
     pub per_trial: Vec<StaticTrial>,
 }
@@ -187,6 +193,9 @@ impl StaticModeMetrics {
             peak_excess_sd_n: exc.sd,
             settled_force_n: f(|s| s.settled_force_n).mean,
             max_depth_mm: f(|s| s.max_depth_mm).mean,
+            plate_rmse_n: f(|s| s.plate_rmse_n).mean,
+            plate_min_n: per.iter().map(|s| s.plate_min_n).fold(f64::INFINITY, f64::min),
+            plate_max_n: per.iter().map(|s| s.plate_max_n).fold(f64::NEG_INFINITY, f64::max),
             per_trial: per,
         })
     }

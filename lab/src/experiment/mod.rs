@@ -29,6 +29,7 @@ use serde::Serialize;
 use analysis::{LOCALIZERS, LocalizeTrial, ScanTrial, StaticTrial, localizer_name};
 use plot::{COLORS, Panel, Series};
 use runner::{Cycle, RunConfig};
+pub use runner::{Preset, World};
 
 /// Scan direction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -137,6 +138,12 @@ pub struct Options {
     pub threads: usize,
     /// The simulator's B-mode pixel model.
     pub bmode: BModeModel,
+    /// The proposed law's core parameter preset.
+    pub preset: Preset,
+    /// The proposed law's core parameters: the preset's, maybe changed (`--set`).
+    pub params: contactus_core::Params,
+    /// Changes to the simulated world.
+    pub world: World,
 }
 
 impl Options {
@@ -151,7 +158,19 @@ impl Options {
             sweep_duration: SWEEP_LENGTH / SWEEP_SPEED,
             threads: runner::default_threads(),
             bmode: BModeModel::Simple,
+            preset: Preset::Paper,
+            params: Preset::Paper.params(),
+            world: World::NOMINAL,
         }
+    }
+
+    /// The same with another preset; its estimator becomes the controller's.
+    #[must_use]
+    pub fn with_preset(mut self, preset: Preset) -> Self {
+        self.preset = preset;
+        self.params = preset.params();
+        self.localizer = preset.params().image.localizer;
+        self
     }
 }
 
@@ -203,7 +222,16 @@ fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow:
     };
     let static_tare = matches!(task, Task::Rolling { static_tare: true, .. });
     let proto = task_protocol(task, o);
-    let cfg = RunConfig { seed, mode, localizer: o.localizer, tap_frames: tap, static_tare, bmode: o.bmode };
+    let cfg = RunConfig {
+        seed,
+        mode,
+        localizer: o.localizer,
+        tap_frames: tap,
+        static_tare,
+        bmode: o.bmode,
+        params: o.params,
+        world: o.world,
+    };
     let run = runner::run(&proto, &cfg, pb)?;
     let mut transitions = Vec::new();
     for k in 0..2 {
@@ -281,6 +309,8 @@ pub fn measure_realtime(seconds: f64, bmode: BModeModel) -> anyhow::Result<f64> 
         tap_frames: false,
         static_tare: false,
         bmode,
+        params: Preset::Paper.params(),
+        world: World::NOMINAL,
     };
     let run = runner::run(&proto, &cfg, None)?;
     Ok(run.sim_seconds / run.wall_seconds.max(1e-9))
@@ -299,6 +329,8 @@ pub fn phantom_force_at_3mm() -> anyhow::Result<f64> {
         tap_frames: false,
         static_tare: false,
         bmode: BModeModel::Simple,
+        params: Preset::Paper.params(),
+        world: World::NOMINAL,
     }))
     .map_err(|e| anyhow::anyhow!("simulator: {e}"))?;
     let mut kin = sim.arm().kinematics();

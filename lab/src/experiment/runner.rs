@@ -29,6 +29,81 @@ pub struct RunConfig {
     pub static_tare: bool,
     /// The simulator's B-mode pixel model.
     pub bmode: BModeModel,
+    /// The proposed law's core parameters (a [`Preset`]'s, maybe changed; the probe comes from
+    /// the simulated mount, mode and estimator from the fields above). The baseline always runs
+    /// the paper's.
+    pub params: contactus_core::Params,
+    /// Changes to the simulated world (robustness runs).
+    pub world: World,
+}
+
+/// A named core parameter preset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum Preset {
+    /// The paper's values (`Params::paper`), the reference.
+    Paper,
+    /// Ours (`Params::contactus`): the paper's method with the options that measured better.
+    Contactus,
+}
+
+impl Preset {
+    /// The core parameters.
+    #[must_use]
+    pub fn params(self) -> contactus_core::Params {
+        match self {
+            Preset::Paper => contactus_core::Params::paper(),
+            Preset::Contactus => contactus_core::Params::contactus(),
+        }
+    }
+
+    /// The name as on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Contactus => "contactus",
+        }
+    }
+}
+
+/// Changes to the simulated world against its defaults (`SimConfig::paper`), for the
+/// robustness runs. [`World::NOMINAL`] changes nothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct World {
+    /// Factor on the phantom's Winkler modulus (and so on its force at a depth).
+    pub phantom_stiffness: f64,
+    /// Factor on the arm's joint friction (Coulomb and viscous).
+    pub friction: f64,
+    /// Frame latency bounds (uniform), s; `None` keeps the default 40–80 ms.
+    pub latency: Option<(f64, f64)>,
+    /// Probability that a frame is lost; `None` keeps the default 3 %.
+    pub loss: Option<f64>,
+}
+
+impl World {
+    /// The default world.
+    pub const NOMINAL: World = World { phantom_stiffness: 1.0, friction: 1.0, latency: None, loss: None };
+
+    /// Applies the changes.
+    pub fn apply(&self, cfg: &mut SimConfig) {
+        cfg.phantom.k_w *= self.phantom_stiffness;
+        for i in 0..7 {
+            cfg.arm.friction.coulomb[i] *= self.friction;
+            cfg.arm.friction.viscous[i] *= self.friction;
+        }
+        if let Some(l) = self.latency {
+            cfg.frames.latency = l;
+        }
+        if let Some(l) = self.loss {
+            cfg.frames.loss = l;
+        }
+    }
+
+    /// The nominal phantom force at the protocol's 3 mm in this world, N.
+    #[must_use]
+    pub fn nominal_force(&self) -> f64 {
+        contactus_sim::phantom::CALIBRATION_FORCE * self.phantom_stiffness
+    }
 }
 
 /// One 1 kHz cycle of a run. Positions in the surface frame S, m; angles rad.
@@ -104,6 +179,13 @@ impl RunOutput {
 #[must_use]
 pub fn sim_config(run: &RunConfig) -> SimConfig {
     let mut cfg = SimConfig::paper(run.seed);
+    let probe = cfg.core.probe;
+    cfg.core = match run.mode {
+        Mode::Proposed => run.params,
+        Mode::Baseline => Preset::Paper.params(),
+    };
+    cfg.core.probe = probe;
+    run.world.apply(&mut cfg);
     cfg.core.law.mode = run.mode;
     cfg.core.image.localizer = run.localizer;
     cfg.bmode_model = run.bmode;
