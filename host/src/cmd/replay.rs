@@ -404,6 +404,7 @@ fn plot(recorded: &[Sample], other: &[Sample], dir: &std::path::Path) -> Result<
             Series::line("what-if", COLORS[1], pts(other, f)),
         ],
         shade: Vec::new(),
+        band: None,
     };
     let panels = [
         panel("tared force |F|", "N", |s| s.force),

@@ -14,9 +14,9 @@ use clap::Args;
 use contactus_core::config::Mode;
 
 use crate::experiment::analysis::{localizer_name, parse_localizer};
-use crate::experiment::metrics::{DemoRun, PhantomMetrics};
+use crate::experiment::metrics::{DemoRun, PhantomMetrics, PresetMetrics};
 use crate::experiment::{
-    self, Axis, DemoMetrics, LocalizeMetrics, Options, ScanMetrics, StaticMetrics, Task, TrialOut,
+    self, Axis, DemoMetrics, LocalizeMetrics, Options, Preset, ScanMetrics, StaticMetrics, Task, TrialOut,
 };
 
 /// Long help of `contactus demo`.
@@ -66,6 +66,22 @@ pub fn run(args: &DemoArgs) -> ExitCode {
     }
 }
 
+/// The proposed law's metrics from one preset's runs.
+fn preset_metrics(outs: &[TrialOut], o: &Options) -> PresetMetrics {
+    let refs: Vec<&TrialOut> = outs.iter().collect();
+    let rolling: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.statics.is_some()).collect();
+    let scans: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.scan.is_some()).collect();
+    PresetMetrics {
+        preset: o.preset.name(),
+        localizer: localizer_name(o.localizer),
+        localize: LocalizeMetrics::of(&rolling, o.localizer),
+        statics: StaticMetrics::of(&rolling),
+        scan: ScanMetrics::of(&scans),
+        faults: experiment::metrics::faults(outs),
+        torque_limit_hits: experiment::metrics::limit_hits(outs),
+    }
+}
+
 fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let Some(localizer) = parse_localizer(&args.localizer) else {
@@ -101,12 +117,23 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
         (Task::Scan(Axis::X), "scan x".to_string()),
     ];
     let outs = super::experiment::run_with_bars(&tasks, &o)?;
+    // The proposed law again under our preset, the same protocols and seeds.
+    let o_ours = o.with_preset(Preset::Contactus);
+    let ours_tasks = [
+        (
+            Task::Rolling { mode: Mode::Proposed, localize: true, static_tare: false },
+            "contactus: localize + static".to_string(),
+        ),
+        (Task::Scan(Axis::Y), "contactus: scan y".to_string()),
+        (Task::Scan(Axis::X), "contactus: scan x".to_string()),
+    ];
+    let ours_outs = super::experiment::run_with_bars(&ours_tasks, &o_ours)?;
     let sim_wall = start.elapsed().as_secs_f64();
     let refs: Vec<&TrialOut> = outs.iter().collect();
     let proposed: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.localize.is_some()).collect();
     let rolling: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.statics.is_some()).collect();
     let scans: Vec<&TrialOut> = refs.iter().copied().filter(|t| t.scan.is_some()).collect();
-    let sim_seconds: f64 = outs.iter().map(|t| t.sim_seconds).sum();
+    let sim_seconds: f64 = outs.iter().chain(&ours_outs).map(|t| t.sim_seconds).sum();
     let rtf_pool = experiment::realtime_factor(&outs);
     // Measured alone after the pool, on one thread (the pool's own figure shares the cores
     // with the other worker and whatever else runs on the machine).
@@ -140,11 +167,16 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
             frames_processed,
             frames_lost,
             faults: experiment::metrics::faults(&outs),
+            torque_limit_hits: experiment::metrics::limit_hits(&outs),
             wall_seconds: f64::NAN,
         },
+        contactus: Some(preset_metrics(&ours_outs, &o_ours)),
     };
     experiment::write_csvs(&args.out, &outs)?;
-    let plots = experiment::write_plots(&args.out, &outs)?;
+    let ours_dir = args.out.join("contactus");
+    std::fs::create_dir_all(&ours_dir)?;
+    experiment::write_csvs(&ours_dir, &ours_outs)?;
+    let plots = experiment::write_plots_compared(&args.out, &outs, &ours_outs)?;
     let rows = experiment::table(&metrics);
     let wall = start.elapsed().as_secs_f64();
     metrics.run.wall_seconds = wall;

@@ -253,6 +253,7 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         frames_processed,
         frames_lost,
         faults: experiment::metrics::faults(&outs),
+        torque_limit_hits: experiment::metrics::limit_hits(&outs),
     };
     let path = args.out.join("metrics.json");
     let metrics = match args.which {

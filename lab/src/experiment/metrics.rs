@@ -415,6 +415,8 @@ pub struct DemoRun {
     pub frames_lost: u64,
     /// Faults latched, one line each.
     pub faults: Vec<String>,
+    /// Cycles with the torque command on a safety bound, over all trials.
+    pub torque_limit_hits: u64,
     /// Wall time of the whole demo (outputs included), s.
     pub wall_seconds: f64,
 }
@@ -436,6 +438,29 @@ pub struct DemoMetrics {
     pub realtime_factor: f64,
     /// How it ran.
     pub run: DemoRun,
+    /// The proposed law under our preset (`Params::contactus`), same protocols and seeds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contactus: Option<PresetMetrics>,
+}
+
+/// The proposed law's experiments under one preset.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PresetMetrics {
+    /// The preset's name.
+    pub preset: &'static str,
+    /// The controller's estimator.
+    pub localizer: &'static str,
+    /// Localisation (every estimator on this run's frames).
+    pub localize: LocalizeMetrics,
+    /// Static rolling (proposed law only).
+    #[serde(rename = "static")]
+    pub statics: StaticMetrics,
+    /// Scanning.
+    pub scan: ScanMetrics,
+    /// Faults latched, one line each.
+    pub faults: Vec<String>,
+    /// Cycles with the torque command on a safety bound.
+    pub torque_limit_hits: u64,
 }
 
 /// How `contactus experiment` ran.
@@ -465,6 +490,8 @@ pub struct ExperimentRun {
     pub frames_lost: u64,
     /// Faults latched, one line each.
     pub faults: Vec<String>,
+    /// Cycles with the torque command on a safety bound, over all trials.
+    pub torque_limit_hits: u64,
 }
 
 /// `contactus experiment`'s `metrics.json`: one experiment's metrics with `run` beside its
@@ -490,6 +517,12 @@ pub fn realtime_factor(outs: &[TrialOut]) -> f64 {
 #[must_use]
 pub fn faults(outs: &[TrialOut]) -> Vec<String> {
     outs.iter().filter_map(|t| t.fault.clone()).collect()
+}
+
+/// Cycles with the torque command on a safety bound, over the trials.
+#[must_use]
+pub fn limit_hits(outs: &[TrialOut]) -> u64 {
+    outs.iter().map(|t| t.limit_hits).sum()
 }
 
 /// Frames processed and lost over the trials.

@@ -212,6 +212,8 @@ pub struct TrialOut {
     pub frames: (u64, u64),
     /// Latched fault.
     pub fault: Option<String>,
+    /// Cycles with the torque command on a safety bound.
+    pub limit_hits: u64,
 }
 
 fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow::Result<TrialOut> {
@@ -256,6 +258,7 @@ fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow:
         wall_seconds: run.wall_seconds,
         frames: (run.frames_processed, run.frames_lost),
         fault: run.fault,
+        limit_hits: run.limit_hits,
     })
 }
 
@@ -461,6 +464,15 @@ fn write_csv(
 /// # Errors
 /// When a plot cannot be written.
 pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>> {
+    write_plots_compared(dir, outs, &[])
+}
+
+/// [`write_plots`] with the proposed law under our preset (`ours`, may be empty) drawn beside
+/// the paper preset's in the static-force and scan plots.
+///
+/// # Errors
+/// When a file cannot be written.
+pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) -> anyhow::Result<Vec<String>> {
     let mut written = Vec::new();
     let loc: Vec<&LocalizeTrial> = outs.iter().filter_map(|t| t.localize.as_ref()).collect();
     if !loc.is_empty() {
@@ -514,6 +526,7 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                 y_label: "error (mm)".into(),
                 series,
                 shade: vec![],
+                band: None,
             }],
             900,
             450,
@@ -535,20 +548,28 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
             } else {
                 1
             }];
-            let mode_label = if static_tare { "baseline, static tare" } else { mode_name(mode) };
+            let mode_label = match (mode, static_tare) {
+                (Mode::Proposed, _) => "proposed, paper preset",
+                (Mode::Baseline, true) => "baseline, tared once",
+                (Mode::Baseline, false) => "baseline, untared",
+            };
             let _ = k;
             let pts =
                 |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
-            force.push(Series::line(&format!("plate force, {mode_label}"), c, pts(|c| c.plate)));
+            force.push(Series::line(mode_label, c, pts(|c| c.plate)));
             if !roll_d_done {
                 roll.push(Series::line("desired", COLORS[5], pts(|c| c.roll_d.to_degrees())));
                 roll_d_done = true;
             }
-            roll.push(Series::line(
-                &format!("measured, {}", mode_name(mode)),
-                c,
-                pts(|c| c.roll.to_degrees()),
-            ));
+            roll.push(Series::line(mode_label, c, pts(|c| c.roll.to_degrees())));
+        }
+        if let Some(t) =
+            ours.iter().find(|t| t.trial == 0 && matches!(t.task, Task::Rolling { mode: Mode::Proposed, .. }))
+        {
+            let pts =
+                |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
+            force.push(Series::line("proposed, contactus preset", COLORS[0], pts(|c| c.plate)));
+            roll.push(Series::line("proposed, contactus preset", COLORS[0], pts(|c| c.roll.to_degrees())));
         }
         force.push(Series::line(
             "nominal 15 N",
@@ -565,6 +586,7 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                     y_label: "force (N)".into(),
                     series: force,
                     shade: vec![],
+                    band: Some((13.0, 17.0, "15 +- 2 N band".into())),
                 },
                 Panel {
                     title: "Roll, desired and measured".into(),
@@ -572,6 +594,7 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                     y_label: "roll (deg)".into(),
                     series: roll,
                     shade: vec![],
+                    band: None,
                 },
             ],
             900,
@@ -598,8 +621,18 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                     Series::line("desired", COLORS[5], pts(&|c| c.p_d.dot(&u) * 1e3)),
                     Series::line("controller p_C", COLORS[0], pts(&|c| c.p_c.dot(&u) * 1e3)),
                     Series::line("lowest arc point", COLORS[3], pts(&|c| c.p_low.dot(&u) * 1e3)),
-                ],
+                ]
+                .into_iter()
+                .chain(ours.iter().find(|o| o.trial == 0 && o.task == Task::Scan(axis)).map(|o| {
+                    Series::line(
+                        "lowest arc point, contactus preset",
+                        COLORS[4],
+                        o.series.iter().filter(|c| c.t >= from).map(|c| (c.t, c.p_low.dot(&u) * 1e3)).collect(),
+                    )
+                }))
+                .collect(),
                 shade: t.transitions.clone(),
+                band: None,
             },
             Panel {
                 title: format!("Orthogonal ({on}) and normal (Z) error of p_C"),
@@ -610,6 +643,7 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                     Series::line("Z error", COLORS[2], pts(&|c| (c.p_c - c.p_d).z * 1e3)),
                 ],
                 shade: t.transitions.clone(),
+                band: None,
             },
             Panel {
                 title: "Roll: desired, measured, and theta_C".into(),
@@ -621,6 +655,7 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
                     Series::line("theta_C", COLORS[4], pts(&|c| c.theta.to_degrees())),
                 ],
                 shade: t.transitions.clone(),
+                band: None,
             },
         ];
         let name = format!("scan_{}.png", axis.name());

@@ -53,7 +53,12 @@ pub struct Panel {
     pub series: Vec<Series>,
     /// Shaded x intervals (start, end).
     pub shade: Vec<(f64, f64)>,
+    /// A shaded y band (low, high), e.g. a nominal force band, with its legend label.
+    pub band: Option<(f64, f64, String)>,
 }
+
+/// Width of the legend strip to the right of each panel's data, px.
+const LEGEND_WIDTH: u32 = 250;
 
 /// Palette.
 pub const COLORS: [RGBColor; 6] = [
@@ -90,10 +95,16 @@ pub fn draw(path: &Path, panels: &[Panel], width: u32, panel_height: u32) -> any
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
     let areas = root.split_evenly((rows, 1));
-    for (area, panel) in areas.iter().zip(panels) {
+    for (full, panel) in areas.iter().zip(panels) {
+        // The legend goes in a strip right of the data, never over it.
+        let (area, legend) = full.split_horizontally(width.saturating_sub(LEGEND_WIDTH));
         let (x0, x1) = range(&panel.series, |p| p.0);
-        let (y0, y1) = range(&panel.series, |p| p.1);
-        let mut chart = ChartBuilder::on(area)
+        let (mut y0, mut y1) = range(&panel.series, |p| p.1);
+        if let Some((lo, hi, _)) = &panel.band {
+            y0 = y0.min(*lo - 0.5);
+            y1 = y1.max(*hi + 0.5);
+        }
+        let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(35)
@@ -115,25 +126,40 @@ pub fn draw(path: &Path, panels: &[Panel], width: u32, panel_height: u32) -> any
                 )))
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
         }
+        let band_color = RGBColor(200, 230, 200);
+        if let Some((lo, hi, _)) = &panel.band {
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x0, *lo), (x1, *hi)], band_color.filled())))
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
         for s in &panel.series {
             let color = s.color;
-            let drawn = if s.markers {
+            if s.markers {
                 chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))
             } else {
                 chart.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
-            };
-            drawn
-                .map_err(|e| anyhow::anyhow!("{e}"))?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
+            }
             .map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        // The legend: one entry per series (and the band), top to bottom.
+        let mut y = 40;
+        let font = ("sans-serif", 13).into_font();
+        let mut entry = |label: &str, color: RGBColor, thick: u32| -> anyhow::Result<()> {
+            legend
+                .draw(&PathElement::new(vec![(8, y), (32, y)], color.stroke_width(thick)))
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            legend
+                .draw(&Text::new(label.to_string(), (38, y - 7), font.clone()))
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            y += 20;
+            Ok(())
+        };
+        for s in &panel.series {
+            entry(&s.label, s.color, 2)?;
+        }
+        if let Some((_, _, label)) = &panel.band {
+            entry(label, band_color, 8)?;
+        }
     }
     root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())

@@ -162,6 +162,9 @@ pub struct RunOutput {
     pub frames_lost: u64,
     /// A fault latched by the safety layer, if any.
     pub fault: Option<String>,
+    /// Cycles whose torque command sat on a safety bound (a joint at `tau_max`, or a change
+    /// of `dtau_max` in one cycle), outside a latched fault's stop ramp.
+    pub limit_hits: u64,
 }
 
 impl RunOutput {
@@ -215,8 +218,20 @@ pub fn run(
     let mut cycles = Vec::with_capacity(n);
     let start = Instant::now();
     let mut fault = None;
+    let mut limit_hits = 0u64;
+    let mut tau_prev = [0.0f64; 7];
+    let safety = cfg.core.safety;
     for k in 0..n {
         let r = sl.step(false);
+        let tau = r.out.tau;
+        if r.diag().fault.is_none()
+            && (0..7).any(|i| {
+                tau[i].abs() >= 0.999 * safety.tau_max[i] || (tau[i] - tau_prev[i]).abs() >= 0.999 * safety.dtau_max
+            })
+        {
+            limit_hits += 1;
+        }
+        tau_prev = tau;
         let t = r.out.elapsed;
         let d = r.diag();
         if fault.is_none()
@@ -263,6 +278,7 @@ pub fn run(
         frames_processed: sl.frames_processed(),
         frames_lost: sl.sim().frames_lost(),
         fault,
+        limit_hits,
     })
 }
 
