@@ -193,7 +193,7 @@ impl Estimator {
         let target = clampf(target - roll.phi, -half_span, half_span) + roll.phi;
         let w = params.omega;
         let accel = clampf(
-            w * w * (target - self.theta) - 2.0 * w * (self.theta_dot - roll.phi_dot),
+            w * w * (target - self.theta) - 2.0 * w * self.theta_dot,
             -params.max_accel,
             params.max_accel,
         );

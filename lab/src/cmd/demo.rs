@@ -79,6 +79,7 @@ fn preset_metrics(outs: &[TrialOut], o: &Options) -> PresetMetrics {
         scan: ScanMetrics::of(&scans),
         faults: experiment::metrics::faults(outs),
         torque_limit_hits: experiment::metrics::limit_hits(outs),
+        torque_rate_hits: experiment::metrics::rate_hits(outs),
     }
 }
 
@@ -168,6 +169,7 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
             frames_lost,
             faults: experiment::metrics::faults(&outs),
             torque_limit_hits: experiment::metrics::limit_hits(&outs),
+            torque_rate_hits: experiment::metrics::rate_hits(&outs),
             wall_seconds: f64::NAN,
         },
         contactus: Some(preset_metrics(&ours_outs, &o_ours)),

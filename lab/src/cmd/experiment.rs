@@ -254,6 +254,7 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         frames_lost,
         faults: experiment::metrics::faults(&outs),
         torque_limit_hits: experiment::metrics::limit_hits(&outs),
+        torque_rate_hits: experiment::metrics::rate_hits(&outs),
     };
     let path = args.out.join("metrics.json");
     let metrics = match args.which {

@@ -415,8 +415,10 @@ pub struct DemoRun {
     pub frames_lost: u64,
     /// Faults latched, one line each.
     pub faults: Vec<String>,
-    /// Cycles with the torque command on a safety bound, over all trials.
+    /// Cycles with a joint torque at `tau_max`, over all trials.
     pub torque_limit_hits: u64,
+    /// Cycles with a joint torque change at the rate bound `dtau_max`, over all trials.
+    pub torque_rate_hits: u64,
     /// Wall time of the whole demo (outputs included), s.
     pub wall_seconds: f64,
 }
@@ -459,8 +461,10 @@ pub struct PresetMetrics {
     pub scan: ScanMetrics,
     /// Faults latched, one line each.
     pub faults: Vec<String>,
-    /// Cycles with the torque command on a safety bound.
+    /// Cycles with a joint torque at `tau_max`.
     pub torque_limit_hits: u64,
+    /// Cycles with a joint torque change at the rate bound `dtau_max`.
+    pub torque_rate_hits: u64,
 }
 
 /// How `contactus experiment` ran.
@@ -490,8 +494,10 @@ pub struct ExperimentRun {
     pub frames_lost: u64,
     /// Faults latched, one line each.
     pub faults: Vec<String>,
-    /// Cycles with the torque command on a safety bound, over all trials.
+    /// Cycles with a joint torque at `tau_max`, over all trials.
     pub torque_limit_hits: u64,
+    /// Cycles with a joint torque change at the rate bound `dtau_max`, over all trials.
+    pub torque_rate_hits: u64,
 }
 
 /// `contactus experiment`'s `metrics.json`: one experiment's metrics with `run` beside its
@@ -519,10 +525,16 @@ pub fn faults(outs: &[TrialOut]) -> Vec<String> {
     outs.iter().filter_map(|t| t.fault.clone()).collect()
 }
 
-/// Cycles with the torque command on a safety bound, over the trials.
+/// Cycles with a joint torque at `tau_max`, over the trials.
 #[must_use]
 pub fn limit_hits(outs: &[TrialOut]) -> u64 {
     outs.iter().map(|t| t.limit_hits).sum()
+}
+
+/// Cycles with a joint torque change at `dtau_max`, over the trials.
+#[must_use]
+pub fn rate_hits(outs: &[TrialOut]) -> u64 {
+    outs.iter().map(|t| t.rate_hits).sum()
 }
 
 /// Frames processed and lost over the trials.

@@ -212,8 +212,10 @@ pub struct TrialOut {
     pub frames: (u64, u64),
     /// Latched fault.
     pub fault: Option<String>,
-    /// Cycles with the torque command on a safety bound.
+    /// Cycles with a joint torque at `tau_max`.
     pub limit_hits: u64,
+    /// Cycles with a joint torque change at `dtau_max`.
+    pub rate_hits: u64,
 }
 
 fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow::Result<TrialOut> {
@@ -259,6 +261,7 @@ fn trial(task: Task, i: usize, o: &Options, pb: Option<&ProgressBar>) -> anyhow:
         frames: (run.frames_processed, run.frames_lost),
         fault: run.fault,
         limit_hits: run.limit_hits,
+        rate_hits: run.rate_hits,
     })
 }
 
@@ -627,7 +630,11 @@ pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) ->
                     Series::line(
                         "lowest arc point, contactus preset",
                         COLORS[4],
-                        o.series.iter().filter(|c| c.t >= from).map(|c| (c.t, c.p_low.dot(&u) * 1e3)).collect(),
+                        o.series
+                            .iter()
+                            .filter(|c| c.t >= from)
+                            .map(|c| (c.t, c.p_low.dot(&u) * 1e3))
+                            .collect(),
                     )
                 }))
                 .collect(),

@@ -162,9 +162,11 @@ pub struct RunOutput {
     pub frames_lost: u64,
     /// A fault latched by the safety layer, if any.
     pub fault: Option<String>,
-    /// Cycles whose torque command sat on a safety bound (a joint at `tau_max`, or a change
-    /// of `dtau_max` in one cycle), outside a latched fault's stop ramp.
+    /// Cycles with a joint's torque command at `tau_max`, outside a latched fault.
     pub limit_hits: u64,
+    /// Cycles with a joint's torque change at the rate bound `dtau_max`, outside a latched
+    /// fault.
+    pub rate_hits: u64,
 }
 
 impl RunOutput {
@@ -219,17 +221,19 @@ pub fn run(
     let start = Instant::now();
     let mut fault = None;
     let mut limit_hits = 0u64;
+    let mut rate_hits = 0u64;
     let mut tau_prev = [0.0f64; 7];
     let safety = cfg.core.safety;
     for k in 0..n {
         let r = sl.step(false);
         let tau = r.out.tau;
-        if r.diag().fault.is_none()
-            && (0..7).any(|i| {
-                tau[i].abs() >= 0.999 * safety.tau_max[i] || (tau[i] - tau_prev[i]).abs() >= 0.999 * safety.dtau_max
-            })
-        {
-            limit_hits += 1;
+        if r.diag().fault.is_none() {
+            if (0..7).any(|i| tau[i].abs() >= 0.999 * safety.tau_max[i]) {
+                limit_hits += 1;
+            }
+            if (0..7).any(|i| (tau[i] - tau_prev[i]).abs() >= 0.999 * safety.dtau_max) {
+                rate_hits += 1;
+            }
         }
         tau_prev = tau;
         let t = r.out.elapsed;
@@ -279,6 +283,7 @@ pub fn run(
         frames_lost: sl.sim().frames_lost(),
         fault,
         limit_hits,
+        rate_hits,
     })
 }
 

@@ -6,10 +6,10 @@
 
 use std::fmt::Write as _;
 
+use super::Axis;
 use super::analysis::{LOCALIZERS, localizer_name};
 use super::metrics::{DemoMetrics, LocalizeMetrics, ScanAxisMetrics, ScanMetrics, StaticModeMetrics};
 use super::paper::PAPER;
-use super::Axis;
 
 /// One row of the comparison table (NaN: not measured / not applicable).
 #[derive(Clone, Debug)]
@@ -112,8 +112,18 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
     let of = |x: Option<&StaticModeMetrics>, f: fn(&StaticModeMetrics) -> f64| x.map_or(nan, f);
     let pp = PAPER.statics.proposed;
     let statics: [(&str, fn(&StaticModeMetrics) -> f64, f64, Target); 9] = [
-        ("position RMSE, controller's p_C (mm)", |x| x.position_rmse_mm, pp.position_rmse_mm, Target::AtMost(1.0)),
-        ("lowest arc point vs desired RMSE, truth (mm)", |x| x.lowest_point_rmse_mm, nan, Target::AtMost(1.0)),
+        (
+            "position RMSE, controller's p_C (mm)",
+            |x| x.position_rmse_mm,
+            pp.position_rmse_mm,
+            Target::AtMost(1.0),
+        ),
+        (
+            "lowest arc point vs desired RMSE, truth (mm)",
+            |x| x.lowest_point_rmse_mm,
+            nan,
+            Target::AtMost(1.0),
+        ),
         ("roll RMSE (deg)", |x| x.roll_rmse_deg, pp.roll_rmse_deg, Target::AtMost(0.36)),
         ("peak force (N)", |x| x.peak_force_n, pp.peak_force_n, Target::None),
         ("peak excess over 15 N (N)", |x| x.peak_excess_n, pp.peak_excess_n, Target::AtMost(3.0)),
@@ -127,9 +137,30 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
     }
     let b = s.baseline.as_ref();
     let pb = PAPER.statics.baseline;
-    row("static baseline, untared: position RMSE (mm)", of(b, |x| x.position_rmse_mm), nan, nan, pb.position_rmse_mm, Target::None);
-    row("static baseline, untared: roll RMSE (deg)", of(b, |x| x.roll_rmse_deg), nan, nan, pb.roll_rmse_deg, Target::None);
-    row("static baseline, untared: peak force (N)", of(b, |x| x.peak_force_n), nan, nan, pb.peak_force_n, Target::None);
+    row(
+        "static baseline, untared: position RMSE (mm)",
+        of(b, |x| x.position_rmse_mm),
+        nan,
+        nan,
+        pb.position_rmse_mm,
+        Target::None,
+    );
+    row(
+        "static baseline, untared: roll RMSE (deg)",
+        of(b, |x| x.roll_rmse_deg),
+        nan,
+        nan,
+        pb.roll_rmse_deg,
+        Target::None,
+    );
+    row(
+        "static baseline, untared: peak force (N)",
+        of(b, |x| x.peak_force_n),
+        nan,
+        nan,
+        pb.peak_force_n,
+        Target::None,
+    );
     let peak_b = of(b, |x| x.peak_force_n);
     let peak_bo = of(sb, |x| x.peak_force_n);
     row(
@@ -150,13 +181,25 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
     );
 
     // Scans.
-    let axis = |sm: Option<&ScanMetrics>, a: Axis, f: fn(&ScanAxisMetrics) -> f64| sm.and_then(|s| s.axis(a)).map_or(nan, f);
+    let axis = |sm: Option<&ScanMetrics>, a: Axis, f: fn(&ScanAxisMetrics) -> f64| {
+        sm.and_then(|s| s.axis(a)).map_or(nan, f)
+    };
     for (a, p) in [(Axis::Y, PAPER.scan.y), (Axis::X, PAPER.scan.x)] {
         let up = a.name().to_uppercase();
         let so = ours.map(|o| &o.scan);
         let scans: [(&str, fn(&ScanAxisMetrics) -> f64, f64, Target); 4] = [
-            ("along-sweep RMSE, controller's p_C (mm)", |x| x.contact_point.along_rmse_mm, p.along_rmse_mm, Target::AtMost(1.0)),
-            ("along-sweep RMSE, lowest arc point (mm)", |x| x.lowest_point.along_rmse_mm, nan, Target::AtMost(1.0)),
+            (
+                "along-sweep RMSE, controller's p_C (mm)",
+                |x| x.contact_point.along_rmse_mm,
+                p.along_rmse_mm,
+                Target::AtMost(1.0),
+            ),
+            (
+                "along-sweep RMSE, lowest arc point (mm)",
+                |x| x.lowest_point.along_rmse_mm,
+                nan,
+                Target::AtMost(1.0),
+            ),
             ("orthogonal RMSE, p_C (mm)", |x| x.contact_point.orth_rmse_mm, p.orth_rmse_mm, Target::None),
             ("normal RMSE, p_C (mm)", |x| x.contact_point.normal_rmse_mm, p.normal_rmse_mm, Target::None),
         ];
@@ -194,12 +237,20 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
         Target::AtMost(0.0),
     );
     row(
-        "cycles at a torque bound (all runs)",
+        "cycles with a joint at tau_max (all runs)",
         m.run.torque_limit_hits as f64,
         ours.map_or(nan, |o| o.torque_limit_hits as f64),
         nan,
         nan,
         Target::AtMost(0.0),
+    );
+    row(
+        "cycles at the torque rate bound (all runs)",
+        m.run.torque_rate_hits as f64,
+        ours.map_or(nan, |o| o.torque_rate_hits as f64),
+        nan,
+        nan,
+        Target::None,
     );
     let rtf = m.realtime_factor;
     row("real-time factor (one thread, paper preset)", rtf, nan, nan, nan, Target::AtLeast(20.0));
@@ -224,7 +275,13 @@ pub fn table_text(rows: &[Row]) -> String {
     let w = rows.iter().map(|r| r.metric.len()).max().unwrap_or(10);
     let mut s = format!(
         "{:<w$}  {:>9}  {:>9}  {:>9}  {:>9}  {:<11} {}\n",
-        "metric", "paper-pre", "contactus", "base-once", "paper", "target", "met",
+        "metric",
+        "paper-pre",
+        "contactus",
+        "base-once",
+        "paper",
+        "target",
+        "met",
         w = w
     );
     for r in rows {
