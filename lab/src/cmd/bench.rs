@@ -31,7 +31,7 @@ use contactus_core::controller::MeasurementQueue;
 use contactus_core::fit::{FitParams, fit_parabola};
 use contactus_core::geometry::{arc_velocity, contact_pose};
 use contactus_core::law::{Gains, LawInput, impedance};
-use contactus_core::types::Vec3;
+use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Params};
 use rand::Rng as _;
 use serde::Serialize;
@@ -57,6 +57,10 @@ typically 20-40 ns). Items:
 
 Inputs are randomised but valid (FR3 kinematics, probe-like wrenches, in-contact frames).
 The machine's load shows up in the tail: compare runs on a quiet machine.
+
+With --law-cases FILE nothing is timed: --steps law cases (inputs and outputs, with and
+without the null-space term) are written to FILE for the C++/Eigen reference
+(tools/eigen_law/run.sh times both sides back to back).
 
 With --json one object is printed:
   {\"frame_u8_512x128\": {\"median_ns\": _, \"p99_ns\": _, \"p999_ns\": _, \"max_ns\": _},
@@ -88,6 +92,10 @@ pub struct BenchArgs {
     /// Seed of the input generators.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
+    /// Instead of timing, write `--steps` law cases (inputs and the law's outputs, with and
+    /// without the null-space term) to FILE for the C++/Eigen reference in `tools/eigen_law/`.
+    #[arg(long, value_name = "FILE")]
+    pub law_cases: Option<std::path::PathBuf>,
 }
 
 /// Distinct frames cycled by the in-cache item (256 KiB, inside L2).
@@ -141,6 +149,15 @@ pub fn run(args: &BenchArgs) -> ExitCode {
     let frames = usize::try_from(args.frames).unwrap_or(usize::MAX);
     let steps = usize::try_from(args.steps).unwrap_or(usize::MAX);
     let cold_frames = usize::try_from((args.cold_mib << 20) / (ROWS * COLS) as u64).unwrap_or(2).max(2);
+    if let Some(path) = &args.law_cases {
+        return match write_law_cases(&mut rng, steps, path) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(msg) => {
+                eprintln!("error: {msg}");
+                ExitCode::from(EXIT_FAILURE)
+            }
+        };
+    }
 
     let overhead = timer_overhead();
     let hot = time_frames(&bench_inputs::frame_pool_u8(&mut rng, HOT_FRAMES), frames);
@@ -259,38 +276,108 @@ fn time_fit(rng: &mut Rng, calls: usize) -> Stats {
     Stats::of(&mut samples)
 }
 
-/// The law on random FR3 states; `null`: with the null-space term (the paper's gains), else
-/// with `k_null = 0` (C1–C8 only, the scope of the C++/Eigen reference).
-fn time_law(rng: &mut Rng, calls: usize, null: bool) -> Result<Stats, String> {
-    let mut params = Params::paper();
-    if !null {
-        params.law.nullspace_stiffness = 0.0;
-    }
-    let gains = Gains::new(&params.law);
-    let sim = RobotSim::random(rng).map_err(|e| format!("FR3 model: {e}"))?;
-    let mut samples = vec![u64::MAX; calls];
-    let total = warm_up(calls) + calls;
-    for i in 0..total {
-        // Inputs are generated outside the timed region.
+/// Owned inputs of one law evaluation.
+struct LawCase {
+    o_p_e: Vec3,
+    o_r_e: Mat3,
+    o_p_c: Vec3,
+    o_v_theta: Vec3,
+    j_e: Jac,
+    q: Vec7,
+    dq: Vec7,
+    coriolis: Vec7,
+    o_p_d: Vec3,
+    o_r_d: Mat3,
+    o_twist_d: Vec6,
+    o_f_e: Vec6,
+}
+
+impl LawCase {
+    /// The `i`-th state on `sim`'s trajectory (in contact every other call), a reference near
+    /// the arc tip and a contact point on the arc.
+    fn random(rng: &mut Rng, sim: &RobotSim, params: &Params, i: usize) -> Self {
         let input = sim.input(rng, i as f64 * 1e-3, i % 2 == 0);
         let reference = RobotSim::reference(rng, &input);
         let theta = rng.random_range(-0.4..0.4);
         let (o_p_c, _) = contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, theta);
         let o_v_theta = arc_velocity(&params.probe, &input.o_r_e, theta, rng.random_range(-1.0..1.0));
-        let law_input = LawInput {
-            o_p_e: &input.o_p_e,
-            o_r_e: &input.o_r_e,
-            o_p_c: &o_p_c,
-            o_v_theta: &o_v_theta,
-            j_e: &input.j_e,
-            q: &input.q,
-            dq: &input.dq,
-            coriolis: &input.coriolis,
-            o_p_d: &reference.o_p_d,
-            o_r_d: &reference.o_r_d,
-            o_twist_d: &reference.o_twist_d,
-            o_f_e: &input.o_f_ext,
-        };
+        Self {
+            o_p_e: input.o_p_e,
+            o_r_e: input.o_r_e,
+            o_p_c,
+            o_v_theta,
+            j_e: input.j_e,
+            q: input.q,
+            dq: input.dq,
+            coriolis: input.coriolis,
+            o_p_d: reference.o_p_d,
+            o_r_d: reference.o_r_d,
+            o_twist_d: reference.o_twist_d,
+            o_f_e: input.o_f_ext,
+        }
+    }
+
+    fn input(&self) -> LawInput<'_> {
+        LawInput {
+            o_p_e: &self.o_p_e,
+            o_r_e: &self.o_r_e,
+            o_p_c: &self.o_p_c,
+            o_v_theta: &self.o_v_theta,
+            j_e: &self.j_e,
+            q: &self.q,
+            dq: &self.dq,
+            coriolis: &self.coriolis,
+            o_p_d: &self.o_p_d,
+            o_r_d: &self.o_r_d,
+            o_twist_d: &self.o_twist_d,
+            o_f_e: &self.o_f_e,
+        }
+    }
+
+    /// The inputs in the `--law-cases` order (matrices column-major), 105 values.
+    fn values(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(105);
+        for s in [
+            self.o_p_e.as_slice(),
+            self.o_r_e.as_slice(),
+            self.o_p_c.as_slice(),
+            self.o_v_theta.as_slice(),
+            self.j_e.as_slice(),
+            self.q.as_slice(),
+            self.dq.as_slice(),
+            self.coriolis.as_slice(),
+            self.o_p_d.as_slice(),
+            self.o_r_d.as_slice(),
+            self.o_twist_d.as_slice(),
+            self.o_f_e.as_slice(),
+        ] {
+            v.extend_from_slice(s);
+        }
+        v
+    }
+}
+
+/// Paper gains, or with `k_null = 0` (C1–C8 only) unless `null`.
+fn law_gains(null: bool) -> (Params, Gains) {
+    let mut params = Params::paper();
+    if !null {
+        params.law.nullspace_stiffness = 0.0;
+    }
+    let gains = Gains::new(&params.law);
+    (params, gains)
+}
+
+/// The law on random FR3 states; `null`: with the null-space term (the paper's gains), else
+/// with `k_null = 0` (C1–C8 only, the scope of the C++/Eigen reference).
+fn time_law(rng: &mut Rng, calls: usize, null: bool) -> Result<Stats, String> {
+    let (params, gains) = law_gains(null);
+    let sim = RobotSim::random(rng).map_err(|e| format!("FR3 model: {e}"))?;
+    let mut samples = vec![u64::MAX; calls];
+    let total = warm_up(calls) + calls;
+    for i in 0..total {
+        // Inputs are generated outside the timed region.
+        let case = LawCase::random(rng, &sim, &params, i);
+        let law_input = case.input();
         let t0 = Instant::now();
         black_box(impedance(black_box(&gains), black_box(&law_input)));
         let dt = nanos(t0);
@@ -299,6 +386,53 @@ fn time_law(rng: &mut Rng, calls: usize, null: bool) -> Result<Stats, String> {
         }
     }
     Ok(Stats::of(&mut samples))
+}
+
+/// Magic and version of the `--law-cases` file.
+const LAW_CASES_MAGIC: &[u8; 8] = b"CLAWCAS1";
+
+/// Writes `count` law cases for `tools/eigen_law` (format in `tools/eigen_law/README.md`):
+/// the magic, the count (u64), the paper gains (k, d, k_null, d_null, q_null: 21 f64), then
+/// per case the 105 inputs, the law's outputs with those gains and with `k_null = 0`
+/// (tau, x_p, x_r, f_cmd, tau_null: 26 f64 each). Little-endian.
+fn write_law_cases(rng: &mut Rng, count: usize, path: &std::path::Path) -> Result<(), String> {
+    let (params, full) = law_gains(true);
+    let (_, c1_c8) = law_gains(false);
+    let sim = RobotSim::random(rng).map_err(|e| format!("FR3 model: {e}"))?;
+    let mut buf: Vec<u8> = Vec::with_capacity(16 + 8 * (21 + count * 157));
+    buf.extend_from_slice(LAW_CASES_MAGIC);
+    buf.extend_from_slice(&(count as u64).to_le_bytes());
+    let put = |buf: &mut Vec<u8>, v: f64| buf.extend_from_slice(&v.to_le_bytes());
+    let g = full
+        .k
+        .iter()
+        .chain(full.d.iter())
+        .copied()
+        .chain([full.k_null, full.d_null])
+        .chain(full.q_null.iter().copied());
+    for v in g {
+        put(&mut buf, v);
+    }
+    for i in 0..count {
+        let case = LawCase::random(rng, &sim, &params, i);
+        for v in case.values() {
+            put(&mut buf, v);
+        }
+        for gains in [&full, &c1_c8] {
+            let o = impedance(gains, &case.input());
+            let outs = o
+                .tau
+                .iter()
+                .chain(o.x_p.iter())
+                .chain(o.x_r.iter())
+                .chain(o.f_cmd.iter())
+                .chain(o.tau_null.iter());
+            for &v in outs {
+                put(&mut buf, v);
+            }
+        }
+    }
+    std::fs::write(path, &buf).map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
 fn time_step(rng: &mut Rng, calls: usize, surface: usize) -> Result<Stats, String> {
