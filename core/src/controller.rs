@@ -474,13 +474,9 @@ impl<const S: usize> Controller<S> {
             return;
         }
         let bound = p.law.integral_max;
-        for i in 0..3 {
-            let v = if contact {
-                self.integral[i] + rate * x_p[i] * dt
-            } else {
-                self.integral[i] * (1.0 - (rate * dt).min(1.0))
-            };
-            self.integral[i] = v.clamp(-bound, bound);
+        for (d, e) in self.integral.iter_mut().zip(x_p.iter()) {
+            let v = if contact { *d + rate * e * dt } else { *d * (1.0 - (rate * dt).min(1.0)) };
+            *d = v.clamp(-bound, bound);
         }
     }
 
@@ -547,15 +543,20 @@ impl<const S: usize> Controller<S> {
 /// N m; zero where `f_c` is zero (the paper).
 fn friction_feedforward(p: &Params, dq: &Vec7) -> Vec7 {
     let l = &p.law;
-    Vec7::from_fn(|i, _| {
-        let fc = l.friction_coulomb[i];
-        if fc == 0.0 { 0.0 } else { fc * libm::tanh(dq[i] / l.friction_smoothing[i]) }
-    })
+    let mut out = Vec7::zeros();
+    for (((o, &fc), &vs), &v) in
+        out.iter_mut().zip(&l.friction_coulomb).zip(&l.friction_smoothing).zip(dq.iter())
+    {
+        if fc != 0.0 {
+            *o = fc * libm::tanh(v / vs);
+        }
+    }
+    out
 }
 
 /// The law's translational stiffness along the unit vector `n`, N/m.
 fn normal_stiffness(p: &Params, n: &Vec3) -> f64 {
-    (0..3).map(|i| p.law.stiffness[i] * n[i] * n[i]).sum()
+    p.law.stiffness.iter().zip(n.iter()).map(|(k, v)| k * v * v).sum()
 }
 
 /// Samples kept of the probe's accumulated roll: at one per cycle, half a second, more than
@@ -587,8 +588,10 @@ impl RollHistory {
         let rate = if rate.is_finite() { rate } else { 0.0 };
         self.now += rate * dt;
         self.head = (self.head + 1) % ROLL_HISTORY;
-        self.t[self.head] = input.t;
-        self.phi[self.head] = self.now;
+        if let (Some(t), Some(phi)) = (self.t.get_mut(self.head), self.phi.get_mut(self.head)) {
+            *t = input.t;
+            *phi = self.now;
+        }
         self.len = (self.len + 1).min(ROLL_HISTORY);
         Roll { phi: self.now, phi_dot: rate }
     }
@@ -599,12 +602,16 @@ impl RollHistory {
         if self.len == 0 {
             return self.now;
         }
+        let mut oldest = self.now;
         for k in 0..self.len {
             let i = (self.head + ROLL_HISTORY - k) % ROLL_HISTORY;
-            if self.t[i] <= t {
-                return self.phi[i];
+            if let (Some(&ti), Some(&phi)) = (self.t.get(i), self.phi.get(i)) {
+                if ti <= t {
+                    return phi;
+                }
+                oldest = phi;
             }
         }
-        self.phi[(self.head + ROLL_HISTORY + 1 - self.len) % ROLL_HISTORY]
+        oldest
     }
 }

@@ -1,5 +1,6 @@
 //! The options beyond the paper (`docs/design.md` "Beyond the paper"): each against an oracle
 //! written out here, and each off in the paper preset.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::controller::{Reference, RobotInput};
 use contactus_core::estimator::{Estimator, Roll};

@@ -191,10 +191,9 @@ pub struct StaticTrial {
     pub roll_rmse_deg: f64,
     /// Peak compressive force on the plate during the roll, N.
     pub peak_force_n: f64,
-    /// Peak excess over the nominal force (15 N; scaled with the phantom's stiffness in the
-    /// robustness runs), N.
+    /// Peak excess over the nominal 15 N (on every phantom), N.
     pub peak_excess_n: f64,
-    /// The nominal force of this run's phantom at 3 mm, N.
+    /// The nominal force, N (15 N, the paper's force at 3 mm on its phantom).
     pub nominal_force_n: f64,
     /// RMSE of the plate force about the nominal over the roll, N.
     pub plate_rmse_n: f64,
@@ -215,9 +214,9 @@ pub fn static_roll(run: &RunOutput) -> StaticTrial {
     let xp: Vec<f64> = roll.iter().map(|c| c.x_p.norm() * 1e3).collect();
     let peak = roll.iter().map(|c| c.plate).fold(f64::NEG_INFINITY, f64::max);
     let settle_end = roll.first().map_or(0.0, |c| c.t);
-    let stiffness =
-        run.sim.phantom.k_w / contactus_sim::phantom::PhantomParams::agar(0.0, &run.sim.arm.mount).k_w;
-    let nominal = CALIBRATION_FORCE * stiffness;
+    // The protocol's nominal force, also on a phantom of another stiffness (the robustness
+    // runs): 15 N is what the protocol asks for; the paper's 3 mm is how it gets it.
+    let nominal = CALIBRATION_FORCE;
     StaticTrial {
         position_rmse_mm: rms(xp.iter().copied()),
         position_sd_mm: sd(&xp),

@@ -561,6 +561,8 @@ mod tests {
             frames_processed: 0,
             frames_lost: 0,
             faults: vec![],
+            torque_limit_hits: 0,
+            torque_rate_hits: 0,
         }
     }
 

@@ -98,12 +98,6 @@ impl World {
             cfg.frames.loss = l;
         }
     }
-
-    /// The nominal phantom force at the protocol's 3 mm in this world, N.
-    #[must_use]
-    pub fn nominal_force(&self) -> f64 {
-        contactus_sim::phantom::CALIBRATION_FORCE * self.phantom_stiffness
-    }
 }
 
 /// One 1 kHz cycle of a run. Positions in the surface frame S, m; angles rad.

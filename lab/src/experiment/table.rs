@@ -30,6 +30,11 @@ pub struct Row {
     pub met: Option<bool>,
 }
 
+/// A static row: name, metric, the paper's value, target.
+type StaticRow = (&'static str, fn(&StaticModeMetrics) -> f64, f64, Target);
+/// A scan row: name, metric, the paper's value, target.
+type ScanRow = (&'static str, fn(&ScanAxisMetrics) -> f64, f64, Target);
+
 /// A target on one value.
 #[derive(Clone, Copy)]
 enum Target {
@@ -111,7 +116,7 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
     let sb = s.baseline_static_tare.as_ref();
     let of = |x: Option<&StaticModeMetrics>, f: fn(&StaticModeMetrics) -> f64| x.map_or(nan, f);
     let pp = PAPER.statics.proposed;
-    let statics: [(&str, fn(&StaticModeMetrics) -> f64, f64, Target); 9] = [
+    let statics: [StaticRow; 9] = [
         (
             "position RMSE, controller's p_C (mm)",
             |x| x.position_rmse_mm,
@@ -187,7 +192,7 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
     for (a, p) in [(Axis::Y, PAPER.scan.y), (Axis::X, PAPER.scan.x)] {
         let up = a.name().to_uppercase();
         let so = ours.map(|o| &o.scan);
-        let scans: [(&str, fn(&ScanAxisMetrics) -> f64, f64, Target); 4] = [
+        let scans: [ScanRow; 4] = [
             (
                 "along-sweep RMSE, controller's p_C (mm)",
                 |x| x.contact_point.along_rmse_mm,
