@@ -21,7 +21,8 @@
 //! it from the surface model, [`crate::controller::Diagnostics::indentation`], and the frame
 //! side is told with [`crate::FrameProcessor::set_indentation`]), it is the geometric
 //! half-angle `acos(1 - delta / r_p)` in columns plus a learned offset (what the image's
-//! threshold crossing sits inside the geometric edge, learned in step 2), so it follows the
+//! threshold crossing sits inside the geometric edge, learned in step 2 only while the
+//! indentation is steady, [`STEADY_COLUMNS`]), so it follows the
 //! indentation as it changes with roll. Without an indentation it is the learned half-width
 //! itself (the nominal `edge_half_width` until one is learned).
 //! 4. with both edges cut, the edges say nothing about the centre: the parabola's vertex is
@@ -77,7 +78,14 @@ pub fn find_edges(sums: &[f64], fraction: f64) -> Result<Edges> {
 pub struct EdgeTracker {
     half_width: Option<f64>,
     offset: Option<f64>,
+    /// The geometric half-width of the previous frame, columns.
+    last_geometric: Option<f64>,
 }
+
+/// The offset is learned only from frames whose geometric half-width moved less than this
+/// since the previous frame, columns: the hint is the loop's indentation now, not at the
+/// frame's acquisition, so while the indentation changes (a touch-down) the two disagree.
+pub const STEADY_COLUMNS: f64 = 0.5;
 
 fn learn(old: Option<f64>, new: f64, rate: f64) -> Option<f64> {
     Some(match old {
@@ -106,7 +114,7 @@ impl EdgeTracker {
     /// No half-width learned yet.
     #[must_use]
     pub const fn new() -> Self {
-        Self { half_width: None, offset: None }
+        Self { half_width: None, offset: None, last_geometric: None }
     }
 
     /// The learned half-width, columns.
@@ -130,7 +138,11 @@ impl EdgeTracker {
         fallback: f64,
     ) -> f64 {
         let hi = n.saturating_sub(1) as f64;
-        let expected = match geometric.filter(|g| g.is_finite()) {
+        let geometric = geometric.filter(|g| g.is_finite());
+        let steady =
+            matches!((geometric, self.last_geometric), (Some(g), Some(l)) if (g - l).abs() < STEADY_COLUMNS);
+        self.last_geometric = geometric;
+        let expected = match geometric {
             Some(g) => g + self.offset.unwrap_or(0.0),
             None => self.half_width.unwrap_or(nominal),
         };
@@ -138,7 +150,7 @@ impl EdgeTracker {
             (false, false) => {
                 let hw = 0.5 * (edges.right - edges.left);
                 self.half_width = learn(self.half_width, hw, rate);
-                if let Some(g) = geometric.filter(|g| g.is_finite()) {
+                if let (Some(g), true) = (geometric, steady) {
                     self.offset = learn(self.offset, hw - g, rate);
                 }
                 0.5 * (edges.left + edges.right)

@@ -131,3 +131,25 @@ fn a_known_indentation_keeps_the_estimate_right_when_the_depth_changes_under_a_c
     assert!(err_hint < 0.4, "with the indentation: {err_hint} deg");
     assert!(err_plain > 1.0, "a half-width learned at 3 mm is stale at 3.6 mm: {err_plain} deg");
 }
+
+#[test]
+fn a_touch_down_does_not_teach_the_offset_a_lagging_indentation() {
+    // GIVEN a rolled touch-down: frames at 0.2 and 0.4 mm with both edges visible, while the
+    // loop's indentation hint is already at 1.0 and 2.0 mm (the frames are older than the hint)
+    let mut params = Params::paper();
+    params.image.localizer = Localizer::Edges;
+    let theta_low = 15f64.to_radians();
+    let mut fp = FrameProcessor::new(&params);
+    for (k, (frame_mm, hint_mm)) in [(0.2, 1.0), (0.4, 2.0)].into_iter().enumerate() {
+        fp.set_indentation(Some(hint_mm * 1e-3));
+        let sums = saturating_profile(theta_low, frame_mm * 1e-3);
+        fp.process_profile(&ColumnProfile::from_sums(&sums).unwrap(), k as f64 * 0.1).unwrap();
+    }
+    // WHEN the indentation settles at 3.5 mm, where the image edge cuts the region
+    fp.set_indentation(Some(0.0035));
+    let sums = saturating_profile(theta_low, 0.0035);
+    let m = fp.process_profile(&ColumnProfile::from_sums(&sums).unwrap(), 0.3).unwrap();
+    // THEN the centre comes from the visible edge and the geometric half-width alone
+    let err = (m.loc.unwrap().theta - theta_low).abs().to_degrees();
+    assert!(err < 0.4, "{err} deg off: an offset learned from the lagging hint");
+}

@@ -481,8 +481,16 @@ pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
         _ => None,
     };
 
-    // Core part: merge onto the serialised paper preset, key by key.
-    let mut merged = Value::try_from(Params::paper()).map_err(|e| err("", format!("internal: {e}")))?;
+    // The preset the core keys merge onto: `preset = "paper"` (the default) or "contactus".
+    let preset = match user.remove("preset") {
+        None => Params::paper(),
+        Some(Value::String(s)) => preset_named(&s)
+            .ok_or_else(|| err("preset", format!("unknown preset {s:?} (\"paper\" or \"contactus\")")))?,
+        Some(_) => return Err(err("preset", "expected a string: \"paper\" or \"contactus\"")),
+    };
+
+    // Core part: merge onto the serialised preset, key by key.
+    let mut merged = Value::try_from(preset).map_err(|e| err("", format!("internal: {e}")))?;
     let Value::Table(merged_t) = &mut merged else { return Err(err("", "internal: preset is not a table")) };
     for section in CORE_SECTIONS {
         if let Some(v) = user.remove(section) {
@@ -530,6 +538,18 @@ pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
         task: extra.task,
         fan,
     })
+}
+
+/// The core preset of a name: `paper` (`Params::paper`, the method as published, the
+/// default) or `contactus` (`Params::contactus`, with the options that measured better;
+/// `docs/design.md` "Beyond the paper").
+#[must_use]
+pub fn preset_named(name: &str) -> Option<Params> {
+    match name.trim().to_ascii_lowercase().as_str() {
+        "paper" => Some(Params::paper()),
+        "contactus" => Some(Params::contactus()),
+        _ => None,
+    }
 }
 
 /// The user's value for a preset slot, with the preset's type and length.
@@ -683,7 +703,10 @@ pub fn defaults_toml() -> String {
     use std::fmt::Write as _;
     let mut out = String::from(
         "# contactus run configuration. Every key is optional; these are the defaults (the paper\n\
-         # preset for the core). Units SI; O is the robot base frame, E the probe mount.\n",
+         # preset for the core). Units SI; O is the robot base frame, E the probe mount.\n\
+         # The core keys below merge onto a preset: \"paper\" (these values) or \"contactus\"\n\
+         # (friction feed-forward, force term, roll-compensated estimator; docs/design.md).\n\
+         preset = \"paper\"\n",
     );
     let preset = Value::try_from(Params::paper()).unwrap_or(Value::Table(Table::new()));
     for section in CORE_SECTIONS {
@@ -702,6 +725,9 @@ pub fn defaults_toml() -> String {
                             "\"parabola\" (the paper's, L1-L4), \"edges\", \"onset\" or \"lowest\"".into()
                         }
                         "law.wrench_feedforward" => "feed the tared wrench forward (C6-C7)".into(),
+                        "estimator.roll_compensation" => {
+                            "carry each frame's theta to now by the probe's roll since acquisition".into()
+                        }
                         _ => String::new(),
                     },
                 };
@@ -784,6 +810,18 @@ mod tests {
         let c = p("").unwrap();
         assert_eq!(c, RunConfig::default());
         assert_eq!(c.params, Params::paper());
+    }
+
+    #[test]
+    fn a_named_preset_is_the_base_and_keys_still_override_it() {
+        let c = parse("preset = \"contactus\"\n", Path::new(".")).unwrap();
+        assert_eq!(c.params, Params::contactus());
+        let c = parse("preset = \"contactus\"\n[law]\nforce_target = 12.0\n", Path::new(".")).unwrap();
+        assert_eq!(c.params.law.force_target, 12.0);
+        assert_eq!(c.params.law.friction_coulomb, Params::contactus().law.friction_coulomb);
+        let e = parse("preset = \"fast\"\n", Path::new(".")).unwrap_err();
+        assert!(e.to_string().contains("preset") && e.to_string().contains("contactus"), "{e}");
+        assert!(parse("preset = 3\n", Path::new(".")).is_err());
     }
 
     #[test]
