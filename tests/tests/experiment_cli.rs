@@ -68,13 +68,85 @@ fn the_quick_demo_writes_the_documented_metrics_shape_and_a_report() {
             finite(&m, &["scan", axis, k]);
         }
     }
+    // Our preset's column: the proposed law again, with its own estimator.
+    assert_eq!(m["contactus"]["preset"], "contactus");
+    assert_eq!(m["contactus"]["localizer"], "lowest");
+    for k in ["position_rmse_mm", "lowest_point_rmse_mm", "plate_rmse_n", "plate_min_n", "plate_max_n"] {
+        finite(&m, &["contactus", "static", "proposed", k]);
+    }
+    finite(&m, &["contactus", "scan", "y", "lowest_point", "along_rmse_mm"]);
     let f = finite(&m, &["phantom", "force_at_3mm_n"]);
     assert!((f - 15.0).abs() < 0.5, "phantom {f}");
     assert!(finite(&m, &["realtime_factor"]) > 0.0);
     let report = std::fs::read_to_string(tmp.path().join("report.md")).expect("report.md");
     assert!(report.contains("| metric |") && report.contains("scan_x.png"), "{report}");
+    assert!(report.contains("contactus preset"), "{report}");
     for png in ["localize_error_by_roll.png", "static_force.png", "scan_y.png", "scan_x.png"] {
         let bytes = std::fs::read(tmp.path().join(png)).expect(png);
         assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+}
+
+fn static_run(extra: &[&str], out: &Path) -> Value {
+    let mut args =
+        vec!["experiment", "static", "--mode", "proposed", "--trials", "1", "--duration", "6", "--seed", "3"];
+    args.extend_from_slice(extra);
+    run(&args, out)
+}
+
+#[test]
+fn presets_and_set_change_the_proposed_law_and_bad_values_are_refused() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let paper = static_run(&[], &tmp.path().join("paper"));
+    let ours = static_run(&["--preset", "contactus"], &tmp.path().join("ours"));
+    // The force term holds the plate nearer 15 N than the position target alone.
+    let rp = finite(&paper, &["proposed", "plate_rmse_n"]);
+    let ro = finite(&ours, &["proposed", "plate_rmse_n"]);
+    assert!(ro < 0.5 * rp, "plate RMSE about 15 N: contactus {ro} vs paper {rp}");
+    assert_eq!(ours["run"]["localizer"], "lowest");
+    // `--set` turning every option of our preset off gives the paper preset's numbers back,
+    // bit for bit (the options are off, not approximately off).
+    let off = static_run(
+        &[
+            "--preset",
+            "contactus",
+            "--set",
+            "law.friction_coulomb=[0,0,0,0,0,0,0]",
+            "--set",
+            "law.force_target=0",
+            "--set",
+            "estimator.roll_compensation=false",
+            "--localizer",
+            "parabola",
+        ],
+        &tmp.path().join("off"),
+    );
+    for k in ["position_rmse_mm", "peak_force_n", "plate_rmse_n"] {
+        assert_eq!(
+            finite(&off, &["proposed", k]).to_bits(),
+            finite(&paper, &["proposed", k]).to_bits(),
+            "{k}"
+        );
+    }
+    // The world flags reach the simulator: a phantom twice as stiff settles near 30 N.
+    let stiff = static_run(&["--phantom-stiffness", "2"], &tmp.path().join("stiff"));
+    assert!(finite(&stiff, &["proposed", "settled_force_n"]) > 25.0);
+    for bad in [
+        vec!["--set", "law.no_such_key=1"],
+        vec!["--set", "law.force_target=-5"],
+        vec!["--phantom-stiffness", "0"],
+        vec!["--latency-ms", "80,40"],
+        vec!["--frame-loss", "1.5"],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_contactus-under-test"))
+            .args(["experiment", "static", "--trials", "1", "--duration", "1"])
+            .args(&bad)
+            .arg("--out")
+            .arg(tmp.path().join("bad"))
+            .output()
+            .expect("run contactus");
+        assert!(!out.status.success(), "{bad:?} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("error:") && !err.contains("panicked"), "{bad:?}: {err}");
     }
 }

@@ -561,10 +561,12 @@ pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) ->
                 |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
             force.push(Series::line(mode_label, c, pts(|c| c.plate)));
             if !roll_d_done {
-                roll.push(Series::line("desired", COLORS[5], pts(|c| c.roll_d.to_degrees())));
+                // The nominal first, so that the laws' lines are drawn over it.
+                let end = t.series.last().map_or(1.0, |c| c.t);
+                force.insert(0, Series::line("nominal 15 N", COLORS[5], vec![(1.0, 15.0), (end, 15.0)]));
                 roll_d_done = true;
             }
-            roll.push(Series::line(mode_label, c, pts(|c| c.roll.to_degrees())));
+            roll.push(Series::line(mode_label, c, pts(|c| (c.roll - c.roll_d).to_degrees())));
         }
         if let Some(t) =
             ours.iter().find(|t| t.trial == 0 && matches!(t.task, Task::Rolling { mode: Mode::Proposed, .. }))
@@ -572,13 +574,12 @@ pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) ->
             let pts =
                 |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
             force.push(Series::line("proposed, contactus preset", COLORS[0], pts(|c| c.plate)));
-            roll.push(Series::line("proposed, contactus preset", COLORS[0], pts(|c| c.roll.to_degrees())));
+            roll.push(Series::line(
+                "proposed, contactus preset",
+                COLORS[0],
+                pts(|c| (c.roll - c.roll_d).to_degrees()),
+            ));
         }
-        force.push(Series::line(
-            "nominal 15 N",
-            COLORS[5],
-            vec![(1.0, 15.0), (rolling[0].series.last().map_or(1.0, |c| c.t), 15.0)],
-        ));
         let name = "static_force.png";
         plot::draw(
             &dir.join(name),
@@ -592,9 +593,9 @@ pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) ->
                     band: Some((13.0, 17.0, "15 +- 2 N band".into())),
                 },
                 Panel {
-                    title: "Roll, desired and measured".into(),
+                    title: "Roll error, measured minus desired (trial 0)".into(),
                     x_label: "t (s)".into(),
-                    y_label: "roll (deg)".into(),
+                    y_label: "roll error (deg)".into(),
                     series: roll,
                     shade: vec![],
                     band: None,
