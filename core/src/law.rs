@@ -357,28 +357,31 @@ pub fn impedance(gains: &Gains, input: &LawInput<'_>) -> LawOutput {
     let x_r = so3_log(&mul_transpose3(input.o_r_d, input.o_r_e));
     let j_e = &input.j_e.data.0;
     let j_c = contact_cols(j_e, &r_ec);
-    let ([q], [dq], [cor]) = (input.q.data.0, input.dq.data.0, input.coriolis.data.0);
+    let ([q], [dq], [cor]) = (&input.q.data.0, &input.dq.data.0, &input.coriolis.data.0);
     // v_task = J_C qdot + [v_theta; 0] (C4), e_v = [v_d; w_d] - v_task (C5).
-    let [v0, v1, v2, w0, w1, w2] = mul_cols(&j_c, &dq);
-    let [td] = input.o_twist_d.data.0;
+    let [v0, v1, v2, w0, w1, w2] = mul_cols(&j_c, dq);
+    let [td] = &input.o_twist_d.data.0;
     let vt = input.o_v_theta;
     let v_task = [v0 + vt.x, v1 + vt.y, v2 + vt.z, w0, w1, w2];
-    let [f_e] = input.o_f_e.data.0;
-    let f_ext = shift_wrench_arr(&f_e, &r_ec);
+    let [f_e] = &input.o_f_e.data.0;
+    let f_ext = shift_wrench_arr(f_e, &r_ec);
     let x = [x_p.x, x_p.y, x_p.z, x_r.x, x_r.y, x_r.z];
-    let ([k], [d]) = (gains.k.data.0, gains.d.data.0);
+    let ([k], [d]) = (&gains.k.data.0, &gains.d.data.0);
     // F_cmd = K x + D e_v + F_ext (C7).
     let mut f_cmd = [0.0; 6];
     for (((((f, &k), &x), &d), (&td, &v)), &fe) in
-        f_cmd.iter_mut().zip(&k).zip(&x).zip(&d).zip(td.iter().zip(&v_task)).zip(&f_ext)
+        f_cmd.iter_mut().zip(k).zip(&x).zip(d).zip(td.iter().zip(&v_task)).zip(&f_ext)
     {
         *f = k * x + d * (td - v) + fe;
     }
-    let tau_null = if gains.k_null == 0.0 { [0.0; 7] } else { nullspace_arr(j_e, &q, &dq, gains) };
-    // tau = J_C^T F_cmd + c + tau_null (C8).
+    // tau = J_C^T F_cmd + c + tau_null (C8), the posture term added last.
     let mut tau = mul_tr_cols(&j_c, &f_cmd);
-    for ((t, &c), &n) in tau.iter_mut().zip(&cor).zip(&tau_null) {
-        *t = *t + c + n;
+    for (t, &c) in tau.iter_mut().zip(cor) {
+        *t += c;
+    }
+    let tau_null = if gains.k_null == 0.0 { [0.0; 7] } else { nullspace_arr(j_e, q, dq, gains) };
+    for (t, &n) in tau.iter_mut().zip(&tau_null) {
+        *t += n;
     }
     LawOutput { tau: Vec7::from(tau), x_p, x_r, f_cmd: Vec6::from(f_cmd), tau_null: Vec7::from(tau_null) }
 }
