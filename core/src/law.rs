@@ -104,12 +104,12 @@ pub struct LawOutput {
 
 // The arithmetic below is written out on arrays (nalgebra's column-major storage, one
 // `[v; w]` column per joint) instead of nalgebra's generic products, views and Cholesky,
-// which cost about three times as much here. It performs the same floating-point operations
+// with which the null-space term took about twice as long. It performs the same floating-point operations
 // in the same order as the nalgebra formulation it replaced (kept as the oracle in
 // `core/tests/law_oracle.rs`), so the outputs are bit for bit the same: every sum runs
 // over its terms in nalgebra's order, divisions stay divisions. The one difference: the
 // products with the structural zeros of `[r]x` are left out, which changes nothing for
-// finite entries but the sign of an exact zero.
+// finite entries except, at most, the sign of an intermediate exact zero.
 
 /// One joint's column of a 6x7 Jacobian, `[v_x, v_y, v_z, w_x, w_y, w_z]` (linear rows first).
 type Col = [f64; 6];

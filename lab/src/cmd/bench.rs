@@ -296,7 +296,7 @@ impl LawCase {
     /// The `i`-th state on `sim`'s trajectory (in contact every other call), a reference near
     /// the arc tip and a contact point on the arc.
     fn random(rng: &mut Rng, sim: &RobotSim, params: &Params, i: usize) -> Self {
-        let input = sim.input(rng, i as f64 * 1e-3, i % 2 == 0);
+        let input = sim.input(rng, i as f64 * 1e-3, i.is_multiple_of(2));
         let reference = RobotSim::reference(rng, &input);
         let theta = rng.random_range(-0.4..0.4);
         let (o_p_c, _) = contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, theta);
