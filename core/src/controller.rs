@@ -176,12 +176,12 @@ pub struct Diagnostics {
     pub measurements: u32,
     /// Indentation of the arc into the surface model (`r_p` minus the distance from the arc
     /// centre to the local plane, S1), m; positive when the arc is below the surface.
-    /// Refreshed at least every [`INDENTATION_EVERY`] cycles; `None` without a surface.
+    /// Refreshed every [`INDENTATION_EVERY`] cycles; `None` without a surface.
     pub indentation: Option<f64>,
 }
 
-/// The potential contact point (and so the indentation) is evaluated at least this often,
-/// cycles, also while the estimator does not use it.
+/// The potential contact point (and so the indentation and the estimator's geometric target)
+/// is evaluated every this many cycles and held in between.
 pub const INDENTATION_EVERY: u32 = 10;
 
 /// Torques and diagnostics of one cycle.
@@ -236,6 +236,8 @@ pub struct Controller<const S: usize = 1024> {
     force_offset: f64,
     /// The probe's accumulated roll, for `estimator.roll_compensation`.
     roll: RollHistory,
+    /// The latest potential contact point's theta (held between evaluations), rad.
+    theta_geo: Option<f64>,
 }
 
 impl<const S: usize> Controller<S> {
@@ -260,6 +262,7 @@ impl<const S: usize> Controller<S> {
             integral: Vec3::zeros(),
             force_offset: 0.0,
             roll: RollHistory::new(),
+            theta_geo: None,
         })
     }
 
@@ -365,13 +368,14 @@ impl<const S: usize> Controller<S> {
         let half_span = 0.5 * p.probe.span;
 
         // Estimator, with the potential contact point as the geometric target.
-        // The potential contact point is computed when the estimator will use it, and at least
-        // every INDENTATION_EVERY cycles for the indentation.
+        // The potential contact point is computed every INDENTATION_EVERY cycles and held in
+        // between (the probe moves a few micrometres per cycle), and at once when the
+        // estimator needs it and none is held.
         self.cycle = self.cycle.wrapping_add(1);
         let uses_geometry = self.estimator.uses_geometry(&p.estimator, input.t, dt);
         let evaluate = p.law.mode == Mode::Proposed
             && !self.surface.is_empty()
-            && (uses_geometry || self.cycle.is_multiple_of(INDENTATION_EVERY));
+            && (self.cycle.is_multiple_of(INDENTATION_EVERY) || (uses_geometry && self.theta_geo.is_none()));
         let potential = if evaluate {
             let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
             self.surface.potential_contact_hinted(
@@ -387,8 +391,9 @@ impl<const S: usize> Controller<S> {
         if evaluate {
             // A degenerate surface answer clears the indentation rather than leaving a stale one.
             self.indentation = potential.map(|pc| p.probe.radius - pc.distance);
+            self.theta_geo = potential.map(|pc| pc.theta);
         }
-        let theta_geo = if uses_geometry { potential.map(|pc| pc.theta) } else { None };
+        let theta_geo = if uses_geometry { self.theta_geo } else { None };
         let estimate = if p.estimator.roll_compensation {
             let roll = self.roll.advance(input, dt);
             self.estimator.update_rolled(&p.estimator, input.t, dt, theta_geo, half_span, roll)
@@ -544,6 +549,9 @@ impl<const S: usize> Controller<S> {
 fn friction_feedforward(p: &Params, dq: &Vec7) -> Vec7 {
     let l = &p.law;
     let mut out = Vec7::zeros();
+    if l.friction_coulomb == [0.0; 7] {
+        return out;
+    }
     for (((o, &fc), &vs), &v) in
         out.iter_mut().zip(&l.friction_coulomb).zip(&l.friction_smoothing).zip(dq.iter())
     {

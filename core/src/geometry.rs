@@ -76,7 +76,10 @@ pub fn arc_point_e(probe: &ProbeParams, theta: f64) -> Vec3 {
 /// Contact frame in O: `(p_C, R_C)` from the flange pose and `theta_C` (G1, G2).
 #[must_use]
 pub fn contact_pose(probe: &ProbeParams, o_p_e: &Vec3, o_r_e: &Mat3, theta: f64) -> (Vec3, Mat3) {
-    (o_p_e + o_r_e * arc_point_e(probe, theta), o_r_e * rot_x(theta))
+    // One sine and cosine for both (the same values `arc_point_e` and `rot_x` compute).
+    let (s, c) = (libm::sin(theta), libm::cos(theta));
+    let arc = Vec3::from(probe.e_c_p) + Vec3::new(0.0, -s, c) * probe.radius;
+    (o_p_e + o_r_e * arc, o_r_e * Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c))
 }
 
 /// Velocity of the contact point along the arc caused by `thetadot`, in O (G3).

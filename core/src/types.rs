@@ -19,7 +19,9 @@ pub type Jac = nalgebra::SMatrix<f64, 6, 7>;
 /// True when every entry is finite.
 #[must_use]
 pub fn all_finite<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> bool {
-    m.iter().all(|v| v.is_finite())
+    // No early exit: a branch-free reduction the compiler vectorises (the state check reads
+    // 82 values every cycle; almost always all are finite).
+    m.as_slice().iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
 /// `v` limited to `[lo, hi]`; unlike `f64::clamp` it never panics (bad bounds are applied
