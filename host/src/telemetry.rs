@@ -580,6 +580,10 @@ pub fn run_writer(
         contactus_core::types::Mat3,
     )> = std::collections::VecDeque::new();
     let mut last_scene = f64::NEG_INFINITY;
+    // Cycle records due for a scene whose pose was not drained yet (their input records were
+    // pushed after this pass drained the inputs): drawn on the next pass, oldest first.
+    let mut scene_pending: std::collections::VecDeque<(u64, contactus_core::CycleRecord)> =
+        std::collections::VecDeque::new();
     let mut first_err: Option<String> = None;
     let mut keep = |r: Result<(), String>| {
         if let Err(e) = r
@@ -607,6 +611,18 @@ pub fn run_writer(
             }
         }
         let mut n = 0u64;
+        if let Some(p) = &probe {
+            while let Some((wall, rec)) = scene_pending.pop_front() {
+                while poses.front().is_some_and(|(c, _, _)| *c < rec.cycle) {
+                    poses.pop_front();
+                }
+                if let Some((_, o_p_e, o_r_e)) = poses.front().filter(|(c, _, _)| *c == rec.cycle)
+                    && ok(shared)
+                {
+                    keep(log.scene(wall, p, &rec, o_p_e, o_r_e));
+                }
+            }
+        }
         while let Some(r) = cycles.dequeue() {
             if ok(shared) {
                 keep(log.cycle(&r));
@@ -622,6 +638,10 @@ pub fn run_writer(
                     {
                         last_scene = rec.tel.t;
                         keep(log.scene(r.wall_ns, p, &rec, o_p_e, o_r_e));
+                    } else if poses.back().is_none_or(|(c, _, _)| *c < rec.cycle) && scene_pending.len() < 256
+                    {
+                        last_scene = rec.tel.t;
+                        scene_pending.push_back((r.wall_ns, rec));
                     }
                 }
             }
