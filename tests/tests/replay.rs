@@ -45,6 +45,19 @@ fn recorded_sessions_replay_bit_for_bit_including_a_fault_and_its_ramp() {
 }
 
 #[test]
+fn a_session_under_our_preset_replays_bit_for_bit() {
+    // The preset's state beyond the paper (the force term's offset, the roll history, the
+    // friction feed-forward) is rebuilt from the log's inputs alone.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ours.toml"), "preset = \"contactus\"\n").unwrap();
+    let cycles = record(dir.path(), &["--task", "localize", "--duration", "6", "--config", "ours.toml"]);
+    let o = replay(dir.path(), &[]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains(&format!("replay: {cycles} cycles reproduced bit for bit")), "{out}");
+}
+
+#[test]
 fn a_doctored_torque_is_found_at_its_cycle_and_a_what_if_reports_the_difference() {
     let dir = tempfile::tempdir().unwrap();
     record(dir.path(), &["--task", "localize", "--duration", "5"]);
