@@ -700,6 +700,14 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, ConfigError> {
 /// [`RunConfig::default`].
 #[must_use]
 pub fn defaults_toml() -> String {
+    config_toml(&RunConfig::default())
+}
+
+/// A configuration as a commented TOML file: every key with its value in `c`, its unit, range
+/// and meaning. Parses back to `c` apart from `[surface]` and `[image.fan]`, which are named
+/// in comments (the surface points came from a file).
+#[must_use]
+pub fn config_toml(c: &RunConfig) -> String {
     use std::fmt::Write as _;
     let mut out = String::from(
         "# contactus run configuration. Every key is optional; these are the defaults (the paper\n\
@@ -708,7 +716,7 @@ pub fn defaults_toml() -> String {
          # (friction feed-forward, force term, roll-compensated estimator; docs/design.md).\n\
          preset = \"paper\"\n",
     );
-    let preset = Value::try_from(Params::paper()).unwrap_or(Value::Table(Table::new()));
+    let preset = Value::try_from(c.params).unwrap_or(Value::Table(Table::new()));
     for section in CORE_SECTIONS {
         let _ = writeln!(out, "\n[{section}]");
         if let Some(Value::Table(t)) = preset.get(section) {
@@ -739,7 +747,7 @@ pub fn defaults_toml() -> String {
             }
         }
     }
-    let d = RunConfig::default();
+    let d = c;
     let extra = [
         (
             "mount",
@@ -779,9 +787,15 @@ pub fn defaults_toml() -> String {
          # radius_stop_mm = 150.0\n# theta_start_deg = -24.0\n# theta_stop_deg = 24.0\n\
          # lines = 128\n# samples = 512\n# width = 640\n# height = 480\n",
     );
+    if c.fan.is_some() {
+        out.push_str("# (this configuration has an [image.fan] section)\n");
+    }
     for (name, comment, body) in extra {
         let _ = writeln!(out, "\n# {comment}");
         if name == "surface" {
+            if !c.surface.is_empty() {
+                let _ = writeln!(out, "# (this configuration loads {} surface points)", c.surface.len());
+            }
             let _ = writeln!(out, "# [surface]\n# points = \"surface.xyz\"");
         } else if name == "task" {
             let _ = writeln!(out, "# [task]\n# surface_origin = [0.55, 0.0, 0.52]");
@@ -810,6 +824,18 @@ mod tests {
         let c = p("").unwrap();
         assert_eq!(c, RunConfig::default());
         assert_eq!(c.params, Params::paper());
+    }
+
+    #[test]
+    fn a_printed_configuration_parses_back_to_itself() {
+        let c = parse(
+            "preset = \"contactus\"\n[law]\nforce_target = 12.0\n[telemetry]\ndecimation = 5\n",
+            Path::new("."),
+        )
+        .unwrap();
+        let back = parse(&config_toml(&c), Path::new(".")).unwrap();
+        assert_eq!(back, c);
+        assert_ne!(back, RunConfig::default());
     }
 
     #[test]

@@ -159,7 +159,8 @@ pub struct RunArgs {
     /// Control mode (overrides `law.mode` of the configuration).
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
-    /// Print the default configuration (every key, unit and range, as TOML) and exit.
+    /// Print the configuration (every key, unit and range, as TOML) and exit: the defaults, or
+    /// with `--config FILE` the values that file gives.
     #[arg(long)]
     pub print_config: bool,
     /// Health check without motion: connect, read the state for `--duration` s (default 3),
@@ -352,7 +353,14 @@ pub fn run(args: &RunArgs) -> ExitCode {
 
 fn run_inner(args: &RunArgs) -> Result<(), RunError> {
     if args.print_config {
-        print!("{}", config::defaults_toml());
+        // With --config, the values that file gives (merged onto its preset); else the defaults.
+        let text = match &args.config {
+            Some(path) => config::config_toml(
+                &config::load(Some(path)).map_err(|e| RunError::Usage(format!("config: {e}")))?,
+            ),
+            None => config::defaults_toml(),
+        };
+        print!("{text}");
         return Ok(());
     }
     let Some(robot) = &args.robot else {
