@@ -56,6 +56,10 @@ pub struct Measurement {
     pub loc: Option<Localization>,
 }
 
+/// Lines from the image border within which the `lowest` estimator's coupled region counts as
+/// cut by the image (see [`Localizer::Lowest`](crate::config::Localizer::Lowest)).
+pub const CUT_MARGIN: usize = 2;
+
 /// Frame side of the method: turns B-mode frames into [`Measurement`]s (P1–P2, L1–L5).
 /// Owns the contact-state machine of its stream; runs on any thread.
 #[derive(Clone, Copy, Debug)]
@@ -143,13 +147,16 @@ impl FrameProcessor {
             (Localizer::Parabola, _) | (Localizer::Onset | Localizer::Lowest, None) => fit.b,
             (Localizer::Onset, Some(r)) => r.centre(),
             (Localizer::Lowest, Some(r)) => {
-                // The coupled columns' outer boundaries, half a column beyond the last ones.
+                // The coupled columns' outer boundaries, half a column beyond the last ones. A
+                // region ending within `CUT_MARGIN` lines of the image border counts as cut: the
+                // outermost elements see least (directivity), and one dark last line must not
+                // pass for the region's own edge.
                 let last = n.saturating_sub(1);
                 let edges = Edges {
                     left: r.first as f64 - 0.5,
                     right: r.last as f64 + 0.5,
-                    left_cut: r.first == 0,
-                    right_cut: r.last >= last,
+                    left_cut: r.first <= CUT_MARGIN,
+                    right_cut: r.last + CUT_MARGIN >= last,
                 };
                 self.edges.centre(&edges, n, geometric, nominal, image.edge_learn_rate, fit.b)
             }

@@ -160,3 +160,27 @@ fn no_signal_is_an_error_and_a_ring_down_alone_is_not_contact() {
     let r = coupled_region(&v, v.profile().unwrap().peak(), &p).unwrap();
     assert_eq!((r.first, r.last), (4, 11));
 }
+
+#[test]
+fn a_region_one_dark_line_short_of_the_border_counts_as_cut() {
+    // GIVEN a coupled region from line 1 (line 0 dark: the outermost element sees least), the
+    // loop's indentation known and steady over two frames
+    let mut p = Params::paper();
+    p.image.localizer = Localizer::Lowest;
+    let px = frame(1, 40, 60, false, 5);
+    let view = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
+    let region = coupled_region(&view, view.profile().unwrap().peak(), &OnsetParams::of(&p.image)).unwrap();
+    assert_eq!(region.first, 1, "the construction");
+    let d = 0.001;
+    let cols_per_rad = (N as f64 - 1.0) / 2.0 / (p.probe.span / 2.0);
+    let half = (1.0 - d / p.probe.radius).acos() * cols_per_rad;
+    let mut fp = FrameProcessor::new(&p);
+    fp.set_indentation(Some(d));
+    for t in [0.0, 0.1] {
+        // THEN the centre is the visible boundary moved in by the geometric half-width, not the
+        // midpoint of a region taken as whole (which would also teach the offset a width the
+        // image never showed)
+        let b = fp.process(&view, t).unwrap().loc.unwrap().b;
+        assert!((b - (region.last as f64 + 0.5 - half)).abs() < 1e-9, "t {t}: b {b}, region {region:?}");
+    }
+}
