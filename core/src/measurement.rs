@@ -57,7 +57,7 @@ pub struct Measurement {
 }
 
 /// Lines from the image border within which the `lowest` estimator's coupled region counts as
-/// cut by the image (see [`Localizer::Lowest`](crate::config::Localizer::Lowest)).
+/// cut by the image (see [`Localizer::Lowest`]).
 pub const CUT_MARGIN: usize = 2;
 
 /// Frame side of the method: turns B-mode frames into [`Measurement`]s (P1–P2, L1–L5).
