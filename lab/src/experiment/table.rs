@@ -232,31 +232,30 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
             Target::None,
         );
     }
-    let faults = |n: usize| n as f64;
-    row(
-        "faults latched (all runs)",
-        faults(m.run.faults.len()),
-        ours.map_or(nan, |o| faults(o.faults.len())),
-        nan,
-        nan,
-        Target::AtMost(0.0),
-    );
-    row(
-        "cycles with a joint at tau_max (all runs)",
-        m.run.torque_limit_hits as f64,
-        ours.map_or(nan, |o| o.torque_limit_hits as f64),
-        nan,
-        nan,
-        Target::AtMost(0.0),
-    );
-    row(
-        "cycles at the torque rate bound (all runs)",
-        m.run.torque_rate_hits as f64,
-        ours.map_or(nan, |o| o.torque_rate_hits as f64),
-        nan,
-        nan,
-        Target::None,
-    );
+    // Counts over all runs: (name, the paper preset's runs, ours, target).
+    let counts = [
+        (
+            "faults latched",
+            m.run.faults.len() as u64,
+            ours.map(|o| o.faults.len() as u64),
+            Target::AtMost(0.0),
+        ),
+        (
+            "cycles with a joint at tau_max",
+            m.run.torque_limit_hits,
+            ours.map(|o| o.torque_limit_hits),
+            Target::AtMost(0.0),
+        ),
+        (
+            "cycles at the torque rate bound",
+            m.run.torque_rate_hits,
+            ours.map(|o| o.torque_rate_hits),
+            Target::None,
+        ),
+    ];
+    for (name, a, b, t) in counts {
+        row(&format!("{name} (all runs)"), a as f64, b.map_or(nan, |b| b as f64), nan, nan, t);
+    }
     let rtf = m.realtime_factor;
     row("real-time factor (one thread, paper preset)", rtf, nan, nan, nan, Target::AtLeast(20.0));
     rows
