@@ -34,6 +34,7 @@ use crate::surface::{NearestHint, Surface};
 use crate::tare::TarePhase;
 use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
 use crate::wrench::WrenchStage;
+use heapless::HistoryBuf;
 
 // The frame side (`measurement`) and its hand-off to the loop, also reachable from here.
 pub use crate::measurement::{
@@ -232,7 +233,7 @@ pub struct Controller<const S: usize = 1024> {
     nearest: NearestHint,
     /// The integral term's setpoint offset (`law.integral_rate`), O, m.
     integral: Vec3,
-    /// The force term's setpoint offset along the contact normal (`law.force_target`), m.
+    /// The force term's integral offset along the contact normal (`law.force_rate`), m.
     force_offset: f64,
     /// The probe's accumulated roll, for `estimator.roll_compensation`.
     roll: RollHistory,
@@ -419,15 +420,13 @@ impl<const S: usize> Controller<S> {
         let o_v_theta = arc_velocity(&p.probe, &input.o_r_e, theta, theta_dot);
         let x_p = reference.o_p_d - o_p_c;
         self.update_integral(&p, &x_p, estimate.contact, dt);
-        let n_c = o_r_c.column(2).into_owned();
-        let f_n = wrench.o_f_tared.fixed_rows::<3>(0).dot(&n_c);
-        self.update_force_offset(&p, f_n, &n_c, estimate.contact && wrench.valid, dt);
+        let o_p_set = reference.o_p_d + self.integral;
         let o_p_set = if p.law.force_target > 0.0 {
-            let prop = self.force_proportional(&p, f_n, &n_c, estimate.contact && wrench.valid);
-            let off = (self.force_offset + prop).clamp(-p.law.integral_max, p.law.integral_max);
-            reference.o_p_d + self.integral + n_c * off
+            let n_c = o_r_c.column(2).into_owned();
+            let f_n = wrench.o_f_tared.fixed_rows::<3>(0).dot(&n_c);
+            o_p_set + n_c * self.force_term(&p, f_n, &n_c, estimate.contact && wrench.valid, dt)
         } else {
-            reference.o_p_d + self.integral
+            o_p_set
         };
         let law = impedance(
             &self.gains,
@@ -485,34 +484,26 @@ impl<const S: usize> Controller<S> {
         }
     }
 
-    /// The force term (`law.force_target`): in image contact with a valid tare, the setpoint's
-    /// offset along the contact normal `n_C` (into the tissue) grows while the measured normal
-    /// force `f . n_C` is below the target and shrinks while above, at `force_rate` through the
-    /// law's stiffness along `n_C`, bounded by `law.integral_max`; otherwise it decays.
-    fn update_force_offset(&mut self, p: &Params, f_n: f64, n_c: &Vec3, engaged: bool, dt: f64) {
+    /// The force term (`law.force_target`): the setpoint's offset along the contact normal
+    /// `n_C` (into the tissue), m, within `law.integral_max`. Engaged (image contact, a valid
+    /// tare), its integral part grows while the measured normal force `f . n_C` is below the
+    /// target and shrinks while above, at `force_rate` through the law's stiffness along `n_C`,
+    /// and its proportional part is `force_gain (target - f . n_C) / k_n`; otherwise the
+    /// integral decays and the proportional part is zero.
+    fn force_term(&mut self, p: &Params, f_n: f64, n_c: &Vec3, engaged: bool, dt: f64) -> f64 {
         let l = &p.law;
-        if l.force_target <= 0.0 || l.force_rate == 0.0 {
-            self.force_offset = 0.0;
-            return;
-        }
+        let max = l.integral_max;
         let k_n = normal_stiffness(p, n_c);
-        let v = if engaged && k_n > 0.0 && f_n.is_finite() {
-            self.force_offset + l.force_rate * (l.force_target - f_n) / k_n * dt
-        } else {
-            self.force_offset * (1.0 - (l.force_rate * dt).min(1.0))
-        };
-        self.force_offset = v.clamp(-l.integral_max, l.integral_max);
-    }
-
-    /// The force term's proportional offset along `n_C` (`law.force_gain`), m; zero when not
-    /// engaged.
-    fn force_proportional(&self, p: &Params, f_n: f64, n_c: &Vec3, engaged: bool) -> f64 {
-        let k_n = normal_stiffness(p, n_c);
-        if engaged && k_n > 0.0 && f_n.is_finite() && p.law.force_gain > 0.0 {
-            p.law.force_gain * (p.law.force_target - f_n) / k_n
-        } else {
+        let live = engaged && k_n > 0.0 && f_n.is_finite();
+        self.force_offset = if l.force_rate == 0.0 {
             0.0
-        }
+        } else if live {
+            (self.force_offset + l.force_rate * (l.force_target - f_n) / k_n * dt).clamp(-max, max)
+        } else {
+            (self.force_offset * (1.0 - (l.force_rate * dt).min(1.0))).clamp(-max, max)
+        };
+        let prop = if live && l.force_gain > 0.0 { l.force_gain * (l.force_target - f_n) / k_n } else { 0.0 };
+        (self.force_offset + prop).clamp(-max, max)
     }
 
     /// Output in a latched fault: the previous torque ramped to zero at the rate limit.
@@ -576,17 +567,14 @@ const ROLL_HISTORY: usize = 512;
 /// samples and their robot times, to look up the roll at a frame's acquisition.
 #[derive(Clone, Debug)]
 struct RollHistory {
-    t: [f64; ROLL_HISTORY],
-    phi: [f64; ROLL_HISTORY],
-    /// Index of the newest sample.
-    head: usize,
-    len: usize,
+    /// `(robot time, accumulated roll)` of the last cycles, oldest first.
+    samples: HistoryBuf<(f64, f64), ROLL_HISTORY>,
     now: f64,
 }
 
 impl RollHistory {
     const fn new() -> Self {
-        Self { t: [0.0; ROLL_HISTORY], phi: [0.0; ROLL_HISTORY], head: 0, len: 0, now: 0.0 }
+        Self { samples: HistoryBuf::new(), now: 0.0 }
     }
 
     /// Integrates one cycle; returns the roll now and its rate.
@@ -595,31 +583,17 @@ impl RollHistory {
         let rate = w.dot(&input.o_r_e.column(0));
         let rate = if rate.is_finite() { rate } else { 0.0 };
         self.now += rate * dt;
-        self.head = (self.head + 1) % ROLL_HISTORY;
-        if let (Some(t), Some(phi)) = (self.t.get_mut(self.head), self.phi.get_mut(self.head)) {
-            *t = input.t;
-            *phi = self.now;
-        }
-        self.len = (self.len + 1).min(ROLL_HISTORY);
+        self.samples.write((input.t, self.now));
         Roll { phi: self.now, phi_dot: rate }
     }
 
     /// The roll at robot time `t`: the newest sample not after `t` (the oldest kept for older
     /// times, the newest for later ones).
     fn at(&self, t: f64) -> f64 {
-        if self.len == 0 {
-            return self.now;
+        let newest_before = self.samples.oldest_ordered().rev().find(|(ti, _)| *ti <= t);
+        match newest_before.or_else(|| self.samples.oldest_ordered().next()) {
+            Some(&(_, phi)) => phi,
+            None => self.now,
         }
-        let mut oldest = self.now;
-        for k in 0..self.len {
-            let i = (self.head + ROLL_HISTORY - k) % ROLL_HISTORY;
-            if let (Some(&ti), Some(&phi)) = (self.t.get(i), self.phi.get(i)) {
-                if ti <= t {
-                    return phi;
-                }
-                oldest = phi;
-            }
-        }
-        oldest
     }
 }

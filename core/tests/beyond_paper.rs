@@ -2,8 +2,9 @@
 //! written out here, and each off in the paper preset.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
+use contactus_core::config::EstimatorParams;
 use contactus_core::controller::{Reference, RobotInput};
-use contactus_core::estimator::{Estimator, Roll};
+use contactus_core::estimator::{Estimator, Roll, ThetaEstimate};
 use contactus_core::geometry::{contact_pose, rot_x};
 use contactus_core::law::contact_jacobian;
 use contactus_core::measurement::{Localization, Measurement};
@@ -131,25 +132,113 @@ fn the_force_term_stays_within_its_bound_and_off_out_of_contact() {
     assert_eq!(c0.step(&i0, &hold(&i0, &b)).tau, c1.step(&i0, &hold(&i0, &a)).tau);
 }
 
-#[test]
-fn roll_none_is_the_plain_estimator_bit_for_bit() {
-    let p = Params::paper().estimator;
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let (mut a, mut b) = (Estimator::new(), Estimator::new());
-    for k in 0..5000 {
-        let t = k as f64 * 1e-3;
-        if k % 111 == 0 {
-            let loc =
-                Localization { a: 1.0, b: 0.0, residual: 0.0, valid: 10, theta: rng.random_range(-0.4..0.4) };
-            let m =
-                Measurement { t: t - 0.05, seq: k, peak: 1.0, contact: rng.random_bool(0.8), loc: Some(loc) };
-            a.on_measurement(&m);
-            b.on_measurement_rolled(&m, 0.0);
+/// The paper preset's tracker as it was written before the roll option (method.md §7, the
+/// `estimator` module docs), kept here as the oracle: the estimator without roll must stay it.
+#[derive(Default)]
+struct PaperTracker {
+    theta: f64,
+    theta_dot: f64,
+    weight: f64,
+    theta_img: f64,
+    has_img: bool,
+    contact: bool,
+    last_t: Option<f64>,
+}
+
+impl PaperTracker {
+    fn on_measurement(&mut self, m: &Measurement) {
+        let theta_ok = m.loc.is_none_or(|l| l.theta.is_finite());
+        if !m.t.is_finite() || self.last_t.is_some_and(|l| m.t <= l) || !theta_ok {
+            return;
         }
-        let geo = rng.random_bool(0.5).then(|| rng.random_range(-0.3..0.3));
-        let ea = a.update(&p, t, 1e-3, geo, 0.41);
-        let eb = b.update_rolled(&p, t, 1e-3, geo, 0.41, Roll::NONE);
-        assert_eq!(ea, eb, "cycle {k}");
+        self.last_t = Some(m.t);
+        self.contact = m.contact;
+        match (m.contact, m.loc) {
+            (true, Some(loc)) => {
+                self.theta_img = loc.theta;
+                self.has_img = true;
+            }
+            (true, None) => {}
+            (false, _) => self.has_img = false,
+        }
+    }
+
+    fn update(&mut self, p: &EstimatorParams, t: f64, dt: f64, geo: Option<f64>, half: f64) -> ThetaEstimate {
+        if self.last_t.is_some_and(|l| l - t > p.stale_after) {
+            (self.last_t, self.contact, self.has_img) = (None, false, false);
+        }
+        let stale = self.last_t.is_none_or(|l| t - l > p.stale_after);
+        let image_on = !stale && self.contact && self.has_img;
+        let step = if p.blend > 0.0 { dt / p.blend } else { 1.0 };
+        self.weight = if image_on { (self.weight + step).min(1.0) } else { (self.weight - step).max(0.0) };
+        let geo = geo.filter(|g| g.is_finite()).unwrap_or(self.theta);
+        let target = if self.weight >= 1.0 {
+            self.theta_img
+        } else if self.weight <= 0.0 {
+            geo
+        } else {
+            self.weight * self.theta_img + (1.0 - self.weight) * geo
+        };
+        let target = target.clamp(-half, half);
+        let w = p.omega;
+        let accel =
+            (w * w * (target - self.theta) - 2.0 * w * self.theta_dot).clamp(-p.max_accel, p.max_accel);
+        self.theta_dot = (self.theta_dot + accel * dt).clamp(-p.max_rate, p.max_rate);
+        self.theta += self.theta_dot * dt;
+        if self.theta.abs() > half {
+            self.theta = self.theta.clamp(-half, half);
+            self.theta_dot = 0.0;
+        }
+        ThetaEstimate {
+            theta: self.theta,
+            theta_dot: self.theta_dot,
+            weight: self.weight,
+            contact: !stale && self.contact,
+            stale,
+        }
+    }
+}
+
+#[test]
+fn without_roll_the_estimator_is_the_paper_tracker_bit_for_bit() {
+    // Measurements at ~9 Hz (some out of order, some duplicated, some without a centre), stream
+    // outages longer than the stale timeout, targets beyond the span, the geometric target on
+    // and off: both entry points against the oracle above.
+    let p = Params::paper().estimator;
+    let half = 0.41;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut plain, mut rolled, mut oracle) = (Estimator::new(), Estimator::new(), PaperTracker::default());
+    let mut t_acq = 0.0;
+    for k in 0..20_000u32 {
+        let t = f64::from(k) * 1e-3;
+        let outage = (5000..6200).contains(&k);
+        if k % 111 == 0 && !outage {
+            t_acq = match rng.random_range(0..10) {
+                0 => t_acq - 0.01, // out of order
+                1 => t_acq,        // duplicate
+                _ => t - rng.random_range(0.04..0.08),
+            };
+            let theta = rng.random_range(-0.6..0.6);
+            let loc = rng.random_bool(0.9).then_some(Localization {
+                a: 1.0,
+                b: 0.0,
+                residual: 0.0,
+                valid: 10,
+                theta,
+            });
+            let m = Measurement { t: t_acq, seq: k, peak: 1.0, contact: rng.random_bool(0.8), loc };
+            plain.on_measurement(&m);
+            rolled.on_measurement_rolled(&m, 0.0);
+            oracle.on_measurement(&m);
+        }
+        let geo = rng.random_bool(0.5).then(|| rng.random_range(-0.6..0.6));
+        let want = oracle.update(&p, t, 1e-3, geo, half);
+        assert_eq!(plain.update(&p, t, 1e-3, geo, half), want, "update, cycle {k}");
+        assert_eq!(
+            rolled.update_rolled(&p, t, 1e-3, geo, half, Roll::NONE),
+            want,
+            "update_rolled, cycle {k}"
+        );
     }
 }
 

@@ -559,6 +559,21 @@ pub const FRAMES_PENDING_MAX: usize = 16;
 /// Notes the writer handles per pass before it drains the real-time queues again.
 const NOTES_PER_PASS: usize = 32;
 
+/// A cycle's robot pose, from its input record: cycle, `o_p_e`, `o_r_e`.
+type CyclePose = (u64, contactus_core::types::Vec3, contactus_core::types::Mat3);
+
+/// The pose of `cycle` among the drained `poses` (oldest first), dropping the older ones;
+/// `None` when that cycle's input record has not been drained (or was dropped).
+fn pose_of(
+    poses: &mut std::collections::VecDeque<CyclePose>,
+    cycle: u64,
+) -> Option<(contactus_core::types::Vec3, contactus_core::types::Mat3)> {
+    while poses.front().is_some_and(|(c, _, _)| *c < cycle) {
+        poses.pop_front();
+    }
+    poses.front().filter(|(c, _, _)| *c == cycle).map(|(_, p, r)| (*p, *r))
+}
+
 /// The writer thread's body: drains the cycle queue and the notes until `shared.done`, then
 /// finishes the file. At the first write error it sets `shared.failed`, prints the error at
 /// once, and from then on only drains (the producers never block) without touching the file:
@@ -574,11 +589,7 @@ pub fn run_writer(
 ) -> Result<(), String> {
     // The robot pose of each recent cycle (from the input records, which are drained first),
     // so a cycle record's scene uses its own cycle's pose; and the robot time of the last scene.
-    let mut poses: std::collections::VecDeque<(
-        u64,
-        contactus_core::types::Vec3,
-        contactus_core::types::Mat3,
-    )> = std::collections::VecDeque::new();
+    let mut poses: std::collections::VecDeque<CyclePose> = std::collections::VecDeque::new();
     let mut last_scene = f64::NEG_INFINITY;
     // Cycle records due for a scene whose pose was not drained yet (their input records were
     // pushed after this pass drained the inputs): drawn on the next pass, oldest first.
@@ -613,13 +624,10 @@ pub fn run_writer(
         let mut n = 0u64;
         if let Some(p) = &probe {
             while let Some((wall, rec)) = scene_pending.pop_front() {
-                while poses.front().is_some_and(|(c, _, _)| *c < rec.cycle) {
-                    poses.pop_front();
-                }
-                if let Some((_, o_p_e, o_r_e)) = poses.front().filter(|(c, _, _)| *c == rec.cycle)
+                if let Some((o_p_e, o_r_e)) = pose_of(&mut poses, rec.cycle)
                     && ok(shared)
                 {
-                    keep(log.scene(wall, p, &rec, o_p_e, o_r_e));
+                    keep(log.scene(wall, p, &rec, &o_p_e, &o_r_e));
                 }
             }
         }
@@ -630,14 +638,11 @@ pub fn run_writer(
                 if let (Some(p), Ok(rec)) = (&probe, r.decode())
                     && rec.tel.t - last_scene >= 1.0 / crate::scene::SCENE_HZ
                 {
-                    while poses.front().is_some_and(|(c, _, _)| *c < rec.cycle) {
-                        poses.pop_front();
-                    }
-                    if let Some((_, o_p_e, o_r_e)) = poses.front().filter(|(c, _, _)| *c == rec.cycle)
+                    if let Some((o_p_e, o_r_e)) = pose_of(&mut poses, rec.cycle)
                         && ok(shared)
                     {
                         last_scene = rec.tel.t;
-                        keep(log.scene(r.wall_ns, p, &rec, o_p_e, o_r_e));
+                        keep(log.scene(r.wall_ns, p, &rec, &o_p_e, &o_r_e));
                     } else if poses.back().is_none_or(|(c, _, _)| *c < rec.cycle) && scene_pending.len() < 256
                     {
                         last_scene = rec.tel.t;

@@ -18,12 +18,11 @@ use std::hint::black_box;
 
 use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
 use contactus_core::fit::{FitParams, fit_parabola};
-use contactus_core::geometry::{arc_velocity, contact_pose};
-use contactus_core::law::{Gains, LawInput, impedance};
+use contactus_core::law::{Gains, impedance};
 use contactus_core::tare::Tare;
-use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+use contactus_core::types::{Vec3, Vec6};
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Params};
-use contactus_lab::bench_inputs::{self, COLS, GenPixel, ROWS, RobotSim};
+use contactus_lab::bench_inputs::{self, COLS, GenPixel, LawCase, ROWS, RobotSim};
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rand::Rng as _;
 
@@ -147,49 +146,13 @@ fn bench_fit(c: &mut Criterion) {
     });
 }
 
-/// Owned inputs of one law evaluation.
-struct LawCase {
-    o_p_e: Vec3,
-    o_r_e: Mat3,
-    o_p_c: Vec3,
-    o_v_theta: Vec3,
-    j_e: Jac,
-    q: Vec7,
-    dq: Vec7,
-    coriolis: Vec7,
-    o_p_d: Vec3,
-    o_r_d: Mat3,
-    o_twist_d: Vec6,
-    o_f_e: Vec6,
-}
-
 fn bench_law(c: &mut Criterion) {
     let params = Params::paper();
     let gains = Gains::new(&params.law);
     let mut r = bench_inputs::rng(4);
     let sim = RobotSim::random(&mut r).expect("FR3 model");
-    let cases: Vec<LawCase> = (0..1024)
-        .map(|i| {
-            let input = sim.input(&mut r, i as f64 * 0.0137, i % 2 == 0);
-            let reference = RobotSim::reference(&mut r, &input);
-            let theta = r.random_range(-0.4..0.4);
-            let (o_p_c, _) = contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, theta);
-            LawCase {
-                o_p_e: input.o_p_e,
-                o_r_e: input.o_r_e,
-                o_p_c,
-                o_v_theta: arc_velocity(&params.probe, &input.o_r_e, theta, r.random_range(-1.0..1.0)),
-                j_e: input.j_e,
-                q: input.q,
-                dq: input.dq,
-                coriolis: input.coriolis,
-                o_p_d: reference.o_p_d,
-                o_r_d: reference.o_r_d,
-                o_twist_d: reference.o_twist_d,
-                o_f_e: input.o_f_ext,
-            }
-        })
-        .collect();
+    let cases: Vec<LawCase> =
+        (0..1024).map(|i| LawCase::random(&mut r, &sim, &params, i as f64 * 0.0137, i % 2 == 0)).collect();
     // "full" is what `step` runs (C1–C8 and the null-space posture term); "c1_c8" drops
     // the null-space term (k_null = 0), the scope of the C++/Eigen reference.
     let no_null = Gains { k_null: 0.0, ..gains };
@@ -199,23 +162,7 @@ fn bench_law(c: &mut Criterion) {
             b.iter(|| {
                 k = k.wrapping_add(1);
                 let x = &cases[k % cases.len()];
-                impedance(
-                    black_box(&gains),
-                    black_box(&LawInput {
-                        o_p_e: &x.o_p_e,
-                        o_r_e: &x.o_r_e,
-                        o_p_c: &x.o_p_c,
-                        o_v_theta: &x.o_v_theta,
-                        j_e: &x.j_e,
-                        q: &x.q,
-                        dq: &x.dq,
-                        coriolis: &x.coriolis,
-                        o_p_d: &x.o_p_d,
-                        o_r_d: &x.o_r_d,
-                        o_twist_d: &x.o_twist_d,
-                        o_f_e: &x.o_f_e,
-                    }),
-                )
+                impedance(black_box(&gains), black_box(&x.input()))
             });
         });
     }

@@ -13,11 +13,14 @@
 //! inputs vary from call to call so no work can be hoisted out of a timed loop.
 
 use contactus_core::Layout;
+use contactus_core::Params;
 use contactus_core::config::FR3_Q_READY;
 use contactus_core::controller::{Reference, RobotInput};
 use contactus_core::frame::Pixel;
+use contactus_core::geometry::{arc_velocity, contact_pose};
+use contactus_core::law::LawInput;
 use contactus_core::record::{Localization, Measurement};
-use contactus_core::types::{Mat3, Vec3, Vec6, Vec7};
+use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 use contactus_sim::arm::{ArmError, ArmParams, SimArm};
 use rand::{Rng as _, SeedableRng as _};
 use rand_chacha::ChaCha8Rng;
@@ -375,5 +378,79 @@ mod tests {
             sim.input(&mut r, 0.5, true)
         };
         assert_eq!(draw(9), draw(9));
+    }
+}
+
+/// Owned inputs of one law evaluation (`law::impedance`), for the law's benches.
+#[derive(Clone, Copy, Debug)]
+pub struct LawCase {
+    /// Flange position, O, m.
+    pub o_p_e: Vec3,
+    /// Flange orientation.
+    pub o_r_e: Mat3,
+    /// Contact point on the arc, O, m.
+    pub o_p_c: Vec3,
+    /// Arc velocity of the contact point, m/s.
+    pub o_v_theta: Vec3,
+    /// Zero Jacobian of E.
+    pub j_e: Jac,
+    /// Joint positions, rad.
+    pub q: Vec7,
+    /// Joint velocities, rad/s.
+    pub dq: Vec7,
+    /// Coriolis torques, N m.
+    pub coriolis: Vec7,
+    /// Desired contact point, O, m.
+    pub o_p_d: Vec3,
+    /// Desired orientation.
+    pub o_r_d: Mat3,
+    /// Desired twist.
+    pub o_twist_d: Vec6,
+    /// Wrench fed forward, N and N m.
+    pub o_f_e: Vec6,
+}
+
+impl LawCase {
+    /// The state of `sim` at robot time `t` (pressing when `contact`), a reference near the
+    /// arc tip, and a random contact point and arc velocity on `params`' probe.
+    pub fn random(rng: &mut Rng, sim: &RobotSim, params: &Params, t: f64, contact: bool) -> Self {
+        let input = sim.input(rng, t, contact);
+        let reference = RobotSim::reference(rng, &input);
+        let theta = rng.random_range(-0.4..0.4);
+        let (o_p_c, _) = contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, theta);
+        let o_v_theta = arc_velocity(&params.probe, &input.o_r_e, theta, rng.random_range(-1.0..1.0));
+        Self {
+            o_p_e: input.o_p_e,
+            o_r_e: input.o_r_e,
+            o_p_c,
+            o_v_theta,
+            j_e: input.j_e,
+            q: input.q,
+            dq: input.dq,
+            coriolis: input.coriolis,
+            o_p_d: reference.o_p_d,
+            o_r_d: reference.o_r_d,
+            o_twist_d: reference.o_twist_d,
+            o_f_e: input.o_f_ext,
+        }
+    }
+
+    /// The law's borrowed input.
+    #[must_use]
+    pub fn input(&self) -> LawInput<'_> {
+        LawInput {
+            o_p_e: &self.o_p_e,
+            o_r_e: &self.o_r_e,
+            o_p_c: &self.o_p_c,
+            o_v_theta: &self.o_v_theta,
+            j_e: &self.j_e,
+            q: &self.q,
+            dq: &self.dq,
+            coriolis: &self.coriolis,
+            o_p_d: &self.o_p_d,
+            o_r_d: &self.o_r_d,
+            o_twist_d: &self.o_twist_d,
+            o_f_e: &self.o_f_e,
+        }
     }
 }

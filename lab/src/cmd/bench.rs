@@ -29,15 +29,14 @@ use std::time::Instant;
 use clap::Args;
 use contactus_core::controller::MeasurementQueue;
 use contactus_core::fit::{FitParams, fit_parabola};
-use contactus_core::geometry::{arc_velocity, contact_pose};
-use contactus_core::law::{Gains, LawInput, impedance};
-use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+use contactus_core::law::{Gains, impedance};
+use contactus_core::types::Vec3;
 use contactus_core::{Controller, FrameProcessor, FrameView, Layout, Params};
 use rand::Rng as _;
 use serde::Serialize;
 
 use super::EXIT_FAILURE;
-use crate::bench_inputs::{self, COLS, ROWS, Rng, RobotSim, Stream};
+use crate::bench_inputs::{self, COLS, LawCase, ROWS, Rng, RobotSim, Stream};
 
 /// Long help of `contactus bench`.
 pub const LONG_ABOUT: &str = "\
@@ -276,85 +275,26 @@ fn time_fit(rng: &mut Rng, calls: usize) -> Stats {
     Stats::of(&mut samples)
 }
 
-/// Owned inputs of one law evaluation.
-struct LawCase {
-    o_p_e: Vec3,
-    o_r_e: Mat3,
-    o_p_c: Vec3,
-    o_v_theta: Vec3,
-    j_e: Jac,
-    q: Vec7,
-    dq: Vec7,
-    coriolis: Vec7,
-    o_p_d: Vec3,
-    o_r_d: Mat3,
-    o_twist_d: Vec6,
-    o_f_e: Vec6,
-}
-
-impl LawCase {
-    /// The `i`-th state on `sim`'s trajectory (in contact every other call), a reference near
-    /// the arc tip and a contact point on the arc.
-    fn random(rng: &mut Rng, sim: &RobotSim, params: &Params, i: usize) -> Self {
-        let input = sim.input(rng, i as f64 * 1e-3, i.is_multiple_of(2));
-        let reference = RobotSim::reference(rng, &input);
-        let theta = rng.random_range(-0.4..0.4);
-        let (o_p_c, _) = contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, theta);
-        let o_v_theta = arc_velocity(&params.probe, &input.o_r_e, theta, rng.random_range(-1.0..1.0));
-        Self {
-            o_p_e: input.o_p_e,
-            o_r_e: input.o_r_e,
-            o_p_c,
-            o_v_theta,
-            j_e: input.j_e,
-            q: input.q,
-            dq: input.dq,
-            coriolis: input.coriolis,
-            o_p_d: reference.o_p_d,
-            o_r_d: reference.o_r_d,
-            o_twist_d: reference.o_twist_d,
-            o_f_e: input.o_f_ext,
-        }
+/// A case's inputs in the `--law-cases` order (matrices column-major), 105 values.
+fn case_values(c: &LawCase) -> Vec<f64> {
+    let mut v = Vec::with_capacity(105);
+    for s in [
+        c.o_p_e.as_slice(),
+        c.o_r_e.as_slice(),
+        c.o_p_c.as_slice(),
+        c.o_v_theta.as_slice(),
+        c.j_e.as_slice(),
+        c.q.as_slice(),
+        c.dq.as_slice(),
+        c.coriolis.as_slice(),
+        c.o_p_d.as_slice(),
+        c.o_r_d.as_slice(),
+        c.o_twist_d.as_slice(),
+        c.o_f_e.as_slice(),
+    ] {
+        v.extend_from_slice(s);
     }
-
-    fn input(&self) -> LawInput<'_> {
-        LawInput {
-            o_p_e: &self.o_p_e,
-            o_r_e: &self.o_r_e,
-            o_p_c: &self.o_p_c,
-            o_v_theta: &self.o_v_theta,
-            j_e: &self.j_e,
-            q: &self.q,
-            dq: &self.dq,
-            coriolis: &self.coriolis,
-            o_p_d: &self.o_p_d,
-            o_r_d: &self.o_r_d,
-            o_twist_d: &self.o_twist_d,
-            o_f_e: &self.o_f_e,
-        }
-    }
-
-    /// The inputs in the `--law-cases` order (matrices column-major), 105 values.
-    fn values(&self) -> Vec<f64> {
-        let mut v = Vec::with_capacity(105);
-        for s in [
-            self.o_p_e.as_slice(),
-            self.o_r_e.as_slice(),
-            self.o_p_c.as_slice(),
-            self.o_v_theta.as_slice(),
-            self.j_e.as_slice(),
-            self.q.as_slice(),
-            self.dq.as_slice(),
-            self.coriolis.as_slice(),
-            self.o_p_d.as_slice(),
-            self.o_r_d.as_slice(),
-            self.o_twist_d.as_slice(),
-            self.o_f_e.as_slice(),
-        ] {
-            v.extend_from_slice(s);
-        }
-        v
-    }
+    v
 }
 
 /// Paper gains, or with `k_null = 0` (C1–C8 only) unless `null`.
@@ -376,7 +316,7 @@ fn time_law(rng: &mut Rng, calls: usize, null: bool) -> Result<Stats, String> {
     let total = warm_up(calls) + calls;
     for i in 0..total {
         // Inputs are generated outside the timed region.
-        let case = LawCase::random(rng, &sim, &params, i);
+        let case = LawCase::random(rng, &sim, &params, i as f64 * 1e-3, i.is_multiple_of(2));
         let law_input = case.input();
         let t0 = Instant::now();
         black_box(impedance(black_box(&gains), black_box(&law_input)));
@@ -414,8 +354,8 @@ fn write_law_cases(rng: &mut Rng, count: usize, path: &std::path::Path) -> Resul
         put(&mut buf, v);
     }
     for i in 0..count {
-        let case = LawCase::random(rng, &sim, &params, i);
-        for v in case.values() {
+        let case = LawCase::random(rng, &sim, &params, i as f64 * 1e-3, i.is_multiple_of(2));
+        for v in case_values(&case) {
             put(&mut buf, v);
         }
         for gains in [&full, &c1_c8] {

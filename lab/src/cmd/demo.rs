@@ -178,7 +178,7 @@ fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let ours_dir = args.out.join("contactus");
     std::fs::create_dir_all(&ours_dir)?;
     experiment::write_csvs(&ours_dir, &ours_outs)?;
-    let plots = experiment::write_plots_compared(&args.out, &outs, &ours_outs)?;
+    let plots = experiment::write_plots_compared(&args.out, &outs, o.preset, &ours_outs)?;
     let rows = experiment::table(&metrics);
     let wall = start.elapsed().as_secs_f64();
     metrics.run.wall_seconds = wall;

@@ -164,18 +164,16 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         anyhow::bail!("--trials must be at least 1");
     }
     let mut o = Options::paper(args.seed).with_preset(args.preset);
-    if let Some(name) = &args.localizer {
-        let Some(l) = parse_localizer(name) else {
-            anyhow::bail!("--localizer: unknown estimator {name:?} (parabola, edges, onset, lowest)");
-        };
-        o.localizer = l;
-    }
     for kv in &args.set {
         o.params = set_param(&o.params, kv)?;
     }
-    if args.localizer.is_none() {
-        o.localizer = o.params.image.localizer;
-    }
+    // --localizer, else the (maybe changed) preset's.
+    o.localizer = match &args.localizer {
+        Some(name) => parse_localizer(name).ok_or_else(|| {
+            anyhow::anyhow!("--localizer: unknown estimator {name:?} (parabola, edges, onset, lowest)")
+        })?,
+        None => o.params.image.localizer,
+    };
     let localizer = o.localizer;
     o.world = world(args)?;
     o.trials = args.trials;
@@ -275,7 +273,7 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
         }
     };
     experiment::write_csvs(&args.out, &outs)?;
-    let plots = experiment::write_plots(&args.out, &outs)?;
+    let plots = experiment::write_plots(&args.out, &outs, o.preset)?;
     println!("{}", serde_json::to_string_pretty(&strip(&metrics))?);
     println!(
         "wrote {}/metrics.json, CSV series and {} plot(s) in {wall:.1} s",

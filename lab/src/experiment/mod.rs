@@ -466,8 +466,8 @@ fn write_csv(
 ///
 /// # Errors
 /// When a plot cannot be written.
-pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>> {
-    write_plots_compared(dir, outs, &[])
+pub fn write_plots(dir: &Path, outs: &[TrialOut], preset: Preset) -> anyhow::Result<Vec<String>> {
+    write_plots_compared(dir, outs, preset, &[])
 }
 
 /// [`write_plots`] with the proposed law under our preset (`ours`, may be empty) drawn beside
@@ -475,7 +475,12 @@ pub fn write_plots(dir: &Path, outs: &[TrialOut]) -> anyhow::Result<Vec<String>>
 ///
 /// # Errors
 /// When a file cannot be written.
-pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) -> anyhow::Result<Vec<String>> {
+pub fn write_plots_compared(
+    dir: &Path,
+    outs: &[TrialOut],
+    preset: Preset,
+    ours: &[TrialOut],
+) -> anyhow::Result<Vec<String>> {
     let mut written = Vec::new();
     let loc: Vec<&LocalizeTrial> = outs.iter().filter_map(|t| t.localize.as_ref()).collect();
     if !loc.is_empty() {
@@ -539,46 +544,32 @@ pub fn write_plots_compared(dir: &Path, outs: &[TrialOut], ours: &[TrialOut]) ->
     let rolling: Vec<&TrialOut> =
         outs.iter().filter(|t| t.trial == 0 && matches!(t.task, Task::Rolling { .. })).collect();
     if !rolling.is_empty() {
-        let mut force = Vec::new();
-        let mut roll = Vec::new();
-        let mut roll_d_done = false;
-        for (k, t) in rolling.iter().enumerate() {
+        // Each law's trial 0 (label, colour), then our preset's proposed law when given.
+        let proposed = format!("proposed, {} preset", preset.name());
+        let mut laws: Vec<(String, plotters::style::RGBColor, &TrialOut)> = Vec::new();
+        for t in &rolling {
             let Task::Rolling { mode, static_tare, .. } = t.task else { continue };
-            let c = COLORS[if mode == Mode::Proposed {
-                2
-            } else if static_tare {
-                3
-            } else {
-                1
-            }];
-            let mode_label = match (mode, static_tare) {
-                (Mode::Proposed, _) => "proposed, paper preset",
-                (Mode::Baseline, true) => "baseline, tared once",
-                (Mode::Baseline, false) => "baseline, untared",
+            let (label, c) = match (mode, static_tare) {
+                (Mode::Proposed, _) => (proposed.clone(), COLORS[2]),
+                (Mode::Baseline, true) => ("baseline, tared once".into(), COLORS[3]),
+                (Mode::Baseline, false) => ("baseline, untared".into(), COLORS[1]),
             };
-            let _ = k;
-            let pts =
-                |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
-            force.push(Series::line(mode_label, c, pts(|c| c.plate)));
-            if !roll_d_done {
-                // The nominal first, so that the laws' lines are drawn over it.
-                let end = t.series.last().map_or(1.0, |c| c.t);
-                force.insert(0, Series::line("nominal 15 N", COLORS[5], vec![(1.0, 15.0), (end, 15.0)]));
-                roll_d_done = true;
-            }
-            roll.push(Series::line(mode_label, c, pts(|c| (c.roll - c.roll_d).to_degrees())));
+            laws.push((label, c, t));
         }
         if let Some(t) =
             ours.iter().find(|t| t.trial == 0 && matches!(t.task, Task::Rolling { mode: Mode::Proposed, .. }))
         {
+            laws.push(("proposed, contactus preset".into(), COLORS[0], t));
+        }
+        // The nominal first, so that the laws' lines are drawn over it.
+        let end = rolling[0].series.last().map_or(1.0, |c| c.t);
+        let mut force = vec![Series::line("nominal 15 N", COLORS[5], vec![(1.0, 15.0), (end, 15.0)])];
+        let mut roll = Vec::new();
+        for (label, c, t) in &laws {
             let pts =
                 |f: fn(&Cycle) -> f64| t.series.iter().filter(|c| c.t >= 1.0).map(|c| (c.t, f(c))).collect();
-            force.push(Series::line("proposed, contactus preset", COLORS[0], pts(|c| c.plate)));
-            roll.push(Series::line(
-                "proposed, contactus preset",
-                COLORS[0],
-                pts(|c| (c.roll - c.roll_d).to_degrees()),
-            ));
+            force.push(Series::line(label, *c, pts(|c| c.plate)));
+            roll.push(Series::line(label, *c, pts(|c| (c.roll - c.roll_d).to_degrees())));
         }
         let name = "static_force.png";
         plot::draw(
