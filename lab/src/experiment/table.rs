@@ -142,30 +142,17 @@ pub fn table(m: &DemoMetrics) -> Vec<Row> {
     }
     let b = s.baseline.as_ref();
     let pb = PAPER.statics.baseline;
-    row(
-        "static baseline, untared: position RMSE (mm)",
-        of(b, |x| x.position_rmse_mm),
-        nan,
-        nan,
-        pb.position_rmse_mm,
-        Target::None,
-    );
-    row(
-        "static baseline, untared: roll RMSE (deg)",
-        of(b, |x| x.roll_rmse_deg),
-        nan,
-        nan,
-        pb.roll_rmse_deg,
-        Target::None,
-    );
-    row(
-        "static baseline, untared: peak force (N)",
-        of(b, |x| x.peak_force_n),
-        nan,
-        nan,
-        pb.peak_force_n,
-        Target::None,
-    );
+    let untared: [StaticRow; 6] = [
+        ("position RMSE (mm)", |x| x.position_rmse_mm, pb.position_rmse_mm, Target::None),
+        ("roll RMSE (deg)", |x| x.roll_rmse_deg, pb.roll_rmse_deg, Target::None),
+        ("peak force (N)", |x| x.peak_force_n, pb.peak_force_n, Target::None),
+        ("plate force RMSE about 15 N (N)", |x| x.plate_rmse_n, nan, Target::None),
+        ("plate force min over the roll (N)", |x| x.plate_min_n, nan, Target::None),
+        ("plate force max over the roll (N)", |x| x.plate_max_n, nan, Target::None),
+    ];
+    for (name, f, paper, t) in untared {
+        row(&format!("static baseline, untared: {name}"), of(b, f), nan, nan, paper, t);
+    }
     let peak_b = of(b, |x| x.peak_force_n);
     let peak_bo = of(sb, |x| x.peak_force_n);
     row(
