@@ -82,7 +82,8 @@ pub struct ExperimentArgs {
     #[arg(long, value_enum, default_value = "paper")]
     pub preset: crate::experiment::Preset,
     /// Changes a core parameter of the proposed law, `KEY=VALUE` with the configuration's dotted
-    /// key (`law.integral_rate=0`, `law.friction_coulomb=[0,0,0,0,0,0,0]`); repeatable.
+    /// key and the configuration's values (`law.integral_rate=0`,
+    /// `law.friction_coulomb=[0,0,0,0,0,0,0]`, `image.localizer=lowest`); repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// The simulated world: factor on the phantom's stiffness.
@@ -285,6 +286,9 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
 
 /// `params` with `KEY=VALUE` applied (a dotted key of the configuration, a JSON value).
 ///
+/// An enum takes the run configuration's spelling (`image.localizer=lowest`) as well as
+/// serde's (`Lowest`): the variants are single words, compared without case.
+///
 /// # Errors
 /// An unknown key, a value of the wrong type, or a parameter out of its range.
 pub fn set_param(params: &contactus_core::Params, kv: &str) -> anyhow::Result<contactus_core::Params> {
@@ -297,7 +301,17 @@ pub fn set_param(params: &contactus_core::Params, kv: &str) -> anyhow::Result<co
         })?;
     }
     let value = value.trim();
-    *slot = serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_owned()));
+    let given = serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_owned()));
+    *slot = match (&*slot, given) {
+        (serde_json::Value::String(_), serde_json::Value::String(s)) => {
+            let lower = s.to_lowercase();
+            let mut c = lower.chars();
+            serde_json::Value::String(
+                c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default(),
+            )
+        }
+        (_, given) => given,
+    };
     let p: contactus_core::Params =
         serde_json::from_value(v).map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
     p.validate().map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
@@ -349,5 +363,28 @@ pub fn strip(v: &serde_json::Value) -> serde_json::Value {
                 .collect(),
         ),
         other => other.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
+    use super::set_param;
+    use contactus_core::Params;
+    use contactus_core::config::Localizer;
+
+    #[test]
+    fn set_takes_an_enum_in_either_spelling_and_names_a_bad_one() {
+        let p = Params::paper();
+        for v in ["lowest", "Lowest", "LOWEST", "\"lowest\""] {
+            let q = set_param(&p, &format!("image.localizer={v}")).unwrap();
+            assert_eq!(q.image.localizer, Localizer::Lowest, "{v}");
+        }
+        let e = set_param(&p, "image.localizer=lowst").unwrap_err().to_string();
+        assert!(e.contains("image.localizer") && e.contains("Lowest"), "{e}");
+        // Numbers and booleans are untouched by the enum rule.
+        let q = set_param(&p, "estimator.roll_compensation=true").unwrap();
+        assert!(q.estimator.roll_compensation);
+        assert!(set_param(&p, "estimator.roll_compensation=yes").is_err());
     }
 }
