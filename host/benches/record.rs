@@ -2,7 +2,12 @@
 //! cycle plus what `contactus run` adds for the record (the state as 82 f64, the
 //! `InputRecord`, its push into the lock-free queue). Both are timed over blocks of 512 calls;
 //! between blocks, untimed, the writer's side empties the queue. Inputs: the simulator's FR3 at its start pose,
-//! a hold there, the robot time advancing 1 ms per call. Run:
+//! a hold there, the robot time advancing 1 ms per call.
+//!
+//! The paired comparison runs twice: on the loop body alone, and on the FR3 callback as
+//! `contactus run --robot fr3` runs it (the FR3 state converted by `contactus_fr3::robot_input`,
+//! which evaluates the franka-rs model for the pose, Jacobian and Coriolis vector, then the loop
+//! body), with and without the record. Run:
 //!
 //! ```text
 //! cargo bench -p contactus --bench record -- --warm-up-time 1 --measurement-time 3
@@ -20,7 +25,13 @@ use criterion::{Criterion, criterion_group, criterion_main};
 
 fn body() -> (Box<LoopBody<256>>, contactus_core::controller::RobotInput) {
     let sim = Sim::new(SimConfig::paper(1)).unwrap();
-    let input = sim.peek_input();
+    body_at(sim.peek_input())
+}
+
+/// A loop body holding the pose of `input`.
+fn body_at(
+    input: contactus_core::controller::RobotInput,
+) -> (Box<LoopBody<256>>, contactus_core::controller::RobotInput) {
     let params = Params::paper();
     let ctrl = Controller::<256>::new(&params).unwrap();
     let (p_c, _) = contactus_core::geometry::contact_pose(&params.probe, &input.o_p_e, &input.o_r_e, 0.0);
@@ -87,7 +98,9 @@ fn bench(c: &mut Criterion) {
         });
     }
     group.finish();
-    paired(&mut mrx);
+    paired(&mut mrx, None);
+    let model = franka::Model::from_urdf(include_str!("../../robot/fr3.urdf")).unwrap();
+    paired(&mut mrx, Some(&model));
 }
 
 /// The record `contactus run` pushes for one cycle.
@@ -110,12 +123,25 @@ fn record(a: &ArmState, out: &contactus_core::CycleOut) -> InputRecord {
 
 /// The two variants interleaved: rounds of one block of each, the order alternating, so that
 /// load from other processes on a shared machine falls on both alike. Prints the median
-/// per-call time of each variant's blocks and the median of the per-round ratios.
-fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>) {
+/// per-call time of each variant's blocks and the median of the per-round ratios. With a
+/// `model`, each call first converts an FR3 state (at the simulator's start posture) as the
+/// FR3 adapter does.
+fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>, model: Option<&franka::Model>) {
     const ROUNDS: usize = 2000;
     const CALLS: usize = 256;
-    let (mut plain, mut input_a) = body();
-    let (mut rec, mut input_b) = body();
+    let start = Sim::new(SimConfig::paper(1)).unwrap().peek_input();
+    let mut state = franka::RobotState { q: start.q.into(), ..franka::RobotState::default() };
+    let convert = |state: &franka::RobotState, input: &mut contactus_core::controller::RobotInput| {
+        if let Some(m) = model {
+            *input = contactus_fr3::robot_input(m, state, &contactus_fr3::fr3::IDENTITY_16);
+        } else {
+            input.t = state.time.as_secs_f64();
+        }
+    };
+    let mut first = start;
+    convert(&state, &mut first);
+    let (mut plain, mut input_a) = body_at(first);
+    let (mut rec, mut input_b) = body_at(first);
     let mut q: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
     let (mut tx, mut rx) = q.split();
     let mut a_ns = Vec::with_capacity(ROUNDS);
@@ -124,12 +150,13 @@ fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>) {
         for variant in [round % 2, 1 - round % 2] {
             let t0 = std::time::Instant::now();
             for _ in 0..CALLS {
+                state.time = franka::Duration::from_millis(state.time.as_millis() + 1);
                 if variant == 0 {
-                    input_a.t += 1e-3;
+                    convert(&state, &mut input_a);
                     let a = ArmState { input: input_a, success_rate: 1.0 };
                     black_box(plain.cycle(black_box(&a), mrx, false).command);
                 } else {
-                    input_b.t += 1e-3;
+                    convert(&state, &mut input_b);
                     let a = ArmState { input: input_b, success_rate: 1.0 };
                     let out = rec.cycle(black_box(&a), mrx, false);
                     black_box((out.command, tx.enqueue(record(&a, &out)).is_ok()));
@@ -150,9 +177,10 @@ fn paired(mrx: &mut contactus_core::controller::MeasurementConsumer<'_>) {
     };
     let mut ratios: Vec<f64> = a_ns.iter().zip(&b_ns).map(|(a, b)| b / a).collect();
     let (ma, mb, mr) = (median(&mut a_ns), median(&mut b_ns), median(&mut ratios));
+    let what = if model.is_some() { "fr3_callback" } else { "cycle" };
     println!(
-        "callback/paired: {ROUNDS} rounds of {CALLS} calls each, order alternating: cycle median {ma:.1} ns/call, \
-         cycle_and_record median {mb:.1} ns/call, median per-round ratio {mr:.4} ({:+.1} %)",
+        "callback/paired: {ROUNDS} rounds of {CALLS} calls each, order alternating: {what} median {ma:.1} ns/call, \
+         {what}_and_record median {mb:.1} ns/call, median per-round ratio {mr:.4} ({:+.1} %)",
         (mr - 1.0) * 100.0
     );
 }
