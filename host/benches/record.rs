@@ -1,6 +1,6 @@
 //! What the flight recorder costs the 1 kHz callback: the loop body's cycle alone, and the
-//! cycle plus what `contactus run` adds for the record (the state as 82 f64, the
-//! `InputRecord`, its push into the lock-free queue). Both are timed over blocks of 512 calls;
+//! cycle plus what `contactus run` adds for the record (the `InputRecord` with the state as
+//! the loop body read it, its push into the lock-free queue). Both are timed over blocks of 512 calls;
 //! between blocks, untimed, the writer's side empties the queue. Inputs: the simulator's FR3 at its start pose,
 //! a hold there, the robot time advancing 1 ms per call.
 //!
