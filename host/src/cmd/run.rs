@@ -563,13 +563,16 @@ fn session<'s, 'e>(
     let (replay_hz, stamps, hello) = (args.replay_hz, cfg.stream.timestamps, cfg.stream.igtl_hello);
     let frames_every = cfg.telemetry.frames_every;
     let fan = cfg.fan;
+    // Virtual time (the simulator at `--speed max`): the frame images wait for the writer too.
+    let images_wait = matches!(target.robot, RobotSpec::Sim(_)) && args.speed == Speed::Max;
     let probe_thread = s.spawn(move || {
         let src = match (replay, probe) {
             (Some(r), _) => Source::Replay(r, replay_hz),
             (None, Some(p)) => Source::Igtl(p),
             (None, None) => Source::Sim(frame_rx),
         };
-        probe_loop(src, stamps, hello, fan, processor, m_tx, wall, status, notes, frames_every, shared);
+        let images = Images { every: frames_every, wait_for_writer: images_wait };
+        probe_loop(src, stamps, hello, fan, processor, m_tx, wall, status, notes, images, shared);
     });
     let watch = StreamWatch {
         max_turn: params.tare.max_turn,
@@ -1342,6 +1345,16 @@ enum Source {
     Sim(std::sync::mpsc::Receiver<contactus_sim::bmode::Frame>),
 }
 
+/// Which frames the probe thread sends to the log as images.
+struct Images {
+    /// Every `every`-th frame of the accepted size (0: none).
+    every: u32,
+    /// Robot time is virtual (the simulator at `--speed max`): when the writer is behind on
+    /// images, wait for it (at most [`WRITER_WAIT`]) instead of skipping the image, as the
+    /// loop does for its records.
+    wait_for_writer: bool,
+}
+
 /// The probe thread: frames -> measurements, until the run is over.
 #[allow(clippy::too_many_arguments)]
 fn probe_loop(
@@ -1354,9 +1367,10 @@ fn probe_loop(
     wall: &WallClock,
     status: &Status,
     notes: &Sender<Note>,
-    frames_every: u32,
+    images: Images,
     shared: &WriterShared,
 ) {
+    let frames_every = images.every;
     // Frames logged as images: every `frames_every`-th of the accepted size.
     let mut shown = 0u32;
     // `t_robot`: the acquisition time on the robot clock when the source knows it (the
@@ -1417,6 +1431,15 @@ fn probe_loop(
         // when the writer is behind on images.
         if frames_every > 0 {
             if shown.is_multiple_of(frames_every) {
+                if images.wait_for_writer {
+                    let t0 = Instant::now();
+                    while shared.frames_pending.load(Ordering::Relaxed) >= FRAMES_PENDING_MAX
+                        && !shared.failed.load(Ordering::Relaxed)
+                        && t0.elapsed() < WRITER_WAIT
+                    {
+                        std::thread::yield_now();
+                    }
+                }
                 if shared.frames_pending.load(Ordering::Relaxed) < FRAMES_PENDING_MAX {
                     shared.frames_pending.fetch_add(1, Ordering::Relaxed);
                     let _ = notes.send(Note::Frame(wall.at_ns(at), frame_image(&frame)));
