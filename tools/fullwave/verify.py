@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Verification of the PSTD solver (`pstd.py`) on small grids, at the frames' grid spacing
-(0.125 mm), time step (CFL 0.3 at 1540 m/s) and source pulse (3.5 MHz Gaussian-modulated sine,
+(0.125 mm), time step (CFL 0.25 at 1540 m/s) and source pulse (3.5 MHz Gaussian-modulated sine,
 60 % -6 dB bandwidth). Exits non-zero if a check fails; prints every measured number.
 About 20 s on one core.
 
@@ -10,7 +10,7 @@ About 20 s on one core.
       that distance (the source spectrum times omega / (4 c^2) H0^(2)(omega r / c), which carries
       the delay r / c); the measured arrival time is r / c plus the lag of the correlation peak.
       At c = 1540 m/s (= c_ref, every medium of the frames but the air): pass when |lag| <= dt / 2
-      (12 ns), correlation >= 0.99 and envelope amplitude within 5 % of the analytic one.
+      (10 ns), correlation >= 0.99 and envelope amplitude within 5 % of the analytic one.
     - sound speed: c_sim = (r2 - r1) / (t2 - t1) from the cross-correlation of the 10 mm and the
       6 mm waveforms of one ray; pass when within 0.1 % of c.
     - the same at c = 1450 m/s with c_ref kept at 1540 m/s (a medium slower than the k-space
@@ -22,8 +22,8 @@ About 20 s on one core.
     cross-correlation peak within a quarter period of the geometric delay), over the incident
     energy; also the spectral ratio at the pulse's centre frequency. Theory (Z2 - Z1) / (Z2 + Z1),
     Z = rho c:
-    - tissue (1540 m/s, 1000 kg/m^3) / the frames' "air" (343 m/s, 80 kg/m^3, 2000 Np/m loss),
-      3.5 MHz pulse: theory -0.9650, pass |R - theory| <= 0.03;
+    - tissue (1540 m/s, 1000 kg/m^3) / the frames' "air" (343 m/s, 100 kg/m^3, 2000 Np/m loss),
+      3.5 MHz pulse: theory -0.9564, pass |R - theory| <= 0.03;
     - tissue / tissue, 1 MHz pulse (10+ points per wavelength): a density step 1000 -> 1100 kg/m^3
       (theory +0.0476) and a sound-speed and density step 1540/1000 -> 1600/1060 (+0.0482); pass
       |R / theory - 1| <= 5 %.
@@ -47,10 +47,10 @@ import pstd  # noqa: E402
 
 DX = 0.125e-3
 C = 1540.0
-DT = 0.3 * DX / C
+DT = 0.25 * DX / C
 FC = 3.5e6
 BW = 0.60
-AIR = dict(c=343.0, rho=80.0, alpha=2000.0)  # the frames' "air" (see frames.py)
+AIR = dict(c=343.0, rho=100.0, alpha=2000.0)  # the frames' "air" (see frames.py)
 
 
 def pulse(n_steps, dt=DT, fc=FC, bw=BW):
@@ -190,13 +190,13 @@ def check_reflection(label, m1, m2, results, tol_abs=None, tol_rel=None, fc=FC, 
 def main():
     t_start = time.perf_counter()
     results = []
-    print(f"grid {DX * 1e3} mm, dt {DT * 1e9:.2f} ns (CFL 0.3 at {C:.0f} m/s), pulse {FC / 1e6} MHz, {BW * 100:.0f} % bandwidth")
+    print(f"grid {DX * 1e3} mm, dt {DT * 1e9:.2f} ns (CFL 0.25 at {C:.0f} m/s), pulse {FC / 1e6} MHz, {BW * 100:.0f} % bandwidth")
     print("(a) point source: arrival time and sound speed")
     check_point(C, results)
     check_point(1450.0, results, tol_c=5e-3, tol_lag=2.0, min_corr=0.98)
     print("(b) plane-wave reflection coefficient at normal incidence")
     tissue = dict(c=1540.0, rho=1000.0)
-    check_reflection("tissue/air (343 m/s, 80 kg/m^3, 2000 Np/m)", tissue, AIR, results, tol_abs=0.03)
+    check_reflection("tissue/air (343 m/s, 100 kg/m^3, 2000 Np/m)", tissue, AIR, results, tol_abs=0.03)
     check_reflection("tissue/tissue density step 1000->1100", tissue, dict(c=1540.0, rho=1100.0), results,
                      tol_rel=0.05, fc=1e6)
     check_reflection("tissue/tissue 1540/1000 -> 1600/1060", tissue, dict(c=1600.0, rho=1060.0), results,
