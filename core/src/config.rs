@@ -30,7 +30,10 @@ pub enum Localizer {
 }
 
 // Defaults of fields added after the first records and fixtures were written (absent there).
-fn default_onset_fraction() -> f64 {
+fn default_onset_contrast_db() -> f64 {
+    20.0
+}
+fn default_onset_coherence() -> f64 {
     0.5
 }
 fn default_onset_top() -> f64 {
@@ -80,9 +83,14 @@ pub struct ImageParams {
     pub edge_half_width: f64,
     /// `Localizer::Edges`: learning rate of the half-width from frames with both edges.
     pub edge_learn_rate: f64,
-    /// `Localizer::Onset`: lit level as a fraction of the brightest column's mean pixel.
-    #[serde(default = "default_onset_fraction")]
-    pub onset_fraction: f64,
+    /// `Localizer::Onset`/`Lowest`: lit level below the tissue level, dB, on the frame's
+    /// own speckle scale (so independent of the display's gain and dynamic range).
+    #[serde(default = "default_onset_contrast_db")]
+    pub onset_contrast_db: f64,
+    /// `Localizer::Onset`/`Lowest`: largest structure-tensor coherence of a lit band
+    /// (speckle; a lens ring-down's stripes are more coherent).
+    #[serde(default = "default_onset_coherence")]
+    pub onset_coherence: f64,
     /// `Localizer::Onset`: depth fraction within which a coupled line's echoes start.
     #[serde(default = "default_onset_top")]
     pub onset_top: f64,
@@ -276,7 +284,8 @@ impl Params {
                 edge_fraction: 0.5,
                 edge_half_width: 0.348_201_5,
                 edge_learn_rate: 0.3,
-                onset_fraction: 0.5,
+                onset_contrast_db: 20.0,
+                onset_coherence: 0.5,
                 onset_top: 0.05,
                 onset_run: 0.25,
             },
@@ -449,7 +458,8 @@ param_table! {
     ImageEdgeFraction, "1", 0.01, 0.99, |p| Values::one(p.image.edge_fraction);
     ImageEdgeHalfWidth, "rad", 0.0, 3.2, |p| Values::one(p.image.edge_half_width);
     ImageEdgeLearnRate, "1", 0.001, 1.0, |p| Values::one(p.image.edge_learn_rate);
-    ImageOnsetFraction, "1", 0.01, 0.99, |p| Values::one(p.image.onset_fraction);
+    ImageOnsetContrast, "dB", 1.0, 120.0, |p| Values::one(p.image.onset_contrast_db);
+    ImageOnsetCoherence, "1", 0.01, 1.0, |p| Values::one(p.image.onset_coherence);
     ImageOnsetTop, "1", 0.0, 1.0, |p| Values::one(p.image.onset_top);
     ImageOnsetRun, "1", 0.0, 1.0, |p| Values::one(p.image.onset_run);
     ProbeRadius, "m", 1e-3, 1.0, |p| Values::one(p.probe.radius);

@@ -57,8 +57,9 @@ pub struct Measurement {
 }
 
 /// Lines from the image border within which the `lowest` estimator's coupled region counts as
-/// cut by the image (see [`Localizer::Lowest`]).
-pub const CUT_MARGIN: usize = 2;
+/// cut by the image (see [`Localizer::Lowest`]): a dark outermost line (the outermost element
+/// sees least) and the two lines the onset region may lose beside it (`onset` module).
+pub const CUT_MARGIN: usize = 4;
 
 /// Frame side of the method: turns B-mode frames into [`Measurement`]s (P1–P2, L1–L5).
 /// Owns the contact-state machine of its stream; runs on any thread.

@@ -1,40 +1,73 @@
 //! Echo-onset contact centre: the coupled elements are the scan lines whose tissue echoes
-//! start at the probe face. Not in the paper; an option (`Localizer::Onset`), measured
-//! against the paper's estimator in the same run.
+//! start at the probe face and continue. Not in the paper; an option (`Localizer::Onset`, and
+//! the region behind `Localizer::Lowest`), measured against the paper's estimator in the same
+//! run (docs/design.md "The onset localiser", method.md §3 for the paper's L1–L5).
 //!
 //! ## Why the column profile is not enough
-//! On physics-grade frames (a transmit from the coupled elements only, delay-and-sum with a
+//! On physics-grade frames (a transmit from the coupled elements, delay-and-sum with a
 //! directivity-limited aperture, log compression), the tissue under the *uncoupled* lines is
 //! not dark: beyond the air gap it is insonified and received by the coupled elements at the
 //! coupled edge, and log compression turns that weak echo grey. The column sums (P1) of those
-//! lines form a ramp beside the coupled plateau, which the paper's valid set (L2) takes in,
-//! so the fixed-width parabola reads ramp and plateau as one flank. What separates the two
-//! is where each line's echoes *start*:
+//! lines form a ramp beside the coupled plateau, which the paper's valid set (L2) takes in.
+//! What separates the two is where each line's echoes *start*:
 //! - a coupled line touches tissue at the face, so its echoes start in the first samples;
 //! - beside the coupled edge, the lit tissue starts deeper with every line away from the
 //!   edge (the edge of the coupled aperture's field runs outwards with depth);
-//! - a lens ring-down of an uncoupled element is bright in the first millimetres but ends
-//!   within a few millimetres (a short run), and the air gap is dark.
+//! - a lens ring-down of an uncoupled element is bright in the first millimetres, but it is a
+//!   reverberation: smooth stripes and arcs, not speckle, and it ends within a few
+//!   millimetres; the air gap is dark.
 //!
-//! ## Method (bounded work: one pass over the pixels, then O(N B))
-//! With `B = min(M, 64)` depth bands of equal rows:
+//! ## Independent of the display (gain, dynamic range, TGC)
+//! A scanner's display maps the echo level in dB linearly to grey (`g = a dB + b`, clipped):
+//! gain moves `b`, dynamic range sets `a`. The lit level is therefore set in dB below the
+//! tissue level, with `a` measured on the frame itself from speckle statistics: in fully
+//! developed speckle the envelope is Rayleigh distributed, so the difference of two
+//! independent log-envelope samples follows a logistic law whose mean magnitude is
+//! `2 ln 2 * 10 / ln 10 = 6.02 dB` whatever the echo level. Two samples of one line `LAG`
+//! lines apart are independent (farther than a speckle cell). So:
 //! ```text
-//! T(k, j) = mean of I[m, j] over the rows of band k               (band means)
-//! tau     = onset_fraction * A_c / M                             (lit level)
-//! lit(k, j) = T(k, j) >= tau
-//! onset(j) = first band k starting a lit run of >= ceil(onset_run B) bands, a run
-//!            continuing across single unlit bands (speckle)
-//! coupled(j) = onset(j) < ceil(onset_top B)
+//! ref     = mean over the REF_LINES brightest lines of their mean pixel in the reference zone
+//! a       = mean |I[m, j] - I[m, j + LAG]| over those lines and the zone / 6.02   (grey per dB)
+//! tau     = max(ref - contrast_db * a, FLOOR * ref)                               (lit level)
 //! ```
-//! The coupled region is the longest run of coupled columns (single-column gaps bridged);
-//! the contact centre is its midpoint (sub-column: half-integer when the run has an even
-//! length). `tau` is relative to the brightest column's mean pixel, so the estimator does not
-//! depend on the display gain or on the pixel type. With no coupled column (a frame whose
-//! brightest column has no early onset), the parabola's vertex is used.
+//! The reference zone is 2–30 % of the depth (below the near field, above most of the
+//! attenuation a flat TGC leaves).
 //!
-//! Defaults (tuned on the physics-based reference frames of `fixtures/simus/`, `dev` set):
-//! `onset_fraction` 0.5, `onset_top` 0.05 of the depth (the first band or two of a DAS image
-//! are dim in the near field), `onset_run` 0.25 of the depth.
+//! ## Reverberation rejection
+//! Speckle has no preferred direction; a ring-down's stripes and arcs have one. With the
+//! gradient `g = (dI/dcol, dI/drow)` (central differences), the structure tensor `J` summed
+//! over a band of rows and three lines gives the coherence
+//! `c = ((Jxx - Jzz)^2 + 4 Jxz^2) / (Jxx + Jzz)^2` in `[0, 1]`: near 1 for stripes, well below
+//! for speckle (a band without any gradient is 1: air, or a flat ring-down band). A band is
+//! lit when it is bright and not coherent, or saturated:
+//! ```text
+//! T(k, j)    = mean of I[m, j] over the rows of band k        (B = min(M, 64) bands)
+//! lit(k, j)  = T(k, j) >= tau  and  (c(k, j) < coherence  or  T(k, j) >= SATURATED * brightest)
+//! coupled(j) = the first lit band is one of the first ceil(top B)
+//!              and at least FILL of the first ceil(run B) bands are lit
+//! ```
+//! (A fraction, not an unbroken run: at low frequency a speckle grain fills a band and three
+//! lines, so a band of tissue now and then looks oriented; a vessel or a shadow under a
+//! reflector interrupts the tissue.) The coupled region is the longest run of coupled lines,
+//! gaps of up to [`BRIDGE`] lines bridged (a dark speckle patch); the contact centre is its
+//! midpoint (sub-column: half-integer when the run has an even length).
+//!
+//! ## Noise is not tissue
+//! Electronic noise is Rayleigh speckle too, so an air frame at a high gain and dynamic range
+//! (its noise floor displayed grey) would pass the tests above on every line. What separates
+//! them is level: the tissue level `ref / a` in dB above the display's black level must be at
+//! least [`MIN_DB`], and a region that covers every line (no uncoupled line to compare with)
+//! at least [`FULL_DB`]. On the reference grid (`fixtures/simus-grid/`, dev split) the noise of
+//! an air frame sits at most 13 dB above black (80 dB dynamic range, +9 dB gain) and tissue at
+//! least 12 dB (40 dB, -9 dB gain), a nearly full contact at 20 dB.
+//!
+//! Bounded work: two passes over the pixels (the reference zone, then every pixel with its
+//! four neighbours), then `O(N B)`; no allocation (three bands-by-4 arrays on the stack).
+//!
+//! Defaults (`image.onset_*`, chosen on the development frames of `fixtures/simus/` and
+//! `fixtures/simus-grid/`, never on a check set): `contrast_db` 20 dB, `coherence` 0.5,
+//! `top` 0.05 of the depth (the first band or two of a DAS image are dim in the near field),
+//! `run` 0.25 of the depth.
 
 use crate::error::{Error, Result};
 use crate::frame::{FrameView, Layout, Pixel};
@@ -42,11 +75,41 @@ use crate::frame::{FrameView, Layout, Pixel};
 /// Number of depth bands (fewer when the frame has fewer rows).
 pub const BANDS: usize = 64;
 
+/// Lines of the brightest set that fixes the tissue level.
+pub const REF_LINES: usize = 8;
+
+/// Line distance of the speckle-spread samples (beyond a speckle cell on 128-line frames).
+pub const LAG: usize = 4;
+
+/// Largest gap of uncoupled lines inside the coupled region that is bridged.
+pub const BRIDGE: usize = 3;
+
+/// Mean magnitude of the difference of two independent Rayleigh log-envelopes, dB.
+pub const SPECKLE_DIFF_DB: f64 = 6.020_599_913_279_624;
+
+/// Lowest lit level as a fraction of the tissue level (a frame with no speckle spread).
+pub const FLOOR: f64 = 0.05;
+
+/// A band whose mean is at least this fraction of the brightest pixel of the reference zone
+/// is saturated (no texture left to judge) and counts as lit when above `tau`.
+pub const SATURATED: f64 = 0.98;
+
+/// Fraction of the first `run` bands of a coupled line that must be lit.
+pub const FILL: f64 = 0.5;
+
+/// Least tissue level above the display's black level, dB (below: noise or nothing).
+pub const MIN_DB: f64 = 8.0;
+
+/// Least tissue level above black for a region that covers every line, dB.
+pub const FULL_DB: f64 = 16.0;
+
 /// Parameters of the echo-onset localiser (`image.onset_*`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OnsetParams {
-    /// Lit level as a fraction of the brightest column's mean pixel `A_c / M`.
-    pub fraction: f64,
+    /// Lit level below the tissue level, dB (measured on the frame's own speckle).
+    pub contrast_db: f64,
+    /// Largest structure-tensor coherence of a lit band (speckle, not a reverberation).
+    pub coherence: f64,
     /// Depth, as a fraction of the frame's, within which a coupled line's echoes start.
     pub top: f64,
     /// Depth, as a fraction of the frame's, over which a line's echoes must continue to count
@@ -58,7 +121,12 @@ impl OnsetParams {
     /// The localiser's parameters in a parameter set.
     #[must_use]
     pub fn of(image: &crate::config::ImageParams) -> Self {
-        Self { fraction: image.onset_fraction, top: image.onset_top, run: image.onset_run }
+        Self {
+            contrast_db: image.onset_contrast_db,
+            coherence: image.onset_coherence,
+            top: image.onset_top,
+            run: image.onset_run,
+        }
     }
 }
 
@@ -79,89 +147,165 @@ impl Coupled {
     }
 }
 
-/// Band means of column `j`: `out[k]` for `k < bands`.
-fn band_means<P: Pixel>(frame: &FrameView<'_, P>, j: usize, bands: usize, out: &mut [f64; BANDS]) {
-    let rows = frame.rows();
-    let cols = frame.cols();
-    let data = frame.data();
+/// Pixel `I[m, j]` as f64, 0 outside the frame.
+fn px<P: Pixel>(frame: &FrameView<'_, P>, m: usize, j: usize) -> f64 {
+    let idx = match frame.layout() {
+        Layout::RowMajor => m * frame.cols() + j,
+        Layout::ScanLineMajor => j * frame.rows() + m,
+    };
+    frame.data().get(idx).map_or(0.0, |&p| p.value())
+}
+
+/// First row of band `k` of `bands` over `rows` rows (in u64: no overflow on a 32-bit board).
+fn band_edge(k: usize, rows: usize, bands: usize) -> usize {
+    (k as u64 * rows as u64 / bands.max(1) as u64) as usize
+}
+
+/// Per band of one line: pixel sum, and the structure-tensor sums `Jxx, Jzz, Jxz`.
+type LineBands = [[f64; 4]; BANDS];
+
+fn line_bands<P: Pixel>(frame: &FrameView<'_, P>, j: usize, bands: usize, out: &mut LineBands) {
+    let (rows, cols) = (frame.rows(), frame.cols());
+    let (jl, jr) = (j.saturating_sub(1), (j + 1).min(cols.saturating_sub(1)));
+    let wx = if jr > jl { 1.0 / (jr - jl) as f64 } else { 0.0 };
     for (k, o) in out.iter_mut().enumerate().take(bands) {
-        // in u64: k * rows cannot overflow a 32-bit usize on the board
-        let edge = |k: usize| (k as u64 * rows as u64 / bands.max(1) as u64) as usize;
-        let (m0, m1) = (edge(k), edge(k + 1));
-        let mut s = 0.0;
-        for m in m0..m1 {
-            let idx = match frame.layout() {
-                Layout::RowMajor => m * cols + j,
-                Layout::ScanLineMajor => j * rows + m,
-            };
-            s += data.get(idx).map_or(0.0, |&p| p.value());
+        let mut acc = [0.0; 4];
+        for m in band_edge(k, rows, bands)..band_edge(k + 1, rows, bands) {
+            let (mu, md) = (m.saturating_sub(1), (m + 1).min(rows.saturating_sub(1)));
+            let wz = if md > mu { 1.0 / (md - mu) as f64 } else { 0.0 };
+            let gx = (px(frame, m, jr) - px(frame, m, jl)) * wx;
+            let gz = (px(frame, md, j) - px(frame, mu, j)) * wz;
+            acc[0] += px(frame, m, j);
+            acc[1] += gx * gx;
+            acc[2] += gz * gz;
+            acc[3] += gx * gz;
         }
-        *o = s / (m1 - m0).max(1) as f64;
+        *o = acc;
     }
 }
 
-/// First band starting a lit run of at least `run` bands (single unlit bands bridged).
-fn onset_band(t: &[f64], tau: f64, run: usize) -> Option<usize> {
-    let mut k = 0;
-    while k < t.len() {
-        if t.get(k).is_some_and(|&v| v >= tau) {
-            let start = k;
-            let mut end = k;
-            let mut i = k + 1;
-            while i < t.len() {
-                let lit = t.get(i).is_some_and(|&v| v >= tau);
-                if lit {
-                    end = i;
-                } else if !t.get(i + 1).is_some_and(|&v| v >= tau) {
-                    break;
-                }
-                i += 1;
-            }
-            if end + 1 - start >= run {
-                return Some(start);
-            }
-            k = end + 1;
-        } else {
-            k += 1;
+/// Tissue level, speckle spread (grey per dB) and brightest pixel of the reference zone.
+fn reference<P: Pixel>(frame: &FrameView<'_, P>) -> Option<(f64, f64, f64)> {
+    let (rows, cols) = (frame.rows(), frame.cols());
+    let z0 = rows / 50;
+    let z1 = (rows * 3 / 10).max(z0 + 1).min(rows);
+    // the REF_LINES brightest lines by their mean over the zone (insertion into a short list)
+    let mut top: [(f64, usize); REF_LINES] = [(f64::NEG_INFINITY, 0); REF_LINES];
+    let mut brightest: f64 = 0.0;
+    for j in 0..cols {
+        let mut s = 0.0;
+        for m in z0..z1 {
+            let v = px(frame, m, j);
+            s += v;
+            brightest = brightest.max(v);
+        }
+        let mean = s / (z1 - z0) as f64;
+        if let Some(last) = top.last_mut()
+            && mean > last.0
+        {
+            *last = (mean, j);
+            top.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
         }
     }
-    None
+    let used = top.iter().filter(|t| t.0.is_finite());
+    let n = used.clone().count();
+    if n == 0 {
+        return None;
+    }
+    let level = used.clone().map(|t| t.0).sum::<f64>() / n as f64;
+    let (mut d, mut count) = (0.0, 0usize);
+    for &(_, j) in used {
+        let other = if j + LAG < cols { j + LAG } else { j.saturating_sub(LAG) };
+        if other == j {
+            continue;
+        }
+        for m in z0..z1 {
+            d += libm::fabs(px(frame, m, j) - px(frame, m, other));
+            count += 1;
+        }
+    }
+    let per_db = if count > 0 { d / count as f64 / SPECKLE_DIFF_DB } else { 0.0 };
+    Some((level, per_db, brightest))
 }
 
 /// The coupled region of a frame whose column-sum peak is `peak` (P2).
 ///
 /// # Errors
-/// [`Error::NoSignal`] when the peak is not positive and finite, or no column's echoes start
-/// at the face.
+/// [`Error::NoSignal`] when the peak is not positive and finite, the frame has no tissue
+/// level, or no line's echoes start at the face.
 pub fn coupled_region<P: Pixel>(frame: &FrameView<'_, P>, peak: f64, p: &OnsetParams) -> Result<Coupled> {
-    let rows = frame.rows();
-    if !(peak.is_finite() && peak > 0.0) || rows == 0 {
+    let (rows, cols) = (frame.rows(), frame.cols());
+    if !(peak.is_finite() && peak > 0.0) || rows == 0 || cols == 0 {
         return Err(Error::NoSignal);
     }
+    let (level, per_db, brightest) = reference(frame).ok_or(Error::NoSignal)?;
+    if !(level > 0.0 && level.is_finite() && per_db.is_finite()) {
+        return Err(Error::NoSignal);
+    }
+    let above_black = if per_db > 0.0 { level / per_db } else { f64::INFINITY };
+    if above_black < MIN_DB {
+        return Err(Error::NoSignal);
+    }
+    let tau = (level - p.contrast_db * per_db).max(FLOOR * level);
+    let saturated = SATURATED * brightest;
     let bands = rows.min(BANDS);
-    let tau = p.fraction * peak / rows as f64;
     let top = (libm::ceil(p.top * bands as f64) as usize).max(1);
     let run = (libm::ceil(p.run * bands as f64) as usize).clamp(1, bands);
-    let mut t = [0.0; BANDS];
+
+    // Lines j - 1, j, j + 1 of band sums; the tensor is summed over the three.
+    let mut prev: LineBands = [[0.0; 4]; BANDS];
+    let mut cur: LineBands = [[0.0; 4]; BANDS];
+    let mut next: LineBands = [[0.0; 4]; BANDS];
+    line_bands(frame, 0, bands, &mut cur);
     let mut best: Option<Coupled> = None;
-    let mut cur: Option<Coupled> = None;
-    for j in 0..frame.cols() {
-        band_means(frame, j, bands, &mut t);
-        let coupled = onset_band(t.get(..bands).unwrap_or(&[]), tau, run).is_some_and(|k| k < top);
+    let mut region: Option<Coupled> = None;
+    for j in 0..cols {
+        if j + 1 < cols {
+            line_bands(frame, j + 1, bands, &mut next);
+        }
+        let mut lit = [false; BANDS];
+        for (k, l) in lit.iter_mut().enumerate().take(bands) {
+            let mut jt = [0.0; 3];
+            let sides = [(j > 0, &prev), (true, &cur), (j + 1 < cols, &next)];
+            for (_, line) in sides.iter().filter(|s| s.0) {
+                if let Some(b) = line.get(k) {
+                    jt[0] += b[1];
+                    jt[1] += b[2];
+                    jt[2] += b[3];
+                }
+            }
+            let trace = jt[0] + jt[1];
+            let coherence = if trace > 0.0 {
+                ((jt[0] - jt[1]) * (jt[0] - jt[1]) + 4.0 * jt[2] * jt[2]) / (trace * trace)
+            } else {
+                1.0
+            };
+            let n = (band_edge(k + 1, rows, bands) - band_edge(k, rows, bands)).max(1) as f64;
+            let mean = cur.get(k).map_or(0.0, |b| b[0]) / n;
+            *l = mean >= tau && (coherence < p.coherence || mean >= saturated);
+        }
+        let first_lit = lit.iter().take(bands).position(|&l| l);
+        let filled = lit.iter().take(run).filter(|&&l| l).count();
+        let coupled = first_lit.is_some_and(|k| k < top) && filled as f64 >= FILL * run as f64;
         if coupled {
-            cur = match cur {
-                // bridge a single uncoupled column (a dark speckle band)
-                Some(c) if j <= c.last + 2 => Some(Coupled { first: c.first, last: j }),
+            region = match region {
+                Some(c) if j <= c.last + BRIDGE + 1 => Some(Coupled { first: c.first, last: j }),
                 _ => Some(Coupled { first: j, last: j }),
             };
-            if let Some(c) = cur
+            if let Some(c) = region
                 && best.is_none_or(|b| c.last - c.first > b.last - b.first)
             {
                 best = Some(c);
             }
         }
+        core::mem::swap(&mut prev, &mut cur);
+        core::mem::swap(&mut cur, &mut next);
     }
-    best.ok_or(Error::NoSignal)
+    match best {
+        Some(b) if b.first == 0 && b.last + 1 == cols && above_black < FULL_DB => Err(Error::NoSignal),
+        Some(b) => Ok(b),
+        None => Err(Error::NoSignal),
+    }
 }
 
 #[cfg(test)]
@@ -169,20 +313,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_short_bright_run_at_the_top_is_not_an_onset() {
-        // 64 bands: a ring-down over bands 0..5, dark to 20, tissue from 20 on
-        let mut t = [0.0; 64];
-        for v in t.iter_mut().take(5) {
-            *v = 200.0;
-        }
-        for v in t.iter_mut().skip(20) {
-            *v = 150.0;
-        }
-        assert_eq!(onset_band(&t, 100.0, 16), Some(20));
-        // one dark band inside the tissue is bridged, two end the run
-        t[30] = 0.0;
-        assert_eq!(onset_band(&t, 100.0, 40), Some(20));
-        t[31] = 0.0;
-        assert_eq!(onset_band(&t, 100.0, 40), None);
+    fn the_speckle_constant_is_the_mean_logistic_magnitude() {
+        // |X| of a logistic law of scale s has mean 2 s ln 2; s = 10 / ln 10 dB for the
+        // difference of two Rayleigh amplitudes' log-envelopes (Gumbel intensities)
+        let s = 10.0 / core::f64::consts::LN_10;
+        assert!((2.0 * s * core::f64::consts::LN_2 - SPECKLE_DIFF_DB).abs() < 1e-12);
     }
 }

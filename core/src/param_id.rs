@@ -44,9 +44,10 @@ param_ids! {
     ImageEdgeFraction, "image.edge_fraction", "edge threshold as a fraction of the peak (Edges localizer)";
     ImageEdgeHalfWidth, "image.edge_half_width", "nominal coupled half-angle (Edges localizer)";
     ImageEdgeLearnRate, "image.edge_learn_rate", "half-width learning rate (Edges localizer)";
-    ImageOnsetFraction, "image.onset_fraction", "lit level as a fraction of the brightest column's mean (Onset localizer)";
-    ImageOnsetTop, "image.onset_top", "depth fraction within which a coupled line's echoes start (Onset localizer)";
-    ImageOnsetRun, "image.onset_run", "depth fraction over which echoes continue to count as tissue (Onset localizer)";
+    ImageOnsetContrast, "image.onset_contrast_db", "lit level below the tissue level on the frame's speckle scale (Onset, Lowest localizers)";
+    ImageOnsetCoherence, "image.onset_coherence", "largest structure-tensor coherence of a lit band: speckle, not a ring-down (Onset, Lowest localizers)";
+    ImageOnsetTop, "image.onset_top", "depth fraction within which a coupled line's echoes start (Onset, Lowest localizers)";
+    ImageOnsetRun, "image.onset_run", "depth fraction, at least half of it lit, over which echoes continue to count as tissue (Onset, Lowest localizers)";
     ProbeRadius, "probe.radius", "arc radius r_p";
     ProbeSpan, "probe.span", "arc span Psi_p";
     ProbeCentre, "probe.e_c_p", "centre of curvature c_p in E";

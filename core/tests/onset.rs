@@ -11,6 +11,8 @@ use contactus_core::{FrameProcessor, FrameView, Layout, Params};
 
 const M: usize = 512;
 const N: usize = 128;
+/// Lines a boundary beside a dark line may lose (the three-line structure tensor sees the step).
+const EROSION: i64 = 2;
 
 /// xorshift64*: a fixed, dependency-free speckle source.
 struct Rng(u64);
@@ -58,13 +60,21 @@ fn the_coupled_block_is_found_beside_a_wedge_and_a_ring_down() {
         [(30, 90, 10, false), (30, 90, 10, true), (0, 40, 8, true), (70, 127, 12, false), (50, 60, 20, true)]
     {
         let (f, l) = region(&frame(first, last, rows_per_col, ring, 7));
-        // top = 5 % of 64 bands = 4 bands = 32 rows: wedge lines lit above row 32 count
-        let slack = 32usize.div_ceil(rows_per_col);
+        // top = 5 % of 64 bands = 4 bands = 32 rows: wedge lines lit above row 32 count; a
+        // boundary line beside a dark one carries the boundary's own vertical step, an oriented
+        // structure, and may be taken for a reverberation with its neighbour (EROSION lines);
+        // where a ring-down line meets a lit wedge line, the mixed texture may pass for
+        // speckle (EROSION lines outwards)
+        let slack = 32usize.div_ceil(rows_per_col) as i64 + if ring { EROSION } else { 0 };
+        let (f, l, first, last) = (f as i64, l as i64, first as i64, last as i64);
         assert!(
-            f <= first && first - f <= slack,
+            (-slack..=EROSION).contains(&(f - first)),
             "first {f} for {first} ({rows_per_col} rows/col, ring {ring})"
         );
-        assert!(l >= last && l - last <= slack, "last {l} for {last} ({rows_per_col} rows/col, ring {ring})");
+        assert!(
+            (-EROSION..=slack).contains(&(l - last)),
+            "last {l} for {last} ({rows_per_col} rows/col, ring {ring})"
+        );
     }
 }
 
@@ -170,7 +180,8 @@ fn a_region_one_dark_line_short_of_the_border_counts_as_cut() {
     let px = frame(1, 40, 60, false, 5);
     let view = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
     let region = coupled_region(&view, view.profile().unwrap().peak(), &OnsetParams::of(&p.image)).unwrap();
-    assert_eq!(region.first, 1, "the construction");
+    assert!((1..=1 + EROSION as usize).contains(&region.first), "the construction: {region:?}");
+    assert!(region.first <= contactus_core::measurement::CUT_MARGIN, "within the cut margin: {region:?}");
     let d = 0.001;
     let cols_per_rad = (N as f64 - 1.0) / 2.0 / (p.probe.span / 2.0);
     let half = (1.0 - d / p.probe.radius).acos() * cols_per_rad;

@@ -37,7 +37,8 @@ fn params(u: &mut Unstructured<'_>) -> Result<Params> {
     i.edge_fraction = f64::from(u.int_in_range(1..=99u8)?) / 100.0;
     i.edge_half_width = f64::from(u.int_in_range(0..=320u16)?) / 100.0;
     i.edge_learn_rate = *u.choose(&[0.3, 0.001, 1.0])?;
-    i.onset_fraction = f64::from(u.int_in_range(1..=99u8)?) / 100.0;
+    i.onset_contrast_db = f64::from(u.int_in_range(1..=120u8)?);
+    i.onset_coherence = f64::from(u.int_in_range(1..=100u8)?) / 100.0;
     i.onset_top = f64::from(u.int_in_range(0..=100u8)?) / 100.0;
     i.onset_run = f64::from(u.int_in_range(0..=100u8)?) / 100.0;
     p.probe.span = *u.choose(&[p.probe.span, 1e-3, 3.0])?;

@@ -905,9 +905,9 @@ mod tests {
             p("[image]\nlocalizer = \"edges\"\n").unwrap().params.image.localizer,
             contactus_core::config::Localizer::Edges
         );
-        let onset = p("[image]\nlocalizer = \"onset\"\nonset_fraction = 0.4\n").unwrap().params.image;
+        let onset = p("[image]\nlocalizer = \"onset\"\nonset_contrast_db = 25.0\n").unwrap().params.image;
         assert_eq!(onset.localizer, contactus_core::config::Localizer::Onset);
-        assert_eq!((onset.onset_fraction, onset.onset_run), (0.4, 0.25));
+        assert_eq!((onset.onset_contrast_db, onset.onset_run), (25.0, 0.25));
         assert_eq!(p("[image]\nonset_top = 2.0\n").unwrap_err().key, "image.onset_top");
         assert_eq!(p("[safety]\ndtau_max = 5.0\n").unwrap_err().key, "safety.dtau_max");
         assert_eq!(p("[limits]\nmax_speed = -1.0\n").unwrap_err().key, "limits.max_speed");
