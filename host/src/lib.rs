@@ -5,9 +5,11 @@
 //! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each;
 //! image files are read by [`image_io`], scan-converted fan images turned back into scan
 //! lines by [`fan`], run logs written and read by [`telemetry`], the run
-//! configuration loaded by [`config`]. The binary is [`main`].
+//! configuration loaded by [`config`] and written atomically by [`atomic_file`]. The binary
+//! is [`main`].
 #![forbid(unsafe_code)]
 
+pub mod atomic_file;
 pub mod cmd;
 pub mod config;
 pub mod fan;

@@ -238,6 +238,39 @@ pub struct FrameImage {
     pub data: Vec<u8>,
 }
 
+impl FrameImage {
+    /// Reads a logged `foxglove.RawImage` message back (the JSON [`LogWriter::frame`] writes).
+    ///
+    /// # Errors
+    /// A message naming what is missing or inconsistent: a field, the encoding, the base64,
+    /// or a pixel count that is not `width * height`.
+    pub fn from_raw_image(msg: &[u8]) -> Result<Self, String> {
+        use base64::Engine as _;
+        let v: serde_json::Value = serde_json::from_slice(msg).map_err(|e| format!("not JSON: {e}"))?;
+        let dim = |k: &str| {
+            v.get(k)
+                .and_then(serde_json::Value::as_u64)
+                .and_then(|x| u32::try_from(x).ok())
+                .ok_or_else(|| format!("no `{k}`"))
+        };
+        let (width, height) = (dim("width")?, dim("height")?);
+        let (encoding, bytes_per_pixel) = match v.get("encoding").and_then(serde_json::Value::as_str) {
+            Some("mono8") => ("mono8", 1),
+            Some("16UC1") => ("16UC1", 2),
+            Some("32FC1") => ("32FC1", 4),
+            other => return Err(format!("encoding {other:?} is not mono8, 16UC1 or 32FC1")),
+        };
+        let data = v.get("data").and_then(serde_json::Value::as_str).ok_or("no `data`").and_then(|d| {
+            base64::engine::general_purpose::STANDARD.decode(d).map_err(|_| "`data` is not base64")
+        })?;
+        let expected = u64::from(width) * u64::from(height) * u64::from(bytes_per_pixel);
+        if data.len() as u64 != expected {
+            return Err(format!("{} bytes of data for {width}x{height} {encoding}", data.len()));
+        }
+        Ok(Self { width, height, encoding, bytes_per_pixel, data })
+    }
+}
+
 /// Topic of the frames.
 pub const TOPIC_FRAME: &str = "/contactus/frame";
 

@@ -14,6 +14,21 @@
 //! ```
 //! It refuses when `lo < margin * hi` (default 2): the two populations are not separable by a
 //! threshold on the peak, and the files responsible are named.
+//!
+//! With `--log RUN.mcap` the frames are those of a recorded session (`/contactus/frame`, the
+//! scan-line frames the core saw), labelled by the robot state recorded around each one: the
+//! cycle records (`/contactus/cycle`) whose log time is within [`LABEL_WINDOW_NS`] of the
+//! frame's decide, all of them together:
+//! ```text
+//! out of contact   every |F_tared| < --air-force (2 N) and the loop's contact diagnostic out
+//! in contact       every |F_tared| > --contact-force (5 N)
+//! otherwise        not used (touching down, lifting off, no record near the frame)
+//! ```
+//! `|F_tared|` is the magnitude of the tared, filtered force at E (it bounds the component
+//! along the probe from above, so "below 2 N" is at least as strict as along the probe alone).
+//! `--force-only` drops the diagnostic from the air rule, for a session recorded with a `mu_c`
+//! below the air peak (the diagnostic then never says out). The configuration is written through
+//! [`crate::atomic_file::replace`]: a failed write leaves the old file as it was.
 
 use std::fmt::Write as _;
 use std::io::{self, Write};
@@ -26,6 +41,7 @@ use contactus_core::FrameView;
 use super::{EXIT_FAILURE, EXIT_USAGE};
 use crate::fan::{DEFAULT_LINES, DEFAULT_SAMPLES, FanGeometry, MAX_FAN_SIDE, detect};
 use crate::image_io::{MAX_ROWS, Pixels, decode_image, decode_image_limited, read_image_file};
+use crate::telemetry::{FrameImage, TOPIC_CYCLE, TOPIC_FRAME};
 
 /// Long help of `contactus calibrate`.
 pub const LONG_ABOUT: &str = "\
@@ -44,17 +60,41 @@ geometry is detected from the contact frames' non-zero mask (as `contactus frame
 --detect-fan`), every frame is resampled to 128 scan lines of 512 samples before its peak is
 taken (so mu_c is in the units the core sees), and the geometry is written as [image.fan].
 
+From a recorded session: `--log RUN.mcap` (a `contactus run --log`) takes the logged frames
+instead of --air/--contact files. A frame is out of contact when every cycle record within
+50 ms of it has a tared force |F| below --air-force (2 N) and the loop's contact diagnostic
+out (--force-only: the force alone), in contact when every one has |F| above --contact-force
+(5 N); the others are not used. A log without frames, without a frame of either class, or
+damaged is refused.
+
+The configuration file is replaced atomically (a temporary file in the same directory,
+written, synced, renamed): a failed write (a full disk) leaves the old file as it was.
+
 Exit status: 0 written/printed, 1 a file failed or the populations overlap, 2 usage error.";
 
 /// Arguments of `contactus calibrate`.
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {
     /// Frames with the probe in air (gel on the face is fine, no tissue).
-    #[arg(long, required = true, num_args = 1.., value_name = "FILE")]
+    #[arg(long, required_unless_present = "log", conflicts_with = "log", num_args = 1.., value_name = "FILE")]
     pub air: Vec<PathBuf>,
     /// Frames with the probe in full contact.
-    #[arg(long, required = true, num_args = 1.., value_name = "FILE")]
+    #[arg(long, required_unless_present = "log", conflicts_with = "log", num_args = 1.., value_name = "FILE")]
     pub contact: Vec<PathBuf>,
+    /// A recorded session (`contactus run --log`): its frames, labelled in or out of contact
+    /// by the recorded force and contact diagnostic, instead of --air/--contact.
+    #[arg(long, value_name = "RUN.mcap", conflicts_with = "detect_fan")]
+    pub log: Option<PathBuf>,
+    /// With --log: a frame is out of contact below this tared force, N.
+    #[arg(long, default_value_t = 2.0, value_name = "N", requires = "log")]
+    pub air_force: f64,
+    /// With --log: a frame is in contact above this tared force, N.
+    #[arg(long, default_value_t = 5.0, value_name = "N", requires = "log")]
+    pub contact_force: f64,
+    /// With --log: label air frames by the force alone, not also by the loop's contact
+    /// diagnostic.
+    #[arg(long, requires = "log")]
+    pub force_only: bool,
     /// Smallest accepted ratio of the dimmest contact peak to the brightest air peak.
     #[arg(long, default_value_t = 2.0, value_name = "X")]
     pub margin: f64,
@@ -136,6 +176,110 @@ fn peak(path: &Path, fan: Option<&FanGeometry>) -> Result<f64, String> {
     profile.map(|p| p.peak()).map_err(|e| name(&e))
 }
 
+/// Log-time distance, ns, within which the cycle records decide a logged frame's label.
+pub const LABEL_WINDOW_NS: u64 = 50_000_000;
+
+/// The labelling rule of `--log` (module documentation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LabelRule {
+    /// Out of contact below this tared force magnitude, N.
+    pub air_force: f64,
+    /// In contact above this tared force magnitude, N.
+    pub contact_force: f64,
+    /// Air by the force alone (not also the loop's contact diagnostic).
+    pub force_only: bool,
+}
+
+/// The frames of a log, labelled: (name, peak) per class.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoggedFrames {
+    /// Frames out of contact.
+    pub air: Vec<(String, f64)>,
+    /// Frames in contact.
+    pub contact: Vec<(String, f64)>,
+    /// Frames in the log.
+    pub frames: usize,
+}
+
+/// Column-sum peak of a logged image (row-major, rows = depth).
+fn image_peak(f: &FrameImage) -> Result<f64, String> {
+    let (rows, cols) = (f.height as usize, f.width as usize);
+    let layout = contactus_core::Layout::RowMajor;
+    let profile = match f.bytes_per_pixel {
+        1 => FrameView::new(&f.data, rows, cols, layout).and_then(|v| v.profile()),
+        2 => {
+            let px: Vec<u16> = f.data.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect();
+            FrameView::new(&px, rows, cols, layout).and_then(|v| v.profile())
+        }
+        _ => {
+            let px: Vec<f32> =
+                f.data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+            FrameView::new(&px, rows, cols, layout).and_then(|v| v.profile())
+        }
+    };
+    profile.map(|p| p.peak()).map_err(|e| format!("{e:?}"))
+}
+
+/// Reads a log's frames and cycle records and labels every frame by `rule`.
+///
+/// # Errors
+/// The file cannot be read, is not MCAP, is damaged (a record or chunk that does not read: a
+/// partial calibration set is not used), or a frame message is not an image.
+pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, String> {
+    let shown = path.display();
+    let buf = std::fs::read(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
+    if !buf.starts_with(b"\x89MCAP0\r\n") {
+        return Err(format!("{shown}: not an MCAP log (no MCAP magic)"));
+    }
+    // Every chunk's CRC is checked: a flipped bit in a frame must not pass for a peak.
+    let stream = mcap::MessageStream::new_with_options(&buf, mcap::read::Options::ValidateChunkCrcs.into())
+        .map_err(|e| format!("{shown}: not a readable MCAP log: {e}"))?;
+    // (log time, |F_tared|, contact diagnostic) of every cycle record; (log time, peak) per frame.
+    let mut cycles: Vec<(u64, f64, bool)> = Vec::new();
+    let mut peaks: Vec<(u64, f64)> = Vec::new();
+    for m in stream {
+        let m = m.map_err(|e| {
+            format!(
+                "{shown}: the log is damaged ({e}) after {} frames; record the session again",
+                peaks.len()
+            )
+        })?;
+        if m.channel.topic == TOPIC_FRAME {
+            let k = peaks.len();
+            let peak = FrameImage::from_raw_image(&m.data)
+                .and_then(|f| image_peak(&f))
+                .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
+            peaks.push((m.log_time, peak));
+        } else if m.channel.topic == TOPIC_CYCLE {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
+            let f = v.get("o_f_tared").and_then(serde_json::Value::as_array).map(|a| {
+                a.iter().take(3).map(|x| x.as_f64().unwrap_or(f64::NAN)).map(|x| x * x).sum::<f64>().sqrt()
+            });
+            let contact = v.get("contact").and_then(serde_json::Value::as_bool);
+            if let (Some(f), Some(c)) = (f, contact) {
+                cycles.push((m.log_time, f, c));
+            }
+        }
+    }
+    cycles.sort_by_key(|c| c.0);
+    let mut out = LoggedFrames { frames: peaks.len(), ..LoggedFrames::default() };
+    for (k, (t, peak)) in peaks.into_iter().enumerate() {
+        let lo = cycles.partition_point(|c| c.0 < t.saturating_sub(LABEL_WINDOW_NS));
+        let hi = cycles.partition_point(|c| c.0 <= t.saturating_add(LABEL_WINDOW_NS));
+        let near = cycles.get(lo..hi).unwrap_or(&[]);
+        if near.is_empty() {
+            continue;
+        }
+        let name = format!("{shown}: frame {k}");
+        if near.iter().all(|&(_, f, c)| f < rule.air_force && (rule.force_only || !c)) {
+            out.air.push((name, peak));
+        } else if near.iter().all(|&(_, f, _)| f > rule.contact_force) {
+            out.contact.push((name, peak));
+        }
+    }
+    Ok(out)
+}
+
 /// The fan of the contact frames: detected on the union of their non-zero masks (an air
 /// frame can be black inside its fan).
 fn detect_fan(files: &[PathBuf], spacing: Option<[f64; 2]>) -> Result<FanGeometry, String> {
@@ -199,9 +343,66 @@ pub fn write_into(text: &str, t: &Thresholds, fan: Option<&FanGeometry>) -> Resu
     Ok(doc.to_string())
 }
 
+/// The two populations of `--log`, or a message saying why there are none.
+fn from_log(path: &Path, args: &CalibrateArgs) -> Result<LoggedFrames, String> {
+    let rule = LabelRule {
+        air_force: args.air_force,
+        contact_force: args.contact_force,
+        force_only: args.force_only,
+    };
+    if !(rule.air_force.is_finite() && rule.contact_force.is_finite() && 0.0 < rule.air_force)
+        || rule.air_force > rule.contact_force
+    {
+        return Err(format!(
+            "--air-force {} and --contact-force {} must be finite with 0 < air <= contact",
+            rule.air_force, rule.contact_force
+        ));
+    }
+    let got = logged_frames(path, &rule)?;
+    let shown = path.display();
+    if got.frames == 0 {
+        return Err(format!(
+            "{shown}: the log holds no frames (/contactus/frame); record with [telemetry] frames_every >= 1"
+        ));
+    }
+    let diag = if rule.force_only { "" } else { " and the loop's contact diagnostic out" };
+    if got.air.is_empty() {
+        return Err(format!(
+            "{shown}: none of its {} frames is out of contact (|F| < {} N{diag} around the frame); \
+             record the probe in air too{}",
+            got.frames,
+            rule.air_force,
+            if rule.force_only {
+                ""
+            } else {
+                ", or use --force-only if the run's mu_c was below the air peak"
+            }
+        ));
+    }
+    if got.contact.is_empty() {
+        return Err(format!(
+            "{shown}: none of its {} frames is in contact (|F| > {} N around the frame); record the probe pressed \
+             onto tissue too",
+            got.frames, rule.contact_force
+        ));
+    }
+    Ok(got)
+}
+
 /// Runs `contactus calibrate`.
 pub fn run(args: &CalibrateArgs) -> ExitCode {
     let mut err = io::stderr().lock();
+    if let Some(log) = &args.log {
+        let got = match from_log(log, args) {
+            Ok(x) => x,
+            Err(e) => {
+                let _ = writeln!(err, "error: {e}");
+                return ExitCode::from(if e.starts_with("--") { EXIT_USAGE } else { EXIT_FAILURE });
+            }
+        };
+        drop(err);
+        return finish(args, &got.air, &got.contact, None);
+    }
     let fan = if args.detect_fan {
         match detect_fan(&args.contact, args.spacing) {
             Ok(g) => Some(g),
@@ -213,11 +414,11 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
     } else {
         None
     };
-    let mut read = |files: &[PathBuf]| -> Option<Vec<(PathBuf, f64)>> {
+    let mut read = |files: &[PathBuf]| -> Option<Vec<(String, f64)>> {
         let mut out = Vec::new();
         for f in files {
             match peak(f, fan.as_ref()) {
-                Ok(p) => out.push((f.clone(), p)),
+                Ok(p) => out.push((f.display().to_string(), p)),
                 Err(e) => {
                     let _ = writeln!(err, "error: {e}");
                     return None;
@@ -229,24 +430,36 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
     let (Some(air), Some(contact)) = (read(&args.air), read(&args.contact)) else {
         return ExitCode::from(EXIT_FAILURE);
     };
+    drop(err);
+    finish(args, &air, &contact, fan.as_ref())
+}
+
+/// The thresholds of the two populations (name, peak), printed and written into the config.
+fn finish(
+    args: &CalibrateArgs,
+    air: &[(String, f64)],
+    contact: &[(String, f64)],
+    fan: Option<&FanGeometry>,
+) -> ExitCode {
+    let mut err = io::stderr().lock();
     let a: Vec<f64> = air.iter().map(|x| x.1).collect();
     let c: Vec<f64> = contact.iter().map(|x| x.1).collect();
     let t = match thresholds(&a, &c, args.margin) {
         Ok(t) => t,
         Err(e) => {
-            let name = |v: &[(PathBuf, f64)], max: bool| {
+            let name = |v: &[(String, f64)], max: bool| {
                 let pick = if max {
                     v.iter().max_by(|x, y| x.1.total_cmp(&y.1))
                 } else {
                     v.iter().min_by(|x, y| x.1.total_cmp(&y.1))
                 };
-                pick.map(|x| x.0.display().to_string()).unwrap_or_default()
+                pick.map(|x| x.0.clone()).unwrap_or_default()
             };
             let _ = writeln!(
                 err,
                 "error: {e}; brightest air frame {}, dimmest contact frame {}",
-                name(&air, true),
-                name(&contact, false)
+                name(air, true),
+                name(contact, false)
             );
             return ExitCode::from(if e.starts_with("--margin") { EXIT_USAGE } else { EXIT_FAILURE });
         }
@@ -262,7 +475,7 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
         t.mu_c,
         t.mu_leave
     );
-    if let Some(g) = &fan {
+    if let Some(g) = fan {
         let _ = writeln!(
             report,
             "[image.fan]\napex = [{:.3}, {:.3}]\nspacing_mm = [{}, {}]\nradius_start_mm = {:.3}\nradius_stop_mm = {:.3}\ntheta_start_deg = {:.3}\ntheta_stop_deg = {:.3}",
@@ -287,10 +500,11 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
                 return ExitCode::from(EXIT_FAILURE);
             }
         };
-        let written = write_into(&text, &t, fan.as_ref())
-            .and_then(|s| std::fs::write(path, s).map_err(|e| e.to_string()));
+        let written = write_into(&text, &t, fan)
+            .map_err(|e| format!("{}: {e}", path.display()))
+            .and_then(|s| crate::atomic_file::replace(path, s.as_bytes()));
         if let Err(e) = written {
-            let _ = writeln!(err, "error: {}: {e}", path.display());
+            let _ = writeln!(err, "error: {e} (the old file is unchanged)");
             return ExitCode::from(EXIT_FAILURE);
         }
         let _ = writeln!(out, "# written into {}", path.display());
