@@ -34,7 +34,8 @@
 //!
 //! [image.fan]        # optional: the probe streams scan-converted fan images (crate::fan)
 //! apex = [319.5, -150.0]           # centre of curvature, pixels [column, row]
-//! spacing_mm = 0.3                # mm per pixel, or [along a row, down a column]
+//! spacing_mm = 0.3                # mm per pixel, or [along a row, down a column]; unset: the
+//!                                 # stream's (OpenIGTLink IMAGE header or metadata, if physical)
 //! radius_start_mm = 50.0          # first sample's radius from the apex (the face), mm
 //! radius_stop_mm = 150.0          # last sample's radius, mm
 //! theta_start_deg = -24.0         # scan line 0 (column 0, the fan's left edge), degrees
@@ -43,6 +44,8 @@
 //! samples = 512                   # output samples per line M (default 512)
 //! width = 640                     # optional: the fan image's size, checked at load and per frame
 //! height = 480
+//! # or, instead of the geometry keys, a PLUS device-set configuration (crate::plus):
+//! # plus = "PlusDeviceSet.xml"    # its ScanConversion element; relative to this file
 //!
 //! [stream]
 //! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
@@ -311,8 +314,10 @@ fn default_samples() -> usize {
 pub struct FanSection {
     /// Apex `[column, row]`, pixels.
     pub apex: [f64; 2],
-    /// mm per pixel.
-    pub spacing_mm: SpacingValue,
+    /// mm per pixel; unset: the stream's (the OpenIGTLink IMAGE header's or its metadata's,
+    /// when physical), taken at the first frame.
+    #[serde(default)]
+    pub spacing_mm: Option<SpacingValue>,
     /// Radius of the first sample, mm.
     pub radius_start_mm: f64,
     /// Radius of the last sample, mm.
@@ -336,12 +341,19 @@ pub struct FanSection {
 }
 
 impl FanSection {
-    /// The geometry.
+    /// The geometry; its spacing is NaN (refused by every check) when `spacing_mm` is unset
+    /// and the stream has not given one ([`FanSection::geometry_with_spacing`]).
     #[must_use]
     pub fn geometry(&self) -> crate::fan::FanGeometry {
+        self.geometry_with_spacing(self.spacing_mm.map_or([f64::NAN; 2], SpacingValue::xz))
+    }
+
+    /// The geometry with `spacing` (mm per pixel) in place of `spacing_mm`.
+    #[must_use]
+    pub fn geometry_with_spacing(&self, spacing: [f64; 2]) -> crate::fan::FanGeometry {
         crate::fan::FanGeometry {
             apex: self.apex,
-            spacing_mm: self.spacing_mm.xz(),
+            spacing_mm: spacing,
             radius_start_mm: self.radius_start_mm,
             radius_stop_mm: self.radius_stop_mm,
             theta_start_deg: self.theta_start_deg,
@@ -353,12 +365,69 @@ impl FanSection {
 /// Largest difference between the fan's angular span and `probe.span`, rad (0.05 deg).
 pub const FAN_SPAN_TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
 
+/// `[image.fan]` with `plus = "FILE"`: the geometry comes from the PLUS file; only the output
+/// size may be given beside it.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlusFanSection {
+    plus: PathBuf,
+    #[serde(default = "default_lines")]
+    lines: usize,
+    #[serde(default = "default_samples")]
+    samples: usize,
+}
+
+/// `[image.fan] plus = "FILE"`: reads the PLUS device-set configuration (relative to the run
+/// configuration's folder) and checks it against `probe.span`; errors name `image.fan.plus`,
+/// the PLUS file and its key.
+fn parse_plus_fan(v: Value, params: &Params, base: &Path) -> Result<FanSection, ConfigError> {
+    let key = "image.fan.plus";
+    let s: PlusFanSection = v.try_into().map_err(|e: toml::de::Error| {
+        err(
+            "image.fan",
+            format!(
+                "{} (with plus = \"FILE\" the geometry comes from the PLUS file: only lines and samples may be given beside it)",
+                e.message().trim().replace('\n', " ")
+            ),
+        )
+    })?;
+    let path = base.join(&s.plus);
+    let plus = crate::plus::read(&path).map_err(|e| err(key, e.to_string()))?;
+    plus.check_span(params.probe.span)
+        .map_err(|e| err(key, format!("PLUS configuration {}: {e}", path.display())))?;
+    let g = plus.geometry;
+    let fan = FanSection {
+        apex: g.apex,
+        spacing_mm: Some(SpacingValue::Two(g.spacing_mm)),
+        radius_start_mm: g.radius_start_mm,
+        radius_stop_mm: g.radius_stop_mm,
+        theta_start_deg: g.theta_start_deg,
+        theta_stop_deg: g.theta_stop_deg,
+        lines: s.lines,
+        samples: s.samples,
+        width: Some(plus.width),
+        height: Some(plus.height),
+    };
+    crate::fan::check_output(fan.lines, fan.samples).map_err(|e| match e {
+        crate::fan::FanError::Lines(_) => err("image.fan.lines", e.to_string()),
+        _ => err("image.fan.samples", e.to_string()),
+    })?;
+    crate::fan::FanTable::new(&g, plus.width, plus.height, fan.lines, fan.samples)
+        .map_err(|e| err(key, format!("PLUS configuration {}: {e}", path.display())))?;
+    Ok(fan)
+}
+
 /// Reads and checks `[image.fan]` against the core parameters.
-fn parse_fan(v: Value, params: &Params) -> Result<FanSection, ConfigError> {
+fn parse_fan(v: Value, params: &Params, base: &Path) -> Result<FanSection, ConfigError> {
     let key = "image.fan";
+    if matches!(&v, Value::Table(t) if t.contains_key("plus")) {
+        return parse_plus_fan(v, params, base);
+    }
     let fan: FanSection =
         v.try_into().map_err(|e: toml::de::Error| err(key, e.message().trim().replace('\n', " ")))?;
-    let g = fan.geometry();
+    // Without spacing_mm the stream's spacing fills it at the first frame: the rest is checked
+    // now (with unit spacing), the fit of the fan in the image then.
+    let g = fan.geometry_with_spacing(fan.spacing_mm.map_or([1.0; 2], SpacingValue::xz));
     g.validate().map_err(|e| err(key, e.to_string()))?;
     crate::fan::check_output(fan.lines, fan.samples).map_err(|e| match e {
         crate::fan::FanError::Lines(_) => err("image.fan.lines", e.to_string()),
@@ -377,10 +446,11 @@ fn parse_fan(v: Value, params: &Params) -> Result<FanSection, ConfigError> {
     }
     match (fan.width, fan.height) {
         (None, None) => {}
-        (Some(w), Some(h)) => {
+        (Some(w), Some(h)) if fan.spacing_mm.is_some() => {
             crate::fan::FanTable::new(&g, w, h, fan.lines, fan.samples)
                 .map_err(|e| err(key, e.to_string()))?;
         }
+        (Some(w), Some(h)) => g.validate_for(w, h).map_err(|e| err(key, e.to_string()))?,
         _ => {
             return Err(err(
                 key,
@@ -522,7 +592,7 @@ pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
         err("", msg.trim().replace('\n', " "))
     })?;
     check_extra(&extra)?;
-    let fan = fan_value.map(|v| parse_fan(v, &params)).transpose()?;
+    let fan = fan_value.map(|v| parse_fan(v, &params, base)).transpose()?;
     let surface = match &extra.surface {
         Some(s) => read_points(&base.join(&s.points))?,
         None => Vec::new(),

@@ -642,14 +642,20 @@ fn fit_line(points: &[(f64, f64)]) -> Option<(f64, f64)> {
     Some((mx - b * my, b))
 }
 
-/// Fits a side edge robustly: the top 55 % of its rows first (the outer arc takes over near
-/// the bottom), then every row within 1.5 px of that line, twice. Returns `(a, b, rows, rms)`.
-fn fit_edge(points: &[(f64, f64)]) -> Option<(f64, f64, usize, f64)> {
+/// Fits a side edge as the outer envelope of its points: `inward` is `+1` for the left edge
+/// (a missed edge pixel moves a row's first non-zero pixel towards larger columns) and `-1`
+/// for the right one. Zero outside the fan means a row's edge point can only lie on the edge
+/// (within its half-pixel quantisation) or inside it, where the edge pixels are dark (low
+/// gain, an unlit line) or where an arc takes over the row; never outside. So: a line through
+/// the top 55 % of the rows first, then, with a tolerance shrinking from 4 to 1 px, the line
+/// through every point that is not more than the tolerance inside it (all points outside it
+/// are kept: they pull the line out to the true edge). Returns `(a, b, rows, rms)`.
+fn fit_edge(points: &[(f64, f64)], inward: f64) -> Option<(f64, f64, usize, f64)> {
     let top = points.len().saturating_mul(55) / 100;
     let (mut a, mut b) = fit_line(points.get(..top.max(2))?)?;
     let mut used: Vec<(f64, f64)> = Vec::new();
-    for _ in 0..3 {
-        used = points.iter().copied().filter(|&(y, x)| (x - (a + b * y)).abs() <= 1.5).collect();
+    for tol in [4.0, 3.0, 2.0, 1.5, 1.0, 1.0, 1.0, 1.0] {
+        used = points.iter().copied().filter(|&(y, x)| inward * (x - (a + b * y)) <= tol).collect();
         (a, b) = fit_line(&used)?;
     }
     let rms = (used.iter().map(|&(y, x)| (x - (a + b * y)).powi(2)).sum::<f64>() / used.len() as f64).sqrt();
@@ -664,6 +670,22 @@ fn median(v: &mut [f64]) -> Option<f64> {
         _ if n % 2 == 1 => v.get(n / 2).copied(),
         _ => Some((v.get(n / 2 - 1)? + v.get(n / 2)?) / 2.0),
     }
+}
+
+/// ORs the non-zero pixels of one fan image into `mask` (`mask[row * width + col]`), for
+/// [`detect`] over a sequence: the union of several frames shows the whole fan when each
+/// frame lights only part of it (partial contact) or leaves dim pixels at zero (low gain).
+///
+/// # Errors
+/// [`FanError::BufferLength`] when the image and the mask differ in length.
+pub fn accumulate_mask<P: FanPixel + PartialEq>(mask: &mut [bool], image: &[P]) -> Result<(), FanError> {
+    if image.len() != mask.len() {
+        return Err(FanError::BufferLength { expected: mask.len(), found: image.len() });
+    }
+    for (m, p) in mask.iter_mut().zip(image) {
+        *m |= *p != P::default();
+    }
+    Ok(())
 }
 
 /// Proposes the geometry of a fan image from its mask (`mask[row * width + col]`: the pixel
@@ -709,8 +731,10 @@ pub fn detect(
     if rows < 10 {
         return Err(DetectError::TooFewRows(rows));
     }
-    let ((al, bl, nl, el), (ar, br, nr, er)) =
-        (fit_edge(&left).ok_or(DetectError::NoApex)?, fit_edge(&right).ok_or(DetectError::NoApex)?);
+    let ((al, bl, nl, el), (ar, br, nr, er)) = (
+        fit_edge(&left, 1.0).ok_or(DetectError::NoApex)?,
+        fit_edge(&right, -1.0).ok_or(DetectError::NoApex)?,
+    );
     // The edges diverge downwards: the left one leans towards smaller columns (b_l < b_r).
     if bl >= br - 1e-6 {
         return Err(DetectError::NoApex);

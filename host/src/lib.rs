@@ -14,6 +14,7 @@ pub mod cmd;
 pub mod config;
 pub mod fan;
 pub mod image_io;
+pub mod plus;
 pub mod scene;
 pub mod telemetry;
 

@@ -238,6 +238,58 @@ impl ImageHeader {
     pub fn centre(&self) -> [f32; 3] {
         [self.matrix[9], self.matrix[10], self.matrix[11]]
     }
+
+    /// World position of the first pixel's centre (ijk `(0, 0, 0)`): the centre minus
+    /// `(size - 1) / 2` steps along each axis (`t`, `s`, `n` are direction x spacing).
+    #[must_use]
+    pub fn origin(&self) -> [f64; 3] {
+        let m = self.matrix.map(f64::from);
+        let half = self.size.map(|n| (f64::from(n) - 1.0) / 2.0);
+        core::array::from_fn(|a| m[9 + a] - half[0] * m[a] - half[1] * m[3 + a] - half[2] * m[6 + a])
+    }
+
+    /// The in-plane spacing `[i, j]` (mm per pixel along a row and down a column) when the
+    /// sender filled it: every matrix entry finite, both spacings positive, and not the
+    /// placeholder many senders leave (identity directions with unit spacing, as pyigtl and
+    /// a default `igtl::ImageMessage` write).
+    ///
+    /// # Errors
+    /// Why the header's spacing is not physical.
+    pub fn physical_spacing(&self) -> Result<[f64; 2], SpacingIgnored> {
+        if self.matrix.iter().any(|v| !v.is_finite()) {
+            return Err(SpacingIgnored::NonFinite);
+        }
+        let s = self.spacing();
+        if !(s[0] > 0.0 && s[1] > 0.0) {
+            return Err(SpacingIgnored::NotPositive);
+        }
+        const IDENTITY: [f32; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        if self.matrix[..9] == IDENTITY {
+            return Err(SpacingIgnored::Placeholder);
+        }
+        Ok([f64::from(s[0]), f64::from(s[1])])
+    }
+}
+
+/// Why [`ImageHeader::physical_spacing`] does not use the header's spacing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpacingIgnored {
+    /// A matrix entry is NaN or infinite.
+    NonFinite,
+    /// An in-plane spacing is zero.
+    NotPositive,
+    /// Identity directions with unit spacing: what a sender writes when it knows no spacing.
+    Placeholder,
+}
+
+impl core::fmt::Display for SpacingIgnored {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::NonFinite => "its matrix is not finite",
+            Self::NotPositive => "a spacing is zero",
+            Self::Placeholder => "identity directions with unit spacing (a placeholder)",
+        })
+    }
 }
 
 /// Decoded pixels in host byte order.
@@ -671,6 +723,23 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn physical_spacing_refuses_placeholders_and_the_origin_is_the_first_pixel() {
+        let unit = ImageHeader::frame_2d(8, 4, ScalarType::Uint8, Endianness::Little, (1.0, 1.0));
+        assert_eq!(unit.physical_spacing(), Err(SpacingIgnored::Placeholder));
+        let h = ImageHeader::frame_2d(640, 480, ScalarType::Uint8, Endianness::Little, (0.25, 0.125));
+        assert_eq!(h.physical_spacing(), Ok([0.25, 0.125]));
+        assert_eq!(h.origin(), [0.0, 0.0, 0.0]);
+        let mut moved = h;
+        moved.matrix[9] += 10.0;
+        assert_eq!(moved.origin(), [10.0, 0.0, 0.0]);
+        let mut bad = h;
+        bad.matrix[4] = f32::NAN;
+        assert_eq!(bad.physical_spacing(), Err(SpacingIgnored::NonFinite));
+        bad.matrix[4] = 0.0;
+        assert_eq!(bad.physical_spacing(), Err(SpacingIgnored::NotPositive));
     }
 
     #[test]

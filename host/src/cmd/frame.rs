@@ -17,8 +17,8 @@ use serde::Serialize;
 
 use super::{EXIT_FAILURE, EXIT_USAGE};
 use crate::fan::{
-    DEFAULT_LINES, DEFAULT_SAMPLES, DetectError, FanError, FanGeometry, FanTable, MAX_FAN_SIDE, check_output,
-    detect,
+    DEFAULT_LINES, DEFAULT_SAMPLES, DetectError, FanError, FanGeometry, FanTable, MAX_FAN_SIDE,
+    accumulate_mask, check_output, detect,
 };
 use crate::image_io::{
     Endian, Frame, ImageError, MAX_ROWS, Pixels, RawSpec, decode_image, decode_image_limited, decode_raw,
@@ -50,9 +50,13 @@ apex) lies at pixel (apex_x + r sin(theta) / sx, apex_y + r cos(theta) / sz). Co
 resampled frame is THETA_START, the fan's left edge as displayed; Psi_p becomes THETA_STOP -
 THETA_START. Samples outside the image are 0. PLUS's TransducerCenterPixel (cx, cy) is the
 middle element on the face: apex = (cx - 0.5, cy - RadiusStartMm / sy).
---detect-fan proposes that geometry from each image's non-zero region (side edges -> apex
-and angles, inner and outer arcs -> radii) and prints it as an [image.fan] TOML section for
-`contactus run --config` (give --spacing, which an image does not show).
+--plus-config FILE reads the geometry from a PLUS device-set configuration instead (its one
+ScanConversion element, TransducerGeometry=\"CURVILINEAR\"); every file must then have its
+OutputImageSizePixel. --detect-fan proposes the geometry from the non-zero region of all the
+files together (the union: a sequence of frames that each light part of the fan, or leave
+its dim edges at zero, shows the whole of it): side edges -> apex and angles, inner and
+outer arcs -> radii. It prints an [image.fan] TOML section for `contactus run --config`
+(give --spacing, which an image does not show).
 
 Each file is processed on its own: a fresh frame processor, out of contact, at t = 0. A
 file that fails prints one 'error: <file>: <reason>' line on stderr; the other files are
@@ -148,17 +152,25 @@ pub struct FrameArgs {
         long,
         value_name = "APEX_X,APEX_Y,SPACING,R_START,R_STOP,THETA_START,THETA_STOP",
         allow_hyphen_values = true,
-        conflicts_with_all = ["raw", "detect_fan"]
+        conflicts_with_all = ["raw", "detect_fan", "plus_config"]
     )]
     pub fan: Option<FanGeometry>,
-    /// Scan lines N of the resampled frame [default: 128]. Needs --fan.
-    #[arg(long, value_name = "N", requires = "fan")]
+    /// The files are scan-converted fan images whose geometry is the `ScanConversion` element
+    /// (TransducerGeometry="CURVILINEAR") of this PLUS device-set configuration (XML, at most
+    /// 1 MiB): RadiusStartMm, RadiusStopMm, ThetaStartDeg, ThetaStopDeg,
+    /// OutputImageSpacingMmPerPixel, TransducerCenterPixel and OutputImageSizePixel (every
+    /// file must have that size). Sets --psi-deg as --fan does.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["raw", "detect_fan"])]
+    pub plus_config: Option<PathBuf>,
+    /// Scan lines N of the resampled frame [default: 128]. Needs --fan or --plus-config.
+    #[arg(long, value_name = "N")]
     pub fan_lines: Option<usize>,
-    /// Samples M per resampled scan line [default: 512]. Needs --fan.
-    #[arg(long, value_name = "M", requires = "fan")]
+    /// Samples M per resampled scan line [default: 512]. Needs --fan or --plus-config.
+    #[arg(long, value_name = "M")]
     pub fan_samples: Option<usize>,
-    /// Propose each FILE's fan geometry from its non-zero region and print it as an
-    /// [image.fan] TOML section (and the --fan argument); nothing is measured.
+    /// Propose the fan geometry from the non-zero region of all FILEs together (the union
+    /// over the sequence) and print it as an [image.fan] TOML section (and the --fan
+    /// argument); nothing is measured. The files must have one size.
     #[arg(long, conflicts_with_all = ["raw", "json"])]
     pub detect_fan: bool,
     /// Pixel spacing of the images for --detect-fan, mm per pixel (SX or SX:SZ); without it
@@ -190,7 +202,7 @@ fn parse_direction(s: &str) -> Result<f64, String> {
 }
 
 /// The core parameters for these arguments: the paper preset with the flags applied, validated.
-fn params_from(args: &FrameArgs) -> Result<Params, String> {
+fn params_from(args: &FrameArgs, fan: Option<&FanGeometry>) -> Result<Params, String> {
     let mut p = Params::paper();
     if let Some(mu) = args.mu_c {
         p.image.mu_c = mu;
@@ -199,12 +211,17 @@ fn params_from(args: &FrameArgs) -> Result<Params, String> {
     if let Some(psi) = args.psi_deg {
         p.probe.span = psi.to_radians();
     }
-    if let Some(fan) = &args.fan {
+    if let Some(fan) = fan {
         let span = fan.theta_stop_deg - fan.theta_start_deg;
         match args.psi_deg {
             Some(psi) if (psi.to_radians() - fan.span()).abs() > crate::config::FAN_SPAN_TOLERANCE => {
+                let angles = if args.plus_config.is_some() {
+                    "ThetaStopDeg - ThetaStartDeg of --plus-config"
+                } else {
+                    "THETA_STOP - THETA_START"
+                };
                 return Err(format!(
-                    "--psi-deg {psi} differs from the fan's span of {span} deg (THETA_STOP - THETA_START); the columns are spread over that span, so drop --psi-deg or correct the angles"
+                    "--psi-deg {psi} differs from the fan's span of {span} deg ({angles}); the columns are spread over that span, so drop --psi-deg or correct the angles"
                 ));
             }
             Some(_) => {}
@@ -261,17 +278,20 @@ enum FileError {
     Fan(#[from] FanError),
     #[error("fan not detected: {0}")]
     Detect(#[from] DetectError),
+    #[error("{0}")]
+    Plus(String),
 }
 
 /// How the files are to be read.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 enum Source {
     /// PGM or PNG, by signature.
     Image,
     /// Raw frames.
     Raw { spec: RawSpec, endian: Endian, layout: Layout },
-    /// PGM or PNG fan images, resampled to `lines x samples`.
-    Fan { geometry: FanGeometry, lines: usize, samples: usize },
+    /// PGM or PNG fan images, resampled to `lines x samples`; `plus`: the PLUS file's fan,
+    /// whose `OutputImageSizePixel` every image must have, and the file's name.
+    Fan { geometry: FanGeometry, lines: usize, samples: usize, plus: Option<(crate::plus::PlusFan, String)> },
 }
 
 /// One line of output (the JSON keys, in this order).
@@ -344,21 +364,24 @@ fn measure(frame: &Frame<'_>, params: &Params) -> Result<Measurement, contactus_
     }
 }
 
-fn analyse(path: &Path, source: Source, params: &Params) -> Result<Report, FileError> {
+fn analyse(path: &Path, source: &Source, params: &Params) -> Result<Report, FileError> {
     let (bytes, frame);
     match source {
         Source::Image => {
             bytes = read_image_file(path)?;
             frame = decode_image(&bytes)?;
         }
-        Source::Raw { spec, endian, layout } => {
+        &Source::Raw { spec, endian, layout } => {
             bytes = read_raw_file(path, spec)?;
             frame = decode_raw(&bytes, spec, endian, layout)?;
         }
-        Source::Fan { geometry, lines, samples } => {
+        Source::Fan { geometry, lines, samples, plus } => {
             bytes = read_image_file(path)?;
             let fan = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
-            let lines = resample(&fan, &geometry, lines, samples)?;
+            if let Some((p, file)) = plus {
+                p.check_size(fan.cols, fan.rows).map_err(|e| FileError::Plus(format!("{e} in {file}")))?;
+            }
+            let lines = resample(&fan, geometry, *lines, *samples)?;
             let m = measure(&lines, params)?;
             let mut report = Report::new(path, &lines, &m);
             report.fan = Some([fan.cols, fan.rows]);
@@ -397,17 +420,51 @@ pub(crate) fn resample(
     Ok(Frame { pixels, rows: samples, cols: lines, layout: Layout::ScanLineMajor, format: fan.format })
 }
 
-/// `--detect-fan`: the proposed `[image.fan]` section of one image.
-fn detect_file(path: &Path, spacing: Option<[f64; 2]>) -> Result<String, FileError> {
-    let bytes = read_image_file(path)?;
-    let frame = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
-    let mask: Vec<bool> = match &frame.pixels {
-        Pixels::U8(p) => p.iter().map(|&v| v != 0).collect(),
-        Pixels::U16(p) => p.iter().map(|&v| v != 0).collect(),
-        Pixels::F32(p) => p.iter().map(|&v| v != 0.0).collect(),
+/// `--detect-fan`: the union of the files' non-zero pixels, then the proposed `[image.fan]`
+/// section. A file that cannot be read, or whose size differs from the first readable one's,
+/// is reported (`failed`) and left out; the others still count.
+fn detect_files(
+    paths: &[PathBuf],
+    spacing: Option<[f64; 2]>,
+    failed: &mut Vec<(PathBuf, FileError)>,
+) -> Result<String, FileError> {
+    let mut union: Option<(usize, usize, Vec<bool>)> = None;
+    let mut used: Vec<String> = Vec::new();
+    for path in paths {
+        let one = |union: &mut Option<(usize, usize, Vec<bool>)>| -> Result<(), FileError> {
+            let bytes = read_image_file(path)?;
+            let frame = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
+            let (w, h) = (frame.cols, frame.rows);
+            let (uw, uh, mask) = union.get_or_insert_with(|| (w, h, vec![false; w * h]));
+            if (*uw, *uh) != (w, h) {
+                return Err(FanError::FrameSize { width: *uw, height: *uh, found_w: w, found_h: h }.into());
+            }
+            match &frame.pixels {
+                Pixels::U8(p) => accumulate_mask(mask, p)?,
+                Pixels::U16(p) => accumulate_mask(mask, p)?,
+                Pixels::F32(p) => accumulate_mask(mask, p)?,
+            }
+            Ok(())
+        };
+        match one(&mut union) {
+            Ok(()) => used.push(path.display().to_string()),
+            Err(e) => failed.push((path.clone(), e)),
+        }
+    }
+    let Some((w, h, mask)) = union else {
+        return Err(FileError::Plus("no readable image to detect a fan in".into()));
     };
-    let found = detect(&mask, frame.cols, frame.rows, spacing)?;
-    Ok(found.to_toml(&path.display().to_string(), spacing.is_some()))
+    let found = detect(&mask, w, h, spacing)?;
+    let label = match used.as_slice() {
+        [one] => one.clone(),
+        many => format!(
+            "the union of {} images ({} ... {})",
+            many.len(),
+            many.first().map_or("", String::as_str),
+            many.last().map_or("", String::as_str)
+        ),
+    };
+    Ok(found.to_toml(&label, spacing.is_some()))
 }
 
 /// Makes a message fit on its line.
@@ -418,7 +475,22 @@ fn one_line(s: &str) -> String {
 /// Runs `contactus frame`.
 pub fn run(args: &FrameArgs) -> ExitCode {
     let mut stderr = io::stderr().lock();
-    let params = match params_from(args) {
+    let plus = match &args.plus_config {
+        Some(path) => match crate::plus::read(path) {
+            Ok(p) => Some((p, path.display().to_string())),
+            Err(e) => {
+                let _ = writeln!(stderr, "error: --plus-config: {}", one_line(&e.to_string()));
+                return ExitCode::from(EXIT_USAGE);
+            }
+        },
+        None => None,
+    };
+    let fan_geometry = args.fan.or(plus.as_ref().map(|(p, _)| p.geometry));
+    if fan_geometry.is_none() && (args.fan_lines.is_some() || args.fan_samples.is_some()) {
+        let _ = writeln!(stderr, "error: --fan-lines and --fan-samples need --fan or --plus-config");
+        return ExitCode::from(EXIT_USAGE);
+    }
+    let params = match params_from(args, fan_geometry.as_ref()) {
         Ok(p) => p,
         Err(msg) => {
             let _ = writeln!(stderr, "error: {}", one_line(&msg));
@@ -427,25 +499,25 @@ pub fn run(args: &FrameArgs) -> ExitCode {
     };
     let mut stdout = io::stdout().lock();
     if args.detect_fan {
-        let mut failed = false;
-        for path in &args.files {
-            match detect_file(path, args.spacing) {
-                Ok(toml) => {
-                    if writeln!(stdout, "{toml}").is_err() {
-                        return ExitCode::from(EXIT_FAILURE);
-                    }
-                }
-                Err(e) => {
-                    failed = true;
-                    let _ = stdout.flush();
-                    let _ = writeln!(stderr, "error: {}: {}", path.display(), one_line(&e.to_string()));
+        let mut failed = Vec::new();
+        let result = detect_files(&args.files, args.spacing, &mut failed);
+        for (path, e) in &failed {
+            let _ = writeln!(stderr, "error: {}: {}", path.display(), one_line(&e.to_string()));
+        }
+        match result {
+            Ok(toml) => {
+                if writeln!(stdout, "{toml}").is_err() || stdout.flush().is_err() {
+                    return ExitCode::from(EXIT_FAILURE);
                 }
             }
+            Err(e) => {
+                let _ = writeln!(stderr, "error: {}", one_line(&e.to_string()));
+                return ExitCode::from(EXIT_FAILURE);
+            }
         }
-        let _ = stdout.flush();
-        return if failed { ExitCode::from(EXIT_FAILURE) } else { ExitCode::SUCCESS };
+        return if failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_FAILURE) };
     }
-    let source = match (args.raw, args.fan) {
+    let source = match (args.raw, fan_geometry) {
         (_, Some(geometry)) => {
             let (lines, samples) =
                 (args.fan_lines.unwrap_or(DEFAULT_LINES), args.fan_samples.unwrap_or(DEFAULT_SAMPLES));
@@ -453,7 +525,7 @@ pub fn run(args: &FrameArgs) -> ExitCode {
                 let _ = writeln!(stderr, "error: --fan-lines/--fan-samples: {e}");
                 return ExitCode::from(EXIT_USAGE);
             }
-            Source::Fan { geometry, lines, samples }
+            Source::Fan { geometry, lines, samples, plus }
         }
         (None, None) => Source::Image,
         (Some(spec), None) => Source::Raw {
@@ -464,7 +536,7 @@ pub fn run(args: &FrameArgs) -> ExitCode {
     };
     let mut failed = false;
     for path in &args.files {
-        match analyse(path, source, &params) {
+        match analyse(path, &source, &params) {
             Ok(report) => {
                 let line = if args.json {
                     serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
@@ -510,11 +582,11 @@ mod tests {
     #[test]
     fn flags_set_the_paper_parameters_they_name() {
         let args = parse(&["--mu-c", "500", "--psi-deg", "60", "--direction", "-1", "f.pgm"]).unwrap();
-        let p = params_from(&args).unwrap();
+        let p = params_from(&args, None).unwrap();
         assert_eq!((p.image.mu_c, p.image.mu_leave), (500.0, 500.0));
         assert!((p.probe.span - 60f64.to_radians()).abs() < 1e-15);
         assert_eq!(p.image.direction, -1.0);
-        let defaults = params_from(&parse(&["f.pgm"]).unwrap()).unwrap();
+        let defaults = params_from(&parse(&["f.pgm"]).unwrap(), None).unwrap();
         assert_eq!(defaults, Params::paper());
     }
 
@@ -526,7 +598,7 @@ mod tests {
             (&["--psi-deg", "0", "f"][..], "--psi-deg 0"),
             (&["--psi-deg", "inf", "f"][..], "--psi-deg inf"),
         ] {
-            let err = params_from(&parse(argv).unwrap()).unwrap_err();
+            let err = params_from(&parse(argv).unwrap(), None).unwrap_err();
             assert!(err.contains(needle), "{err}");
         }
     }

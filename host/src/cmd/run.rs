@@ -73,8 +73,10 @@ experiment protocols (the code `contactus experiment` runs in simulation) in a s
 `task.surface_origin` in the configuration, or 5 mm below the probe at start. Frames come over OpenIGTLink (`--probe igtl://HOST:PORT`, e.g. PLUS or \
 3D Slicer) or from PGM/PNG files replayed in name order (`--probe replay:DIR`, `--replay-hz`). \
 Scan-converted fan images (what PLUS and 3D Slicer usually stream) need `[image.fan]` in the \
-configuration: they are resampled to scan lines before the core sees them (`contactus frame \
---detect-fan IMAGE` proposes the section); a frame of another size is refused with an event. \
+configuration (the geometry keys, or `plus = \"PLUS.xml\"`, a PLUS device-set configuration): \
+they are resampled to scan lines before the core sees them (`contactus frame --detect-fan \
+IMAGE...` proposes the section; without `spacing_mm` the IMAGE header's spacing is used when \
+physical); a frame of another size is refused with an event. \
 Parameters come from `--config FILE` (TOML; the paper preset by default; `--print-config` \
 prints every key with its unit and range). Ctrl-C ramps the \
 torques to zero and ends the motion. Every run writes an MCAP log (`--log`, default \
@@ -1282,6 +1284,9 @@ struct FanStage {
     out_u8: Vec<u8>,
     out_u16: Vec<u16>,
     out_f32: Vec<f32>,
+    /// The stream's physical spacing (OpenIGTLink IMAGE header or metadata), mm per pixel:
+    /// fills `spacing_mm` when the configuration leaves it unset.
+    stream_spacing: Option<[f64; 2]>,
 }
 
 impl FanStage {
@@ -1293,6 +1298,7 @@ impl FanStage {
             out_u8: Vec::new(),
             out_u16: Vec::new(),
             out_f32: Vec::new(),
+            stream_spacing: None,
         };
         if let (Some(w), Some(h)) = (section.width, section.height) {
             // Checked when the configuration was loaded; an error here is reported per frame.
@@ -1303,7 +1309,15 @@ impl FanStage {
 
     fn build(&mut self, width: usize, height: usize) -> Result<(), String> {
         let s = &self.section;
-        match FanTable::new(&s.geometry(), width, height, s.lines, s.samples) {
+        let geometry = match (s.spacing_mm, self.stream_spacing) {
+            (Some(v), _) => s.geometry_with_spacing(v.xz()),
+            (None, Some(v)) => s.geometry_with_spacing(v),
+            // Not remembered as unusable: a later frame may carry the spacing.
+            (None, None) => {
+                return Err("image.fan.spacing_mm is not set and the frames carry no physical spacing (OpenIGTLink IMAGE header or metadata): set spacing_mm".into());
+            }
+        };
+        match FanTable::new(&geometry, width, height, s.lines, s.samples) {
             Ok(t) => {
                 let n = s.lines * s.samples;
                 (self.out_u8, self.out_u16, self.out_f32) = (vec![0; n], vec![0; n], vec![0.0; n]);
@@ -1315,6 +1329,57 @@ impl FanStage {
                 self.unusable = Some(((width, height), why.clone()));
                 Err(why)
             }
+        }
+    }
+
+    /// What the stage makes of the stream's spacing (`Ok`: physical, mm per pixel; `Err`: why
+    /// not), as an event line `(level, message)`; `from` says where it was read. Before the
+    /// table is built, a physical spacing fills an unset `spacing_mm`.
+    fn stream_spacing(
+        &mut self,
+        spacing: Result<[f64; 2], String>,
+        from: &str,
+        origin: [f64; 3],
+    ) -> (&'static str, String) {
+        let configured = self.section.spacing_mm.map(crate::config::SpacingValue::xz);
+        let origin = format!("first pixel at ({:.3}, {:.3}, {:.3}) mm", origin[0], origin[1], origin[2]);
+        match (configured, spacing) {
+            (None, Ok(v)) if self.table.is_none() => {
+                self.stream_spacing = Some(v);
+                (
+                    "info",
+                    format!("image.fan: spacing {v:?} mm from {from} used (spacing_mm not set); {origin}"),
+                )
+            }
+            (None, Ok(v)) => (
+                "warn",
+                format!(
+                    "image.fan: spacing {v:?} mm from {from} ignored: the table was built with {:?} mm",
+                    self.stream_spacing
+                ),
+            ),
+            (None, Err(why)) => (
+                "warn",
+                format!(
+                    "image.fan: the spacing from {from} is ignored: {why}; frames are refused until image.fan.spacing_mm is set"
+                ),
+            ),
+            (Some(c), Ok(v)) if v.iter().zip(&c).all(|(a, b)| (a - b).abs() <= 0.01 * b) => (
+                "info",
+                format!(
+                    "image.fan: spacing {v:?} mm from {from} agrees with spacing_mm {c:?} (used); {origin}"
+                ),
+            ),
+            (Some(c), Ok(v)) => (
+                "warn",
+                format!(
+                    "image.fan: spacing {v:?} mm from {from} differs from spacing_mm {c:?}; the configuration's is used"
+                ),
+            ),
+            (Some(c), Err(why)) => (
+                "info",
+                format!("image.fan: the spacing from {from} is ignored: {why}; spacing_mm {c:?} used"),
+            ),
         }
     }
 
@@ -1608,10 +1673,29 @@ fn probe_loop(
                             || !same_spacing(&g.4, &this.4)
                     });
                     if changed {
-                        let from = match source {
+                        let from = match &source {
                             contactus_igtl::image::SpacingSource::Metadata(k) => format!("metadata `{k}`"),
                             contactus_igtl::image::SpacingSource::ImageHeader => "the image header".into(),
                         };
+                        if let Some(stage) = fan.as_mut() {
+                            let physical = match &source {
+                                contactus_igtl::image::SpacingSource::Metadata(_) => {
+                                    Ok([spacing[0], spacing[1]])
+                                }
+                                contactus_igtl::image::SpacingSource::ImageHeader => {
+                                    rx.frame.image.physical_spacing().map_err(|e| e.to_string())
+                                }
+                            };
+                            let from =
+                                if from_md { format!("the IGTL {from}") } else { "the IMAGE header".into() };
+                            let (level, message) =
+                                stage.stream_spacing(physical, &from, rx.frame.image.origin());
+                            let _ = notes.send(Note::Event(Event {
+                                wall_ns: wall.at_ns(rx.arrival_instant),
+                                level,
+                                message,
+                            }));
+                        }
                         let _ = notes.send(Note::Event(Event {
                             wall_ns: wall.at_ns(rx.arrival_instant),
                             level: "info",
@@ -1713,6 +1797,38 @@ struct FrameData<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fan_stage_takes_a_physical_stream_spacing_only_when_spacing_mm_is_unset() {
+        let text = "[image.fan]\napex = [319.5, -150.0]\nradius_start_mm = 50\nradius_stop_mm = 150\n\
+                    theta_start_deg = -24\ntheta_stop_deg = 24\n";
+        let section = config::parse(text, Path::new(".")).unwrap().fan.unwrap();
+        assert_eq!(section.spacing_mm, None);
+        let pixels = vec![0u8; 640 * 480];
+        // No spacing yet: frames are refused, saying what to set.
+        let mut stage = FanStage::new(section);
+        let e = stage.convert(PixelsRef::U8(&pixels), 480, 640).err().unwrap();
+        assert!(e.contains("image.fan.spacing_mm is not set"), "{e}");
+        // A placeholder is ignored (a warning), a physical spacing is used.
+        let (level, m) = stage.stream_spacing(Err("a placeholder".into()), "the IMAGE header", [0.0; 3]);
+        assert_eq!(level, "warn");
+        assert!(m.contains("ignored: a placeholder"), "{m}");
+        let (level, m) = stage.stream_spacing(Ok([0.3, 0.3]), "the IMAGE header", [1.0, 2.0, 3.0]);
+        assert_eq!(level, "info");
+        assert!(
+            m.contains("spacing [0.3, 0.3] mm from the IMAGE header used")
+                && m.contains("(1.000, 2.000, 3.000)"),
+            "{m}"
+        );
+        assert!(stage.convert(PixelsRef::U8(&pixels), 480, 640).is_ok());
+        // With spacing_mm given, the configuration's wins and a disagreeing header is a warning.
+        let given = config::parse(&format!("{text}spacing_mm = 0.3\n"), Path::new(".")).unwrap().fan.unwrap();
+        let mut stage = FanStage::new(given);
+        let (level, m) = stage.stream_spacing(Ok([0.25, 0.25]), "the IMAGE header", [0.0; 3]);
+        assert_eq!(level, "warn");
+        assert!(m.contains("differs from spacing_mm [0.3, 0.3]"), "{m}");
+        assert_eq!(stage.stream_spacing(Ok([0.3, 0.3]), "the IMAGE header", [0.0; 3]).0, "info");
+    }
 
     #[test]
     fn probe_specs_parse_with_default_port_and_reject_other_schemes() {
