@@ -56,10 +56,13 @@
 //! Electronic noise is Rayleigh speckle too, so an air frame at a high gain and dynamic range
 //! (its noise floor displayed grey) would pass the tests above on every line. What separates
 //! them is level: the tissue level `ref / a` in dB above the display's black level must be at
-//! least [`MIN_DB`], and a region that covers every line (no uncoupled line to compare with)
-//! at least [`FULL_DB`]. On the reference grid (`fixtures/simus-grid/`, dev split) the noise of
-//! an air frame sits at most 13 dB above black (80 dB dynamic range, +9 dB gain) and tissue at
-//! least 12 dB (40 dB, -9 dB gain), a nearly full contact at 20 dB.
+//! least [`MIN_DB`], and a region that reaches within [`FULL_MARGIN`] lines of both image
+//! borders (no uncoupled line to compare with) at least [`FULL_DB`]. On the reference grid
+//! (`fixtures/simus-grid/`, dev split) the noise of an air frame sits at most 6.1 dB above
+//! black where it forms a partial region and 13 dB where it spans the image (80 dB dynamic
+//! range, +6 dB gain); tissue at least 7.5 dB (6 MHz, flat TGC, 40 dB, -9 dB gain), a nearly
+//! full contact at 20 dB. At such displays (the noise floor shown grey, or the tissue nearly
+//! black) `contactus calibrate` sets the absolute threshold `mu_c` that decides.
 //!
 //! Bounded work: two passes over the pixels (the reference zone, then every pixel with its
 //! four neighbours), then `O(N B)`; no allocation (three bands-by-4 arrays on the stack).
@@ -98,10 +101,14 @@ pub const SATURATED: f64 = 0.98;
 pub const FILL: f64 = 0.5;
 
 /// Least tissue level above the display's black level, dB (below: noise or nothing).
-pub const MIN_DB: f64 = 8.0;
+pub const MIN_DB: f64 = 7.0;
 
-/// Least tissue level above black for a region that covers every line, dB.
+/// Least tissue level above black for a region that spans the image, dB.
 pub const FULL_DB: f64 = 16.0;
+
+/// A region starting and ending within this many lines of the borders spans the image (on
+/// frames of at least 128 lines; `cols / 32` on narrower ones).
+pub const FULL_MARGIN: usize = 4;
 
 /// Parameters of the echo-onset localiser (`image.onset_*`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -301,8 +308,12 @@ pub fn coupled_region<P: Pixel>(frame: &FrameView<'_, P>, peak: f64, p: &OnsetPa
         core::mem::swap(&mut prev, &mut cur);
         core::mem::swap(&mut cur, &mut next);
     }
+    // FULL_MARGIN lines on a 128-line frame, fewer on narrower ones
+    let margin = FULL_MARGIN.min(cols / 32);
     match best {
-        Some(b) if b.first == 0 && b.last + 1 == cols && above_black < FULL_DB => Err(Error::NoSignal),
+        Some(b) if b.first <= margin && b.last + 1 + margin >= cols && above_black < FULL_DB => {
+            Err(Error::NoSignal)
+        }
         Some(b) => Ok(b),
         None => Err(Error::NoSignal),
     }

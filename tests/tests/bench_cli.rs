@@ -6,7 +6,15 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 
-const ITEMS: [&str; 6] = ["frame_u8_512x128", "frame_u8_512x128_cold", "fit", "law", "law_c1_c8", "step"];
+const ITEMS: [&str; 7] = [
+    "frame_u8_512x128",
+    "frame_u8_512x128_onset",
+    "frame_u8_512x128_cold",
+    "fit",
+    "law",
+    "law_c1_c8",
+    "step",
+];
 const STATS: [&str; 4] = ["median_ns", "p99_ns", "p999_ns", "max_ns"];
 
 fn bench(args: &[&str]) -> Output {

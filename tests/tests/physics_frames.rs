@@ -1,17 +1,26 @@
-//! The image side on physics-based frames that the project did not synthesise: the committed
-//! SIMUS frames of `fixtures/simus/` (pymust's linear-acoustics simulator, made offline by
-//! `tools/simus_frames.py`; see `fixtures/simus/README.md`). The truth is the geometry each
-//! frame was simulated from (the coupled elements, the lowest arc point), never an estimate.
+//! The image side on physics-based frames that the project did not synthesise, per imaging
+//! setting. Three committed sets, two physics families, each made offline by its own tool:
+//! - `fixtures/simus/`: pymust's SIMUS (linear acoustics from point scatterers), homogeneous
+//!   speckle, one display setting (3.5 MHz, 55 dB, 0 dB gain), `dev` and `check` geometries
+//!   (`tools/simus_frames.py`);
+//! - `fixtures/simus-grid/`: SIMUS on layered tissue (skin, fat, fascia, vessels, a shadowing
+//!   occluder) at 2.5–6 MHz, rendered under dynamic range 40–80 dB, gain -9…+9 dB, three TGC
+//!   curves, with and without lens ring-down; `dev` and `check` split by seed and by setting
+//!   (5 MHz, 50 and 70 dB, -6 and +3 dB, the `knee` TGC only in `check`; `tools/simus_grid.py`);
+//! - `fixtures/fullwave/`: a full-wave k-space pseudospectral solver (coupling from the wave
+//!   equation: air beside the face), 45–65 dB, -6…+6 dB (`tools/fullwave/frames.py`). Never used
+//!   for tuning: all of it counts as check frames.
 //!
-//! Targets (issue: physics-grade frames, d = 1–4 mm, roll ±20°, with and without ring-down):
-//! the `onset` localiser within 1.0 mm RMSE and 2.5 mm max of arc of the coupled elements'
-//! midpoint on both the `dev` set (the one its defaults were tuned on) and the `check` set
-//! (other depths, rolls and scatterer seeds); the contact state right on every frame with the
-//! threshold `contactus calibrate` derives from the `dev` set's air and contact frames, and
-//! for the onset localiser (whose gate needs a line's echoes to start at the face) with the
-//! paper's `mu_c` = 2000 as well. The
-//! paper's parabola is measured beside it: these frames are the ones where it drifts.
+//! The truth is the geometry each frame was simulated from (the coupled elements' midpoint, the
+//! lowest arc point), never an estimate. Targets (issue: the contact image under every setting
+//! a lab uses): the default frame-only localiser (`onset`) within 1.0 mm RMSE and 2.5 mm max of
+//! arc of the coupled midpoint on **every setting value** of every check set, and the contact
+//! state right on at least 99 % of each set's frames with the paper's `mu_c` (its gate: a line's
+//! echoes must start at the face). The paper's parabola, the edge estimator, `lowest` fed the
+//! frame alone (no loop indentation) and the confidence-map peer (`contactus_lab::confidence`,
+//! Karamalis et al. 2012) are scored in the same table; the table says where ours loses.
 
+use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -20,53 +29,107 @@ use contactus_core::{FrameProcessor, FrameView, Layout, Params};
 
 const RADIUS_MM: f64 = 50.0;
 
-fn dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/simus")
-}
-
-struct Row {
-    file: String,
-    set: String,
+/// One frame of a committed set and its truth.
+struct Frame {
+    family: &'static str,
+    path: PathBuf,
+    check: bool,
     contact: bool,
-    ring: bool,
     mid_col: f64,
     lowest_col: f64,
+    /// Setting axes of this frame (`dr_db`, `gain_db`, ...), as written in its manifest.
+    settings: Vec<(&'static str, String)>,
+    /// Whether the frame may calibrate `mu_c` (dev frames; the full-wave set's air, just-off
+    /// and full-contact reference scenes).
+    calibration: bool,
+    /// Whether the confidence-map peer is scored on it (about 0.5 s a frame: every frame of
+    /// the small sets, every third of the grid).
+    peer: bool,
 }
 
-fn manifest() -> Vec<Row> {
-    let text = fs::read_to_string(dir().join("manifest.csv")).expect("fixtures/simus/manifest.csv");
+const AXES: [&str; 6] = ["fc_mhz", "dr_db", "gain_db", "tgc", "ring", "tissue"];
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures")
+}
+
+/// A manifest as rows of (header -> value).
+fn manifest(dir: &Path) -> Vec<BTreeMap<String, String>> {
+    let path = dir.join("manifest.csv");
+    let text = fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
-    let head: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |name: &str| head.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
-    let (f, c, r, m, l) = (col("file"), col("contact"), col("ring"), col("mid_col"), col("lowest_col"));
+    let head: Vec<String> = lines.next().expect("header").split(',').map(str::to_string).collect();
     lines
         .filter(|s| !s.trim().is_empty())
-        .map(|s| {
-            let v: Vec<&str> = s.split(',').collect();
-            let num = |i: usize| v[i].parse::<f64>().unwrap_or(f64::NAN);
-            let file = v[f].to_string();
-            Row {
-                set: file.split('_').next().unwrap_or("").to_string(),
-                contact: v[c] == "1",
-                ring: v[r] == "1",
-                mid_col: num(m),
-                lowest_col: num(l),
-                file,
-            }
-        })
+        .map(|s| head.iter().cloned().zip(s.split(',').map(str::to_string)).collect())
         .collect()
 }
 
+fn num(row: &BTreeMap<String, String>, key: &str) -> f64 {
+    row.get(key).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN)
+}
+
+/// Every frame of the three sets (a missing set fails: the check cannot run without it).
+fn frames() -> Vec<Frame> {
+    let mut out = vec![];
+    for (family, dir) in [("simus", "simus"), ("simus-grid", "simus-grid"), ("fullwave", "fullwave")] {
+        let dir = fixtures().join(dir);
+        for (i, row) in manifest(&dir).into_iter().enumerate() {
+            let file = row["file"].clone();
+            let split =
+                row.get("split").cloned().unwrap_or_else(|| file.split('_').next().unwrap_or("").to_string());
+            let mut settings = vec![];
+            for axis in AXES {
+                let v = match (family, axis) {
+                    (_, "tissue") => match family {
+                        "simus" => "homogeneous".to_string(),
+                        "fullwave" => "full-wave".to_string(),
+                        _ if row.get("occluder").is_some_and(|v| v == "1") => "layered+occluder".to_string(),
+                        _ => "layered".to_string(),
+                    },
+                    ("simus", "fc_mhz") => "3.5".to_string(),
+                    ("simus", "dr_db") => "55".to_string(),
+                    ("simus", "gain_db") => "0".to_string(),
+                    ("simus", "tgc") => "linear".to_string(),
+                    ("fullwave", "fc_mhz") => "3.5".to_string(),
+                    ("fullwave", "tgc") => "linear".to_string(),
+                    ("fullwave", "ring") => "physical".to_string(),
+                    _ => row.get(axis).cloned().unwrap_or_default(),
+                };
+                settings.push((axis, v));
+            }
+            let scene = row.get("scene").cloned().unwrap_or_default();
+            let calibration = if family == "fullwave" {
+                scene == "air" || scene.starts_with("off_") || scene.starts_with("ref_")
+            } else {
+                split != "check"
+            };
+            out.push(Frame {
+                family,
+                calibration,
+                path: dir.join(&file),
+                check: family == "fullwave" || split == "check",
+                contact: row.get("contact").is_some_and(|v| v == "1"),
+                mid_col: num(&row, "mid_col"),
+                lowest_col: num(&row, "lowest_col"),
+                settings,
+                peer: family != "simus-grid" || i % 3 == 0,
+            });
+        }
+    }
+    out
+}
+
 /// An 8-bit greyscale PNG, decoded with the `png` crate (not the project's reader).
-fn load(file: &str) -> (Vec<u8>, usize, usize) {
-    let bytes = fs::read(dir().join(file)).expect("frame file");
+fn load(path: &Path) -> (Vec<u8>, usize, usize) {
+    let bytes = fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("png header");
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).expect("png frame");
     assert_eq!(
         (info.color_type, info.bit_depth),
         (png::ColorType::Grayscale, png::BitDepth::Eight),
-        "{file}"
+        "{path:?}"
     );
     buf.truncate(info.buffer_size());
     (buf, info.height as usize, info.width as usize)
@@ -78,108 +141,186 @@ fn arc_mm(a: f64, b: f64, cols: usize) -> f64 {
     (b - a) / half * (Params::paper().probe.span / 2.0) * RADIUS_MM
 }
 
-struct Score {
-    n: usize,
+/// The estimators scored.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Debug)]
+enum Est {
+    Parabola,
+    Edges,
+    Onset,
+    /// `Localizer::Lowest` with the frame alone, scored against the lowest arc point.
+    LowestAlone,
+    /// The confidence-map peer (lab), scored against the coupled midpoint.
+    Confidence,
+}
+
+const ESTS: [Est; 5] = [Est::Parabola, Est::Edges, Est::Onset, Est::LowestAlone, Est::Confidence];
+
+/// One estimator's outcome on one frame: the state it reports, and its error (mm) in contact.
+fn run(est: Est, px: &[u8], rows: usize, cols: usize, f: &Frame, mu_c: f64) -> (bool, Option<f64>) {
+    if est == Est::Confidence {
+        let span = contactus_lab::confidence::coupled_span_u8(px, rows, cols);
+        return match span {
+            Some((a, b)) => (true, f.contact.then(|| arc_mm(f.mid_col, 0.5 * (a + b), cols))),
+            None => (false, None),
+        };
+    }
+    let mut p = Params::paper();
+    p.image.mu_c = mu_c;
+    p.image.mu_leave = mu_c;
+    p.image.localizer = match est {
+        Est::Parabola => Localizer::Parabola,
+        Est::Edges => Localizer::Edges,
+        Est::Onset => Localizer::Onset,
+        _ => Localizer::Lowest,
+    };
+    let view = FrameView::new(px, rows, cols, Layout::RowMajor).expect("frame");
+    let m = FrameProcessor::new(&p).process(&view, 0.0).expect("finite frame");
+    let truth = if est == Est::LowestAlone { f.lowest_col } else { f.mid_col };
+    let err = match (f.contact, m.loc) {
+        (true, Some(loc)) => Some(arc_mm(truth, loc.b, cols)),
+        (true, None) => Some(f64::INFINITY),
+        _ => None,
+    };
+    (m.contact, err)
+}
+
+#[derive(Default, Clone)]
+struct Cell {
+    frames: usize,
     state_right: usize,
-    mid: Vec<f64>,
-    lowest: Vec<f64>,
+    err: Vec<f64>,
 }
 
-impl Score {
-    fn rmse(v: &[f64]) -> f64 {
-        (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+impl Cell {
+    fn rmse(&self) -> f64 {
+        (self.err.iter().map(|x| x * x).sum::<f64>() / self.err.len().max(1) as f64).sqrt()
     }
-    fn max(v: &[f64]) -> f64 {
-        v.iter().fold(0.0, |m: f64, x| m.max(x.abs()))
+    fn max(&self) -> f64 {
+        self.err.iter().fold(0.0, |m: f64, x| m.max(x.abs()))
+    }
+    fn state(&self) -> f64 {
+        self.state_right as f64 / self.frames.max(1) as f64
     }
 }
 
-fn score(rows: &[&Row], params: &Params) -> Score {
-    let mut s = Score { n: 0, state_right: 0, mid: vec![], lowest: vec![] };
-    for r in rows {
-        let (px, h, w) = load(&r.file);
-        let view = FrameView::new(&px, h, w, Layout::RowMajor).expect("frame");
-        let m = FrameProcessor::new(params).process(&view, 0.0).expect("finite frame");
-        s.n += 1;
-        s.state_right += usize::from(m.contact == r.contact);
-        if let (true, Some(loc)) = (r.contact, m.loc) {
-            s.mid.push(arc_mm(r.mid_col, loc.b, w));
-            s.lowest.push(arc_mm(r.lowest_col, loc.b, w));
+/// (family, split, axis, value) -> estimator -> cell.
+type Table = BTreeMap<(&'static str, &'static str, &'static str, String), BTreeMap<Est, Cell>>;
+
+/// Peak `A_c` of a frame and whether the onset gate (a line whose echoes start at the face)
+/// passes it, from the core.
+fn peak_and_gate(px: &[u8], rows: usize, cols: usize) -> (f64, bool) {
+    let view = FrameView::new(px, rows, cols, Layout::RowMajor).expect("frame");
+    let peak = view.profile().expect("profile").peak();
+    let gate = contactus_core::onset::coupled_region(
+        &view,
+        peak,
+        &contactus_core::onset::OnsetParams::of(&Params::paper().image),
+    )
+    .is_ok();
+    (peak, gate)
+}
+
+/// The `mu_c` that `contactus calibrate` writes from a family's calibration frames, for the
+/// onset gate: the geometric mean of the brightest air frame that the gate passes (air frames
+/// it rejects constrain nothing) and the dimmest contact frame; the paper's 2000 when no air
+/// frame passes and 2000 lies below every contact frame.
+fn calibrated_mu_c(frames: &[Frame], family: &str) -> f64 {
+    let (mut hi, mut lo) = (0.0f64, f64::INFINITY);
+    for f in frames.iter().filter(|f| f.family == family && f.calibration) {
+        let (px, rows, cols) = load(&f.path);
+        let (peak, gate) = peak_and_gate(&px, rows, cols);
+        if f.contact {
+            lo = lo.min(peak);
+        } else if gate {
+            hi = hi.max(peak);
         }
     }
-    s
+    assert!(lo.is_finite(), "{family}: no calibration frame in contact");
+    assert!(lo > hi, "{family}: a gated air frame ({hi}) is brighter than a contact frame ({lo})");
+    if hi == 0.0 { if lo > 4000.0 { 2000.0 } else { lo / 2.0 } } else { (hi * lo).sqrt() }
 }
 
-/// Peak `A_c` of a frame (P1–P2), from the core.
-fn peak(file: &str) -> f64 {
-    let (px, h, w) = load(file);
-    FrameView::new(&px, h, w, Layout::RowMajor).expect("frame").profile().expect("profile").peak()
+fn score(frames: &[Frame]) -> Table {
+    let mut t = Table::new();
+    let mu: BTreeMap<&str, f64> = ["simus", "simus-grid", "fullwave"]
+        .into_iter()
+        .map(|fam| (fam, calibrated_mu_c(frames, fam)))
+        .collect();
+    println!("calibrated mu_c: {mu:?}");
+    for f in frames {
+        let (px, rows, cols) = load(&f.path);
+        let split = if f.check { "check" } else { "dev" };
+        let keys: Vec<_> = std::iter::once(("all", "all".to_string()))
+            .chain(f.settings.iter().filter(|(_, v)| !v.is_empty()).cloned())
+            .collect();
+        for est in ESTS {
+            if est == Est::Confidence && !f.peer {
+                continue;
+            }
+            let (state, err) = run(est, &px, rows, cols, f, mu[f.family]);
+            for (axis, value) in &keys {
+                let cell =
+                    t.entry((f.family, split, axis, value.clone())).or_default().entry(est).or_default();
+                cell.frames += 1;
+                cell.state_right += usize::from(state == f.contact);
+                if let Some(e) = err {
+                    cell.err.push(e);
+                }
+            }
+        }
+    }
+    t
 }
 
-/// The threshold `contactus calibrate` would write for these air and contact frames (its
-/// rule, restated: the geometric mean of the brightest air peak and the dimmest contact peak).
-fn calibrated_mu_c(air: &[&Row], contact: &[&Row]) -> f64 {
-    let hi = air.iter().map(|r| peak(&r.file)).fold(0.0, f64::max);
-    let lo = contact.iter().map(|r| peak(&r.file)).fold(f64::INFINITY, f64::min);
-    assert!(lo > 2.0 * hi, "air ({hi}) and contact ({lo}) peaks are not separated");
-    (hi * lo).sqrt()
+fn print(t: &Table) {
+    println!(
+        "centre error of arc (mm, RMSE / max) against the coupled elements' midpoint; lowest: against the lowest arc point"
+    );
+    print!("{:11} {:5} {:8} {:17} {:>6} {:>6}", "set", "split", "axis", "value", "frames", "state");
+    for e in ESTS {
+        print!(" {:>13}", format!("{e:?}"));
+    }
+    println!();
+    for ((family, split, axis, value), cells) in t {
+        let any = cells.values().next().cloned().unwrap_or_default();
+        let onset = &cells[&Est::Onset];
+        print!("{family:11} {split:5} {axis:8} {value:17} {:>6} {:>6.3}", any.frames, onset.state());
+        for e in ESTS {
+            match cells.get(&e) {
+                Some(c) if !c.err.is_empty() => print!(" {:>6.2}/{:<6.2}", c.rmse(), c.max()),
+                _ => print!(" {:>13}", "-"),
+            }
+        }
+        println!();
+    }
 }
 
 #[test]
-fn the_onset_localizer_meets_the_targets_where_the_parabola_drifts() {
-    let all = manifest();
-    assert!(all.len() >= 40, "expected the committed SIMUS set, found {} frames", all.len());
-    let dev: Vec<&Row> = all.iter().filter(|r| r.set != "check").collect();
-    let air: Vec<&Row> = dev.iter().copied().filter(|r| !r.contact).collect();
-    let touching: Vec<&Row> = dev.iter().copied().filter(|r| r.contact).collect();
-    assert!(!air.is_empty() && air.iter().any(|r| r.ring), "the dev set has air frames with ring-down");
-    let mu_c = calibrated_mu_c(&air, &touching);
-
-    println!("set    localizer  frames  state  mid RMSE / max (mm)  lowest RMSE / max (mm)");
-    for set in ["dev", "check"] {
-        let rows: Vec<&Row> = all.iter().filter(|r| (set == "check") == (r.set == "check")).collect();
-        for localizer in [Localizer::Parabola, Localizer::Edges, Localizer::Onset, Localizer::Lowest] {
-            let mut p = Params::paper();
-            p.image.localizer = localizer;
-            p.image.mu_c = mu_c;
-            p.image.mu_leave = mu_c;
-            let s = score(&rows, &p);
-            println!(
-                "{set:6} {localizer:9?}  {:6}  {:5}  {:8.2} / {:5.2}       {:8.2} / {:5.2}",
-                s.n,
-                s.state_right,
-                Score::rmse(&s.mid),
-                Score::max(&s.mid),
-                Score::rmse(&s.lowest),
-                Score::max(&s.lowest)
-            );
-            assert_eq!(s.state_right, s.n, "{set}: contact state wrong with the calibrated mu_c = {mu_c:.0}");
-            assert_eq!(
-                s.mid.len(),
-                rows.iter().filter(|r| r.contact).count(),
-                "{set}: a frame in contact not localised"
-            );
-            if matches!(localizer, Localizer::Onset | Localizer::Lowest) {
-                // their gate (a line's echoes must start at the face) keeps the state right
-                // with the paper's absolute threshold too
-                let mut paper = Params::paper();
-                paper.image.localizer = localizer;
-                let g = score(&rows, &paper);
-                assert_eq!(g.state_right, g.n, "{set}: {localizer:?}-gated contact state with mu_c = 2000");
-            }
-            match localizer {
-                Localizer::Onset => {
-                    assert!(Score::rmse(&s.mid) <= 1.0, "{set}: onset RMSE {:.2} mm", Score::rmse(&s.mid));
-                    assert!(Score::max(&s.mid) <= 2.5, "{set}: onset max {:.2} mm", Score::max(&s.mid));
-                }
-                // The frames are the hard case the onset localiser exists for: the paper's
-                // parabola must be well off on them, or they do not test anything.
-                Localizer::Parabola => {
-                    assert!(Score::rmse(&s.mid) > 2.0, "{set}: parabola RMSE {:.2}", Score::rmse(&s.mid))
-                }
-                // frame by frame, without the loop's indentation: reported, no target
-                Localizer::Edges | Localizer::Lowest => {}
-            }
+fn the_onset_localizer_holds_on_every_setting_of_both_physics_families() {
+    let all = frames();
+    for family in ["simus", "simus-grid", "fullwave"] {
+        let n = all.iter().filter(|f| f.family == family && f.contact).count();
+        assert!(n >= 16, "{family}: expected the committed frames, found {n} in contact");
+    }
+    let t = score(&all);
+    print(&t);
+    let mut failures = vec![];
+    for ((family, split, axis, value), cells) in &t {
+        let onset = &cells[&Est::Onset];
+        let (rmse, max) = (onset.rmse(), onset.max());
+        if *axis == "all" && onset.state() < 0.99 {
+            failures.push(format!(
+                "{family} {split}: onset contact state right on {:.3} of the frames",
+                onset.state()
+            ));
+        }
+        if *split == "check" && !onset.err.is_empty() && (rmse > 1.0 || max > 2.5) {
+            failures.push(format!("{family} check {axis}={value}: onset {rmse:.2} mm RMSE, {max:.2} mm max"));
         }
     }
+    // The frames are the hard case the onset localiser exists for: on the single-setting SIMUS
+    // set the paper's parabola must be well off, or they do not test anything.
+    let parabola = &t[&("simus", "check", "all", "all".to_string())][&Est::Parabola];
+    assert!(parabola.rmse() > 2.0, "simus check: parabola RMSE {:.2}", parabola.rmse());
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

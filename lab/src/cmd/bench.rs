@@ -4,6 +4,8 @@
 //! distribution is summarised as median, p99, p99.9 and max (nearest rank). The items:
 //! - `frame_u8_512x128`: [`FrameProcessor::process`] (P1–P2, L1–L5) on in-contact u8
 //!   frames of 512 samples by 128 scan lines, row-major, cycling a few frames (in cache);
+//! - `frame_u8_512x128_onset`: the same frames with the echo-onset localiser (`onset`, the
+//!   frame-only estimator of our preset) instead of the paper's parabola;
 //! - `frame_u8_512x128_cold`: the same over a pool of `--cold-mib` MiB of distinct frames, so
 //!   each frame comes from memory, not from the cache;
 //! - `fit`: [`fit_parabola`] (L4) alone on random profiles (one or two bumps, narrow, wide,
@@ -27,6 +29,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::Args;
+use contactus_core::config::Localizer;
 use contactus_core::controller::MeasurementQueue;
 use contactus_core::fit::{FitParams, fit_parabola};
 use contactus_core::law::{Gains, impedance};
@@ -47,6 +50,7 @@ debug build prints a warning. Each call is timed on its own with the monotonic c
 every sample includes the clock's own overhead (printed in the human-readable output,
 typically 20-40 ns). Items:
   frame_u8_512x128       frame pipeline (profile, contact, fit, angle), u8 512x128, in cache
+  frame_u8_512x128_onset the same with the onset localiser (frame-only, our preset's region)
   frame_u8_512x128_cold  the same over --cold-mib MiB of distinct frames (from memory)
   fit                    the parabola fit alone, random profiles       (--frames calls)
   law                    the impedance law alone, random robot states  (--steps calls)
@@ -63,7 +67,7 @@ without the null-space term) are written to FILE for the C++/Eigen reference
 
 With --json one object is printed:
   {\"frame_u8_512x128\": {\"median_ns\": _, \"p99_ns\": _, \"p999_ns\": _, \"max_ns\": _},
-   \"frame_u8_512x128_cold\": {...}, \"fit\": {...}, \"law\": {...}, \"law_c1_c8\": {...},
+   \"frame_u8_512x128_onset\": {...}, \"frame_u8_512x128_cold\": {...}, \"fit\": {...}, \"law\": {...}, \"law_c1_c8\": {...},
    \"step\": {...}}
 
 Exit status: 0 done, 1 the generated inputs tripped the safety layer (a harness bug), 2
@@ -132,6 +136,7 @@ impl Stats {
 #[derive(Debug, Serialize)]
 struct Report {
     frame_u8_512x128: Stats,
+    frame_u8_512x128_onset: Stats,
     frame_u8_512x128_cold: Stats,
     fit: Stats,
     law: Stats,
@@ -159,8 +164,10 @@ pub fn run(args: &BenchArgs) -> ExitCode {
     }
 
     let overhead = timer_overhead();
-    let hot = time_frames(&bench_inputs::frame_pool_u8(&mut rng, HOT_FRAMES), frames);
-    let cold = time_frames(&bench_inputs::frame_pool_u8(&mut rng, cold_frames), frames);
+    let hot_pool = bench_inputs::frame_pool_u8(&mut rng, HOT_FRAMES);
+    let hot = time_frames(&hot_pool, frames, Localizer::Parabola);
+    let onset = time_frames(&hot_pool, frames, Localizer::Onset);
+    let cold = time_frames(&bench_inputs::frame_pool_u8(&mut rng, cold_frames), frames, Localizer::Parabola);
     let fit = time_fit(&mut rng, frames);
     let surface = usize::try_from(args.surface).unwrap_or(0);
     let timed = time_law(&mut rng, steps, true).and_then(|law| {
@@ -174,7 +181,15 @@ pub fn run(args: &BenchArgs) -> ExitCode {
             return ExitCode::from(EXIT_FAILURE);
         }
     };
-    let report = Report { frame_u8_512x128: hot, frame_u8_512x128_cold: cold, fit, law, law_c1_c8, step };
+    let report = Report {
+        frame_u8_512x128: hot,
+        frame_u8_512x128_onset: onset,
+        frame_u8_512x128_cold: cold,
+        fit,
+        law,
+        law_c1_c8,
+        step,
+    };
 
     let mut out = io::stdout().lock();
     let written = if args.json {
@@ -209,6 +224,7 @@ fn print_table(
     writeln!(out, "{:<24}{:>12}{:>12}{:>12}{:>12}", "item (ns)", "median", "p99", "p99.9", "max")?;
     let rows = [
         ("frame_u8_512x128", r.frame_u8_512x128),
+        ("frame_u8_512x128_onset", r.frame_u8_512x128_onset),
         ("frame_u8_512x128_cold", r.frame_u8_512x128_cold),
         ("fit", r.fit),
         ("law", r.law),
@@ -256,10 +272,12 @@ fn time_calls<R>(calls: usize, mut f: impl FnMut(usize) -> R) -> Vec<u64> {
     samples
 }
 
-fn time_frames(frames: &[Vec<u8>], calls: usize) -> Stats {
+fn time_frames(frames: &[Vec<u8>], calls: usize, localizer: Localizer) -> Stats {
     let views: Vec<FrameView<'_, u8>> =
         frames.iter().filter_map(|f| FrameView::new(f, ROWS, COLS, Layout::RowMajor).ok()).collect();
-    let mut fp = FrameProcessor::new(&Params::paper());
+    let mut params = Params::paper();
+    params.image.localizer = localizer;
+    let mut fp = FrameProcessor::new(&params);
     let n = views.len().max(1);
     let mut samples = time_calls(calls, |i| views.get(i % n).map(|v| fp.process(v, i as f64 * 0.11)));
     Stats::of(&mut samples)
