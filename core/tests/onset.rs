@@ -195,3 +195,58 @@ fn a_region_one_dark_line_short_of_the_border_counts_as_cut() {
         assert!((b - (region.last as f64 + 0.5 - half)).abs() < 1e-9, "t {t}: b {b}, region {region:?}");
     }
 }
+
+/// A frame in dB relative to the display's reference: Rayleigh speckle (amplitude from two
+/// Gaussian quadratures) at `tissue_db` on lines `first..=last`, at `noise_db` elsewhere.
+fn db_frame(first: usize, last: usize, tissue_db: f64, noise_db: f64, seed: u64) -> Vec<f64> {
+    let mut rng = Rng(seed);
+    let mut gauss = || {
+        // Box-Muller
+        let (u, v) = (rng.unit().max(1e-12), rng.unit());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    };
+    (0..M * N)
+        .map(|i| {
+            let j = i % N;
+            let level = if (first..=last).contains(&j) { tissue_db } else { noise_db };
+            let amp = (gauss().powi(2) + gauss().powi(2)).sqrt() / 2f64.sqrt();
+            level + 20.0 * amp.max(1e-12).log10()
+        })
+        .collect()
+}
+
+/// A scanner's display: `grey = (dB + gain + DR) / DR * 255`, clipped to 0..=255.
+fn display(db: &[f64], dr: f64, gain: f64) -> Vec<u8> {
+    db.iter().map(|&x| ((x + gain + dr) / dr * 255.0).round().clamp(0.0, 255.0) as u8).collect()
+}
+
+#[test]
+fn the_region_is_the_same_under_every_gain_and_dynamic_range() {
+    // GIVEN one echo field (tissue 10 dB below the display's reference on lines 30..=90,
+    // electronic noise 75 dB below elsewhere)
+    let db = db_frame(30, 90, -10.0, -75.0, 21);
+    // WHEN it is displayed at dynamic ranges of 40–80 dB and gains of -9..+9 dB
+    for dr in [40.0, 50.0, 60.0, 70.0, 80.0] {
+        for gain in [-9.0, -3.0, 0.0, 3.0, 9.0] {
+            // THEN the coupled region is the construction's (the boundary lines may be lost
+            // to the step's own texture)
+            let (f, l) = region(&display(&db, dr, gain));
+            assert!((30..=30 + EROSION as usize).contains(&f), "first {f} at {dr} dB, {gain:+} dB");
+            assert!((90 - EROSION as usize..=90).contains(&l), "last {l} at {dr} dB, {gain:+} dB");
+        }
+    }
+}
+
+#[test]
+fn noise_alone_is_not_contact_at_any_display() {
+    // air: every line is electronic noise, 75 dB below the reference; at 80 dB dynamic range
+    // and +9 dB gain it is displayed 14 dB above black, as grey speckle
+    let db = db_frame(0, 0, -75.0, -75.0, 5);
+    let p = OnsetParams::of(&Params::paper().image);
+    for (dr, gain) in [(40.0, 0.0), (60.0, 9.0), (80.0, 0.0), (80.0, 6.0), (80.0, 9.0)] {
+        let px = display(&db, dr, gain);
+        let view = FrameView::new(&px, M, N, Layout::RowMajor).unwrap();
+        let peak = view.profile().unwrap().peak();
+        assert!(coupled_region(&view, peak, &p).is_err(), "noise read as contact at {dr} dB, {gain:+} dB");
+    }
+}
