@@ -243,9 +243,9 @@ impl ImageHeader {
     /// `(size - 1) / 2` steps along each axis (`t`, `s`, `n` are direction x spacing).
     #[must_use]
     pub fn origin(&self) -> [f64; 3] {
-        let m = self.matrix.map(f64::from);
-        let half = self.size.map(|n| (f64::from(n) - 1.0) / 2.0);
-        core::array::from_fn(|a| m[9 + a] - half[0] * m[a] - half[1] * m[3 + a] - half[2] * m[6 + a])
+        let [tx, ty, tz, sx, sy, sz, nx, ny, nz, px, py, pz] = self.matrix.map(f64::from);
+        let [hi, hj, hk] = self.size.map(|n| (f64::from(n) - 1.0) / 2.0);
+        [px - hi * tx - hj * sx - hk * nx, py - hi * ty - hj * sy - hk * ny, pz - hi * tz - hj * sz - hk * nz]
     }
 
     /// The in-plane spacing `[i, j]` (mm per pixel along a row and down a column) when the
