@@ -5,13 +5,26 @@
 #                      smoke run, the embedded build of the core, the fixtures replayed on an
 #                      emulated Cortex-M4F and M7 (QEMU), and a check with the pinned MSRV
 #                      toolchain
-# Environment:
-#   CONTACTUS_SKIP_EMBEDDED=1   continue (loudly) when the thumbv7em target cannot be installed
-#   CONTACTUS_REQUIRE_QEMU=1    fail instead of SKIPping the emulated replay without qemu-system-arm
+# A check that cannot run fails: a missing tool (the thumbv7em target, nightly, cargo-fuzz,
+# qemu-system-arm, the MSRV toolchain) is installed, and when it cannot be, the script fails.
+# Every stage prints its elapsed time when the next one starts, and the total at the end.
 set -euo pipefail
 cd "$(dirname "$0")"
 
-step() { printf '\n==> %s\n' "$*"; }
+ci_start=$SECONDS
+stage_name=""
+stage_start=$SECONDS
+stage_done() {
+  if [ -n "$stage_name" ]; then
+    printf '==> %s: %d s\n' "$stage_name" "$((SECONDS - stage_start))"
+  fi
+}
+step() {
+  stage_done
+  stage_name="$*"
+  stage_start=$SECONDS
+  printf '\n==> %s\n' "$*"
+}
 
 step "toolchain"
 cargo --version
@@ -21,17 +34,9 @@ EMBEDDED_TARGET=thumbv7em-none-eabihf
 if ! rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; then
   step "installing Rust target $EMBEDDED_TARGET"
   if ! rustup target add "$EMBEDDED_TARGET"; then
-    if [ "${CONTACTUS_SKIP_EMBEDDED:-0}" = 1 ]; then
-      echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
-      echo "!!! WARNING: could not install $EMBEDDED_TARGET; the embedded build and the     !!!"
-      echo "!!! emulated Cortex-M replay are SKIPPED                                        !!!"
-      echo "!!! (CONTACTUS_SKIP_EMBEDDED=1). This run does NOT show the core builds no_std. !!!"
-      echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
-    else
-      echo "error: could not install Rust target $EMBEDDED_TARGET." >&2
-      echo "       Set CONTACTUS_SKIP_EMBEDDED=1 to run the rest anyway (the embedded build is then skipped)." >&2
-      exit 1
-    fi
+    echo "error: could not install Rust target $EMBEDDED_TARGET (rustup target add $EMBEDDED_TARGET):" >&2
+    echo "       the embedded build and the emulated Cortex-M replay cannot run" >&2
+    exit 1
   fi
 fi
 
@@ -65,20 +70,19 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 step "cargo test --workspace"
 cargo test --workspace
 
-step "fuzz smoke: every cargo-fuzz target for ${FUZZ_SECONDS:-10} s (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"
-# 10 s per target keeps the whole run near 15 minutes on 2 cores; `tools/fuzz_smoke.sh` alone
-# defaults to 30 s. Installs cargo-fuzz when missing; SKIPs loudly without a nightly toolchain.
+step "fuzz: every cargo-fuzz target over its committed corpus, then ${FUZZ_SECONDS:-10} s each (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"
+# The corpus replay (fuzz/corpus/<target>/, saved crash inputs included) shows a stale model;
+# 10 s of fuzzing per target keeps the stage near 15 minutes on 2 cores (`tools/fuzz_smoke.sh`
+# alone defaults to 30 s). Installs nightly and cargo-fuzz when missing; fails when it cannot.
 CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" FUZZ_SECONDS="${FUZZ_SECONDS:-10}" tools/fuzz_smoke.sh
 
-if rustup target list --installed 2>/dev/null | grep -qx "$EMBEDDED_TARGET"; then
-  step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"
-  cargo build -p contactus-core --target "$EMBEDDED_TARGET" --release
+step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"
+cargo build -p contactus-core --target "$EMBEDDED_TARGET" --release
 
-  step "emulated Cortex-M replay: the fixtures bit for bit on QEMU mps2-an386 (M4F) and mps2-an500 (M7), instruction counts, stack, code size (tools/board_replay.sh)"
-  # About 2.5 minutes cold (two fat-LTO builds; measured with one job), seconds when built. Installs
-  # qemu-system-arm when missing; SKIPs loudly when it cannot (CONTACTUS_REQUIRE_QEMU=1: fail).
-  CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" tools/board_replay.sh
-fi
+step "emulated Cortex-M replay: the fixtures bit for bit on QEMU mps2-an386 (M4F) and mps2-an500 (M7), instruction counts, stack, code size (tools/board_replay.sh)"
+# About 2.5 minutes cold (two fat-LTO builds; measured with one job), seconds when built. Installs
+# qemu-system-arm when missing; fails when it cannot.
+CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" tools/board_replay.sh
 
 MSRV=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' Cargo.toml)
 MSRV_TOOLCHAIN=""
@@ -93,4 +97,6 @@ fi
 step "cargo +$MSRV_TOOLCHAIN check --workspace --all-targets (the pinned MSRV, $MSRV)"
 cargo +"$MSRV_TOOLCHAIN" check --workspace --all-targets
 
-step "all checks passed"
+stage_done
+stage_name=""
+step "all checks passed in $((SECONDS - ci_start)) s"

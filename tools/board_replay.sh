@@ -8,9 +8,9 @@
 # stack each call used; this script adds the code size (.text, .rodata, .bss).
 #   tools/board_replay.sh
 # Environment:
-#   CONTACTUS_REQUIRE_QEMU=1   fail instead of SKIPping when qemu-system-arm cannot be installed
 #   BOARD_REPLAY_TIMEOUT=120   seconds per QEMU run
-# Installs qemu-system-arm (apt-get) when missing; without it, prints a loud SKIP and exits 0.
+# Installs qemu-system-arm (apt-get install -y qemu-system-arm) when missing and FAILS when it
+# cannot: a replay that cannot run is a failed check, never a skip. Prints each stage's time.
 # Builds into ${CARGO_TARGET_DIR:-target}/board-replay (both variants share it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,29 +21,23 @@ BIN=contactus-embedded-replay
 timeout_s="${BOARD_REPLAY_TIMEOUT:-120}"
 export CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-1}"
 
-skip() {
-  if [ "${CONTACTUS_REQUIRE_QEMU:-0}" = 1 ]; then
-    echo "error: $1 (CONTACTUS_REQUIRE_QEMU=1)" >&2
-    exit 1
-  fi
-  echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
-  echo "!!! SKIP: $1"
-  echo "!!! The emulated Cortex-M replay was NOT run: nothing here shows that the core"
-  echo "!!! gives the host's outputs on the board."
-  echo "!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!"
-  exit 0
+cannot_run() {
+  echo "error: $1" >&2
+  echo "error: the emulated Cortex-M replay cannot run here: FAILED (install qemu-system-arm)" >&2
+  exit 1
 }
+t0=$SECONDS
 
 if ! command -v qemu-system-arm >/dev/null 2>&1; then
   echo "==> installing qemu-system-arm (apt-get)"
   sudo=()
   [ "$(id -u)" = 0 ] || sudo=(sudo -n)
   if ! command -v apt-get >/dev/null 2>&1; then
-    skip "qemu-system-arm is missing and there is no apt-get to install it"
+    cannot_run "qemu-system-arm is missing and there is no apt-get to install it"
   fi
   if ! { "${sudo[@]}" apt-get install -y --no-install-recommends qemu-system-arm ||
     { "${sudo[@]}" apt-get update && "${sudo[@]}" apt-get install -y --no-install-recommends qemu-system-arm; }; }; then
-    skip "qemu-system-arm could not be installed (apt-get install qemu-system-arm)"
+    cannot_run "qemu-system-arm could not be installed (apt-get install qemu-system-arm)"
   fi
 fi
 qemu-system-arm --version | head -1
@@ -93,11 +87,14 @@ for variant in m4f m7; do
   esac
   echo
   echo "==> board replay $variant: $what; build (RUSTFLAGS='$rustflags'), run on QEMU $machine"
+  t_build=$SECONDS
   if ! (cd "$CRATE" && RUSTFLAGS="$rustflags" CARGO_TARGET_DIR="$target_dir" cargo build --release --locked --target "$TARGET"); then
     echo "error: building $CRATE failed; if its Cargo.lock is out of date after a change of the core's" >&2
     echo "       dependencies: cargo update --manifest-path $CRATE/Cargo.toml --workspace" >&2
     exit 1
   fi
+  echo "==> board replay $variant: built in $((SECONDS - t_build)) s"
+  t_run=$SECONDS
   elf="$target_dir/$BIN-$variant.elf"
   cp "$target_dir/$TARGET/release/$BIN" "$elf"
   set +e
@@ -106,6 +103,7 @@ for variant in m4f m7; do
   rc=$?
   set -e
   printf '%s\n' "$out"
+  echo "==> board replay $variant: QEMU run $((SECONDS - t_run)) s"
   size_line="$(sizes "$elf")"
   echo "code size ($variant, the whole replay binary; .rodata holds the 1.3 MB of fixture data): $size_line"
   if [ "$rc" -eq 124 ]; then
@@ -130,4 +128,4 @@ if [ "${#failed[@]}" -gt 0 ]; then
   echo "==> board replay: FAILED: ${failed[*]}" >&2
   exit 1
 fi
-echo "==> board replay: both builds bit-identical to the host"
+echo "==> board replay: both builds bit-identical to the host ($((SECONDS - t0)) s)"
