@@ -25,6 +25,10 @@ step() {
   stage_start=$SECONDS
   printf '\n==> %s\n' "$*"
 }
+# A failing stage says so, with its time, before the script exits.
+trap 'rc=$?; if [ "$rc" -ne 0 ] && [ -n "$stage_name" ]; then
+  printf "==> FAILED: %s (after %d s; %d s in all)\n" "$stage_name" "$((SECONDS - stage_start))" "$((SECONDS - ci_start))" >&2
+fi' EXIT
 
 step "toolchain"
 cargo --version
