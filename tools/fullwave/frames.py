@@ -376,7 +376,9 @@ def report(summary):
     against the geometric one, and how bright coupled and uncoupled lines render."""
     print("per-element tissue-echo energy at the geometric edges, dB re the coupled median")
     print("  (offsets: -2, -1 = air elements outside the edge; 0, +1 = coupled edge elements)")
-    ramp = {k: [] for k in (-3, -2, -1, 0, 1, 2)}
+    ramp = {k: [] for k in (-6, -5, -4, -3, -2, -1, 0, 1, 2, 3)}
+    img_ramp = {k: [] for k in ramp}
+    d_first, d_last = [], []
     far_air, gaps = [], []
     rows_mm = slice(int(2e-3 / DEPTH * ROWS), int(20e-3 / DEPTH * ROWS))  # 2-20 mm below the face
     bright = {}
@@ -392,11 +394,17 @@ def report(summary):
             edges.append((first, -1))
         if last < N_EL - 1:
             edges.append((last, +1))
+        line_db = np.median(db[rows_mm], axis=0)
         for col, out_dir in edges:
             for k in ramp:
                 j = col - out_dir * k if k >= 0 else col + out_dir * (-k)
                 if 0 <= j < N_EL:
                     ramp[k].append(e_db[j])
+                    img_ramp[k].append(line_db[j])
+        if first > 0 and "energy_first" in t:
+            d_first.append(t["energy_first"] - first)
+        if last < N_EL - 1 and "energy_last" in t:
+            d_last.append(last - t["energy_last"])
         cm = coupled_mask(d_mm, roll)
         dist = np.array([min(abs(j - first), abs(j - last)) for j in range(N_EL)])
         air_far = (~cm) & (dist >= 5)
@@ -415,15 +423,24 @@ def report(summary):
     for k in sorted(ramp):
         v = np.array(ramp[k])
         if v.size:
-            print(f"  offset {k:+d}: median {np.median(v):+.1f} dB, range {v.min():+.1f} .. {v.max():+.1f} dB ({v.size} edges)")
+            w = np.array(img_ramp[k])
+            print(f"  offset {k:+d}: energy median {np.median(v):+.1f} dB, range {v.min():+.1f} .. {v.max():+.1f} dB; "
+                  f"line echo 2-20 mm median {np.median(w):+.1f} dB re the reference level ({v.size} edges)")
     if far_air:
         print(f"  air elements >= 5 from the edge: median over scenes {np.median(far_air):+.1f} dB "
               f"(range {min(far_air):+.1f} .. {max(far_air):+.1f})")
+    if d_first or d_last:
+        v = np.array(d_first + d_last)
+        print(f"  energy span against the geometric span at the edges inside the array: energy_first - first "
+              f"{d_first}, last - energy_last {d_last}; mean {v.mean():+.2f} elements (negative = the energy span "
+              f"is wider)")
     d = [(ef - f, l - el_) for _, f, l, ef, el_ in gaps if ef is not None]
     if d:
         d = np.array(d)
-        print(f"  energy span minus geometric span: first +{d[:, 0].mean():.2f} (range {d[:, 0].min()}..{d[:, 0].max()}), "
-              f"last -{d[:, 1].mean():.2f} (range {d[:, 1].min()}..{d[:, 1].max()}) elements (positive = energy span narrower)")
+        print(f"  energy span against the geometric span (elements; positive = the energy span is narrower, "
+              f"edges at the array ends included): energy_first - first mean {d[:, 0].mean():+.2f} "
+              f"(range {d[:, 0].min():+d}..{d[:, 0].max():+d}), last - energy_last mean {d[:, 1].mean():+.2f} "
+              f"(range {d[:, 1].min():+d}..{d[:, 1].max():+d})")
     for key, v in bright.items():
         v = np.array(v)
         print(f"  {key} lines, median echo 2-20 mm below the face: {np.median(v):+.1f} dB re the reference level "

@@ -2,7 +2,7 @@
 """Verification of the PSTD solver (`pstd.py`) on small grids, at the frames' grid spacing
 (0.125 mm), time step (CFL 0.25 at 1540 m/s) and source pulse (3.5 MHz Gaussian-modulated sine,
 60 % -6 dB bandwidth). Exits non-zero if a check fails; prints every measured number.
-About 20 s on one core.
+About 20 s on an idle core (90 s measured with the machine shared).
 
 (a) Propagation. A point source (one cell) in a homogeneous medium of 1000 kg/m^3 on a 320 x 320
     grid; receivers at 6 and 10 mm along x, along z and along the diagonal.
@@ -28,9 +28,12 @@ About 20 s on one core.
       (theory +0.0476) and a sound-speed and density step 1540/1000 -> 1600/1060 (+0.0482); pass
       |R / theory - 1| <= 5 %.
     - printed, not checked: the same two tissue/tissue steps with the 3.5 MHz pulse (3.5 points
-      per wavelength), where this scheme under-reflects a density step (about -26 %) and
-      over-reflects a sound-speed step (about +17 %); hence the frames' speckle comes from
+      per wavelength), where this scheme under-reflects a density step (about -28 %) and
+      over-reflects a sound-speed step (about +21 %); hence the frames' speckle comes from
       density fluctuations and their lens and backing share the tissue's sound speed.
+(c) Printed, not checked: one-way transmission of the 3.5 MHz plane wave through a layer of the
+    frames' air 1, 2 and 4 cells thick between two tissue half-spaces (how much the thin air
+    wedge beside the contact leaks in this model).
 """
 
 import math
@@ -187,6 +190,27 @@ def check_reflection(label, m1, m2, results, tol_abs=None, tol_rel=None, fc=FC, 
           f"{'(not checked)' if info else 'ok' if good else 'FAIL'}")
 
 
+def gap_transmission(cells_list=(1, 2, 4)):
+    """Printed, not checked: one-way transmission of a plane wave through a thin layer of the
+    frames' air between two tissue half-spaces, against no layer (energy at a receiver beyond)."""
+    nz, nx, g0, src_z = 500, 4, 250, 60
+    out = {}
+    for gap in (0,) + tuple(cells_list):
+        c = np.full((nz, nx), 1540.0); rho = np.full((nz, nx), 1000.0); alpha = np.zeros((nz, nx))
+        c[g0:g0 + gap], rho[g0:g0 + gap], alpha[g0:g0 + gap] = AIR["c"], AIR["rho"], AIR["alpha"]
+        sim = pstd.Solver(c, rho, alpha, DX, DT, pml=20, pml_x=False, c_ref=C)
+        steps = int((400 * DX / C + 2e-6) / DT)
+        src, _ = pulse(steps)
+        pat = np.zeros((nz, nx)); pat[src_z] = 1.0
+        rec = sim.run(steps, pat, src, (np.array([g0 + 104]), np.array([0])))[:, 0].astype(float)
+        out[gap] = float(np.sum(rec ** 2))
+    txt = ", ".join(f"{g} cell{'s' if g > 1 else ''} ({g * DX * 1e3:.3f} mm) {10 * math.log10(out[g] / out[0]):+.1f} dB"
+                    for g in cells_list)
+    print(f"  (not checked) one-way transmission through a thin air layer, 3.5 MHz pulse: {txt}")
+    print("   (thin-layer theory, |T| ~ 2 K_air / (omega l Z_tissue): a 0.125 mm layer of this air -45 dB, of real air"
+          " -83 dB; a layer of a few cells is not resolved by the spectral operators and leaks)")
+
+
 def main():
     t_start = time.perf_counter()
     results = []
@@ -204,6 +228,7 @@ def main():
     print("  (informational, not checked: the same tissue/tissue interfaces with the 3.5 MHz pulse)")
     check_reflection("tissue/tissue density step 1000->1100", tissue, dict(c=1540.0, rho=1100.0), [], tol_rel=0.05, info=True)
     check_reflection("tissue/tissue 1540/1000 -> 1600/1060", tissue, dict(c=1600.0, rho=1060.0), [], tol_rel=0.05, info=True)
+    gap_transmission()
     dt = time.perf_counter() - t_start
     ok = all(results)
     print(f"{'PASS' if ok else 'FAIL'}: {sum(results)}/{len(results)} checks passed in {dt:.1f} s")
