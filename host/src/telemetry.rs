@@ -831,6 +831,33 @@ mod tests {
     }
 
     #[test]
+    fn a_logged_frame_reads_back_as_the_image_it_was_and_bad_messages_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("frames.mcap");
+        let mut log = LogWriter::create(&path, BTreeMap::new()).unwrap();
+        let px: Vec<u8> = [1.5f32, -2.0, 0.0, 7.25, 1e-3, 3.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let img = FrameImage { width: 3, height: 2, encoding: "32FC1", bytes_per_pixel: 4, data: px };
+        log.frame(1_700_000_000_123_456_789, &img).unwrap();
+        log.finish().unwrap();
+        let buf = std::fs::read(&path).unwrap();
+        let msg = mcap::MessageStream::new(&buf)
+            .unwrap()
+            .map(Result::unwrap)
+            .find(|m| m.channel.topic == TOPIC_FRAME);
+        let back = FrameImage::from_raw_image(&msg.unwrap().data).unwrap();
+        assert_eq!(back, img);
+        let bad = |json: &str| FrameImage::from_raw_image(json.as_bytes()).unwrap_err();
+        assert!(
+            bad(r#"{"width":2,"height":1,"encoding":"mono8","data":"AA=="}"#)
+                .contains("1 bytes of data for 2x1")
+        );
+        assert!(bad(r#"{"width":1,"height":1,"encoding":"rgb8","data":"AA=="}"#).contains("rgb8"));
+        assert!(bad(r#"{"width":1,"height":1,"encoding":"mono8","data":"!"}"#).contains("base64"));
+        assert!(bad(r#"{"height":1}"#).contains("width"));
+        assert!(bad("not json").contains("JSON"));
+    }
+
+    #[test]
     fn a_finished_log_reads_back_every_record_by_topic() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.mcap");
