@@ -220,10 +220,11 @@ fn peak_and_gate(px: &[u8], rows: usize, cols: usize) -> (f64, bool) {
     (peak, gate)
 }
 
-/// The `mu_c` that `contactus calibrate` writes from a family's calibration frames, for the
-/// onset gate: the geometric mean of the brightest air frame that the gate passes (air frames
-/// it rejects constrain nothing) and the dimmest contact frame; the paper's 2000 when no air
-/// frame passes and 2000 lies below every contact frame.
+/// A `mu_c` for the onset gate from a family's calibration frames, by the rule of `contactus
+/// calibrate` (the geometric mean of the brightest air peak and the dimmest contact peak), with
+/// the air frames the gate already rejects left out (they constrain nothing; `calibrate`
+/// itself still counts every air frame); the paper's 2000 when no air frame passes the gate and
+/// 2000 lies below every contact frame.
 fn calibrated_mu_c(frames: &[Frame], family: &str) -> f64 {
     let (mut hi, mut lo) = (0.0f64, f64::INFINITY);
     for f in frames.iter().filter(|f| f.family == family && f.calibration) {
