@@ -168,15 +168,16 @@ fn approach_log() -> &'static Path {
     path
 }
 
-/// (log time, peak) of every logged frame and (log time, |F_tared|) of every cycle record,
-/// read here with the mcap crate and summed here from the images.
-/// (log time ns, value) in file order.
-type Series = Vec<(u64, f64)>;
+/// (robot time, value) in file order.
+type Series = Vec<(f64, f64)>;
 
+/// (robot time of acquisition, peak) of every logged frame (its measurement has the same log
+/// time) and (robot time, |F_tared|) of every cycle record, read here with the mcap crate and
+/// summed here from the images.
 fn frames_and_forces(log: &Path) -> (Series, Series) {
     use base64::Engine as _;
     let buf = std::fs::read(log).unwrap();
-    let (mut frames, mut forces) = (Vec::new(), Vec::new());
+    let (mut frames, mut forces, mut acquired) = (Vec::new(), Vec::new(), std::collections::HashMap::new());
     for m in mcap::MessageStream::new(&buf).unwrap().map(Result::unwrap) {
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or_default();
         if m.channel.topic == "/contactus/frame" {
@@ -184,12 +185,14 @@ fn frames_and_forces(log: &Path) -> (Series, Series) {
             let (w, h) = (v["width"].as_u64().unwrap() as usize, v["height"].as_u64().unwrap() as usize);
             let px = base64::engine::general_purpose::STANDARD.decode(v["data"].as_str().unwrap()).unwrap();
             frames.push((m.log_time, peak(&px, w, h)));
+        } else if m.channel.topic == "/contactus/measurement" {
+            acquired.insert(m.log_time, v["t"].as_f64().unwrap());
         } else if m.channel.topic == "/contactus/cycle" {
             let f: f64 = (0..3).map(|i| v["o_f_tared"][i].as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
-            forces.push((m.log_time, f));
+            forces.push((v["t"].as_f64().unwrap(), f));
         }
     }
-    (frames, forces)
+    (frames.into_iter().map(|(w, p)| (acquired[&w], p)).collect(), forces)
 }
 
 fn calibrate(args: &[&std::ffi::OsStr]) -> std::process::Output {
@@ -207,12 +210,13 @@ fn a_recorded_session_calibrates_between_its_frames_in_air_and_pressed() {
     let o = calibrate(&["--log".as_ref(), log.as_os_str(), "--config".as_ref(), cfg.as_os_str()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
-    // THEN the thresholds sit between the frames recorded well before the force first reached
-    // 2 N and those well after it first reached 10 N (200 ms of log time), summed here from
-    // the images
+    // THEN the thresholds sit between the frames recorded well before the force last left the
+    // air band (< 2 N) on its way to the press and those well after it first reached 10 N
+    // (200 ms of robot time either way), summed here from the images
     let (frames, forces) = frames_and_forces(log);
-    let first = |n: f64| forces.iter().find(|f| f.1 > n).map(|f| f.0).unwrap();
-    let (touch, pressed_at) = (first(2.0) - 200_000_000, first(10.0) + 200_000_000);
+    let pressed = forces.iter().find(|f| f.1 > 10.0).map(|f| f.0).unwrap();
+    let left_air = forces.iter().rev().find(|f| f.0 < pressed && f.1 < 2.0).map(|f| f.0).unwrap();
+    let (touch, pressed_at) = (left_air - 0.2, pressed + 0.2);
     let air: Vec<f64> = frames.iter().filter(|(t, _)| *t < touch).map(|x| x.1).collect();
     let pressed: Vec<f64> = frames.iter().filter(|(t, _)| *t > pressed_at).map(|x| x.1).collect();
     assert!(

@@ -17,8 +17,10 @@
 //!
 //! With `--log RUN.mcap` the frames are those of a recorded session (`/contactus/frame`, the
 //! scan-line frames the core saw), labelled by the robot state recorded around each one: the
-//! cycle records (`/contactus/cycle`) whose log time is within [`LABEL_WINDOW_NS`] of the
-//! frame's decide, all of them together:
+//! frame's measurement (`/contactus/measurement`, logged with the same log time) gives its
+//! acquisition time on the robot clock, and the cycle records (`/contactus/cycle`) whose robot
+//! time `t` is within [`LABEL_WINDOW_S`] of it decide, all of them together (robot time, not
+//! log time: at `--speed max` the frames reach the log long after the cycles of their instant):
 //! ```text
 //! out of contact   every |F_tared| < --air-force (2 N) and the loop's contact diagnostic out
 //! in contact       every |F_tared| > --contact-force (5 N)
@@ -62,7 +64,7 @@ taken (so mu_c is in the units the core sees), and the geometry is written as [i
 
 From a recorded session: `--log RUN.mcap` (a `contactus run --log`) takes the logged frames
 instead of --air/--contact files. A frame is out of contact when every cycle record within
-50 ms of it has a tared force |F| below --air-force (2 N) and the loop's contact diagnostic
+50 ms of its acquisition (robot time, from the frame's measurement) has a tared force |F| below --air-force (2 N) and the loop's contact diagnostic
 out (--force-only: the force alone), in contact when every one has |F| above --contact-force
 (5 N); the others are not used. A log without frames, without a frame of either class, or
 damaged is refused.
@@ -176,8 +178,8 @@ fn peak(path: &Path, fan: Option<&FanGeometry>) -> Result<f64, String> {
     profile.map(|p| p.peak()).map_err(|e| name(&e))
 }
 
-/// Log-time distance, ns, within which the cycle records decide a logged frame's label.
-pub const LABEL_WINDOW_NS: u64 = 50_000_000;
+/// Robot-time distance, s, within which the cycle records decide a logged frame's label.
+pub const LABEL_WINDOW_S: f64 = 0.05;
 
 /// The labelling rule of `--log` (module documentation).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -234,9 +236,11 @@ pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, Stri
     // Every chunk's CRC is checked: a flipped bit in a frame must not pass for a peak.
     let stream = mcap::MessageStream::new_with_options(&buf, mcap::read::Options::ValidateChunkCrcs.into())
         .map_err(|e| format!("{shown}: not a readable MCAP log: {e}"))?;
-    // (log time, |F_tared|, contact diagnostic) of every cycle record; (log time, peak) per frame.
-    let mut cycles: Vec<(u64, f64, bool)> = Vec::new();
+    // (robot time, |F_tared|, contact diagnostic) of every cycle record; (log time, peak) per
+    // frame; log time -> robot time of every measurement.
+    let mut cycles: Vec<(f64, f64, bool)> = Vec::new();
     let mut peaks: Vec<(u64, f64)> = Vec::new();
+    let mut acquired: std::collections::BTreeMap<u64, f64> = std::collections::BTreeMap::new();
     for m in stream {
         let m = m.map_err(|e| {
             format!(
@@ -250,22 +254,30 @@ pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, Stri
                 .and_then(|f| image_peak(&f))
                 .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
             peaks.push((m.log_time, peak));
+        } else if m.channel.topic == crate::telemetry::TOPIC_MEASUREMENT {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
+            if let Some(t) = v.get("t").and_then(serde_json::Value::as_f64).filter(|t| t.is_finite()) {
+                acquired.entry(m.log_time).or_insert(t);
+            }
         } else if m.channel.topic == TOPIC_CYCLE {
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
             let f = v.get("o_f_tared").and_then(serde_json::Value::as_array).map(|a| {
                 a.iter().take(3).map(|x| x.as_f64().unwrap_or(f64::NAN)).map(|x| x * x).sum::<f64>().sqrt()
             });
             let contact = v.get("contact").and_then(serde_json::Value::as_bool);
-            if let (Some(f), Some(c)) = (f, contact) {
-                cycles.push((m.log_time, f, c));
+            let t = v.get("t").and_then(serde_json::Value::as_f64).filter(|t| t.is_finite());
+            if let (Some(t), Some(f), Some(c)) = (t, f, contact) {
+                cycles.push((t, f, c));
             }
         }
     }
-    cycles.sort_by_key(|c| c.0);
+    cycles.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out = LoggedFrames { frames: peaks.len(), ..LoggedFrames::default() };
-    for (k, (t, peak)) in peaks.into_iter().enumerate() {
-        let lo = cycles.partition_point(|c| c.0 < t.saturating_sub(LABEL_WINDOW_NS));
-        let hi = cycles.partition_point(|c| c.0 <= t.saturating_add(LABEL_WINDOW_NS));
+    for (k, (log_time, peak)) in peaks.into_iter().enumerate() {
+        // A frame without its measurement (cut from the log) has no robot time: not used.
+        let Some(&t) = acquired.get(&log_time) else { continue };
+        let lo = cycles.partition_point(|c| c.0 < t - LABEL_WINDOW_S);
+        let hi = cycles.partition_point(|c| c.0 <= t + LABEL_WINDOW_S);
         let near = cycles.get(lo..hi).unwrap_or(&[]);
         if near.is_empty() {
             continue;
