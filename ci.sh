@@ -89,17 +89,26 @@ step "emulated Cortex-M replay: the fixtures bit for bit on QEMU mps2-an386 (M4F
 CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" tools/board_replay.sh
 
 MSRV=$(sed -n 's/^rust-version = "\(.*\)"/\1/p' Cargo.toml)
+ACTIVE=$(rustc --version | sed -n 's/^rustc \([0-9]*\.[0-9]*\)\..*/\1/p')
 MSRV_TOOLCHAIN=""
-for t in "$MSRV" "$MSRV.0"; do
-  if rustup run "$t" rustc --version >/dev/null 2>&1; then MSRV_TOOLCHAIN=$t; break; fi
-done
-if [ -z "$MSRV_TOOLCHAIN" ] && rustup toolchain install "$MSRV" --profile minimal; then MSRV_TOOLCHAIN=$MSRV; fi
-if [ -z "$MSRV_TOOLCHAIN" ]; then
-  echo "error: the MSRV toolchain $MSRV is not installed and cannot be installed here" >&2
-  exit 1
+if [ "$ACTIVE" = "$MSRV" ]; then
+  # The toolchain every stage above built, linted and tested with is the pinned MSRV itself:
+  # that is the MSRV check, done (a second build with the same compiler proves nothing more).
+  step "the pinned MSRV ($MSRV) is the active toolchain ($(rustc --version)): checked by the stages above"
+  MSRV_TOOLCHAIN=active
 fi
-step "cargo +$MSRV_TOOLCHAIN check --workspace --all-targets (the pinned MSRV, $MSRV)"
-cargo +"$MSRV_TOOLCHAIN" check --workspace --all-targets
+if [ -z "$MSRV_TOOLCHAIN" ]; then
+  for t in "$MSRV" "$MSRV.0"; do
+    if rustup run "$t" rustc --version >/dev/null 2>&1; then MSRV_TOOLCHAIN=$t; break; fi
+  done
+  if [ -z "$MSRV_TOOLCHAIN" ] && rustup toolchain install "$MSRV" --profile minimal; then MSRV_TOOLCHAIN=$MSRV; fi
+  if [ -z "$MSRV_TOOLCHAIN" ]; then
+    echo "error: the MSRV toolchain $MSRV is not installed and cannot be installed here" >&2
+    exit 1
+  fi
+  step "cargo +$MSRV_TOOLCHAIN check --workspace --all-targets (the pinned MSRV, $MSRV)"
+  cargo +"$MSRV_TOOLCHAIN" check --workspace --all-targets
+fi
 
 stage_done
 stage_name=""

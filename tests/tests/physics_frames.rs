@@ -39,6 +39,9 @@ struct Frame {
     lowest_col: f64,
     /// Setting axes of this frame (`dr_db`, `gain_db`, ...), as written in its manifest.
     settings: Vec<(&'static str, String)>,
+    /// Whether both edges of the coupled region lie inside the image (the truth's first and last
+    /// coupled elements at least `CUT_MARGIN` + 1 lines from the borders).
+    uncut: bool,
     /// Whether the frame may calibrate `mu_c` (dev frames; the full-wave set's air, just-off
     /// and full-contact reference scenes).
     calibration: bool,
@@ -104,9 +107,12 @@ fn frames() -> Vec<Frame> {
             } else {
                 split != "check"
             };
+            let (first, last) = (num(&row, "first"), num(&row, "last"));
+            let margin = contactus_core::measurement::CUT_MARGIN as f64;
             out.push(Frame {
                 family,
                 calibration,
+                uncut: first > margin && last < 127.0 - margin,
                 path: dir.join(&file),
                 check: family == "fullwave" || split == "check",
                 contact: row.get("contact").is_some_and(|v| v == "1"),
@@ -149,11 +155,14 @@ enum Est {
     Onset,
     /// `Localizer::Lowest` with the frame alone, scored against the lowest arc point.
     LowestAlone,
+    /// The same on the frames whose coupled region the image does not cut.
+    LowestUncut,
     /// The confidence-map peer (lab), scored against the coupled midpoint.
     Confidence,
 }
 
-const ESTS: [Est; 5] = [Est::Parabola, Est::Edges, Est::Onset, Est::LowestAlone, Est::Confidence];
+const ESTS: [Est; 6] =
+    [Est::Parabola, Est::Edges, Est::Onset, Est::LowestAlone, Est::LowestUncut, Est::Confidence];
 
 /// One estimator's outcome on one frame: the state it reports, and its error (mm) in contact.
 fn run(est: Est, px: &[u8], rows: usize, cols: usize, f: &Frame, mu_c: f64) -> (bool, Option<f64>) {
@@ -175,7 +184,7 @@ fn run(est: Est, px: &[u8], rows: usize, cols: usize, f: &Frame, mu_c: f64) -> (
     };
     let view = FrameView::new(px, rows, cols, Layout::RowMajor).expect("frame");
     let m = FrameProcessor::new(&p).process(&view, 0.0).expect("finite frame");
-    let truth = if est == Est::LowestAlone { f.lowest_col } else { f.mid_col };
+    let truth = if matches!(est, Est::LowestAlone | Est::LowestUncut) { f.lowest_col } else { f.mid_col };
     let err = match (f.contact, m.loc) {
         (true, Some(loc)) => Some(arc_mm(truth, loc.b, cols)),
         (true, None) => Some(f64::INFINITY),
@@ -255,7 +264,7 @@ fn score(frames: &[Frame]) -> Table {
             .chain(f.settings.iter().filter(|(_, v)| !v.is_empty()).cloned())
             .collect();
         for est in ESTS {
-            if est == Est::Confidence && !f.peer {
+            if (est == Est::Confidence && !f.peer) || (est == Est::LowestUncut && !(f.contact && f.uncut)) {
                 continue;
             }
             let (state, err) = run(est, &px, rows, cols, f, mu[f.family]);
