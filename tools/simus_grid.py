@@ -619,10 +619,10 @@ def write_readme(out, rows):
         fh.write(README_HEAD.replace("{cost}", cost).replace("{CMDARGS}", args) + "\n".join(lines) + "\n")
 
 
-COST_NOTE = ("measured here on one core shared with compiles (load 7–9 on 2 cores): 200–250 s "
-             "per RF at 2.5 MHz, 300 s at 3.5 MHz, 420 s at 5 MHz, 570 s at 6 MHz (about 33k scatterers; "
-             "the SIMUS cost grows with fc, the number of frequency samples; 75 s at 3.5 MHz on a quieter "
-             "machine)")
+COST_NOTE = ("measured here on one core shared with compiles and another generator (load 5–9 "
+             "on 2 cores): 56–250 s per RF at 2.5 MHz, 107–300 s at 3.5 MHz, 226–490 s at 5 MHz, "
+             "158–680 s at 6 MHz, depending on the load (about 33k scatterers; the SIMUS cost grows "
+             "with fc, the number of frequency samples)")
 FULL_COST = "3 h on one loaded core"
 
 if __name__ == "__main__":
