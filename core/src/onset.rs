@@ -65,7 +65,8 @@
 //! black) `contactus calibrate` sets the absolute threshold `mu_c` that decides.
 //!
 //! Bounded work: two passes over the pixels (the reference zone, then every pixel with its
-//! four neighbours), then `O(N B)`; no allocation (three bands-by-4 arrays on the stack).
+//! four neighbours, row by row), then `O(N B)`; no allocation (three rows, one band's sums and
+//! a bit set of lit bands per line on the stack, about 16 KiB).
 //!
 //! Defaults (`image.onset_*`, chosen on the development frames of `fixtures/simus/` and
 //! `fixtures/simus-grid/`, never on a check set): `contrast_db` 20 dB, `coherence` 0.5,
@@ -73,7 +74,7 @@
 //! `run` 0.25 of the depth.
 
 use crate::error::{Error, Result};
-use crate::frame::{FrameView, Layout, Pixel};
+use crate::frame::{FrameView, Layout, MAX_COLUMNS, Pixel};
 
 /// Number of depth bands (fewer when the frame has fewer rows).
 pub const BANDS: usize = 64;
@@ -168,26 +169,134 @@ fn band_edge(k: usize, rows: usize, bands: usize) -> usize {
     (k as u64 * rows as u64 / bands.max(1) as u64) as usize
 }
 
-/// Per band of one line: pixel sum, and the structure-tensor sums `Jxx, Jzz, Jxz`.
-type LineBands = [[f64; 4]; BANDS];
-
-fn line_bands<P: Pixel>(frame: &FrameView<'_, P>, j: usize, bands: usize, out: &mut LineBands) {
-    let (rows, cols) = (frame.rows(), frame.cols());
-    let (jl, jr) = (j.saturating_sub(1), (j + 1).min(cols.saturating_sub(1)));
-    let wx = if jr > jl { 1.0 / (jr - jl) as f64 } else { 0.0 };
-    for (k, o) in out.iter_mut().enumerate().take(bands) {
-        let mut acc = [0.0; 4];
-        for m in band_edge(k, rows, bands)..band_edge(k + 1, rows, bands) {
-            let (mu, md) = (m.saturating_sub(1), (m + 1).min(rows.saturating_sub(1)));
-            let wz = if md > mu { 1.0 / (md - mu) as f64 } else { 0.0 };
-            let gx = (px(frame, m, jr) - px(frame, m, jl)) * wx;
-            let gz = (px(frame, md, j) - px(frame, mu, j)) * wz;
-            acc[0] += px(frame, m, j);
-            acc[1] += gx * gx;
-            acc[2] += gz * gz;
-            acc[3] += gx * gz;
+/// Row `m` of the frame as f64 into `out[..cols]`.
+fn row_into<P: Pixel>(frame: &FrameView<'_, P>, m: usize, out: &mut [f64; MAX_COLUMNS]) {
+    let cols = frame.cols();
+    match frame.layout() {
+        Layout::RowMajor => {
+            let row = frame.data().get(m * cols..(m + 1) * cols).unwrap_or(&[]);
+            for (o, &v) in out.iter_mut().zip(row) {
+                *o = v.value();
+            }
         }
-        *o = acc;
+        Layout::ScanLineMajor => {
+            for (j, o) in out.iter_mut().enumerate().take(cols) {
+                *o = px(frame, m, j);
+            }
+        }
+    }
+}
+
+/// Adds one row's pixels and structure-tensor terms into `acc` (per line: sum, `gx^2`, `gz^2`,
+/// `gx gz`; central differences, one-sided at the borders, `wz` the row's axial weight).
+fn accumulate_row(here: &[f64], above: &[f64], below: &[f64], wz: f64, acc: &mut [[f64; 4]]) {
+    let cols = here.len().min(above.len()).min(below.len()).min(acc.len());
+    let add = |a: &mut [f64; 4], v: f64, gx: f64, gz: f64| {
+        a[0] += v;
+        a[1] += gx * gx;
+        a[2] += gz * gz;
+        a[3] += gx * gz;
+    };
+    let at = |r: &[f64], i: usize| r.get(i).copied().unwrap_or(0.0);
+    if cols < 3 {
+        for (j, a) in acc.iter_mut().enumerate().take(cols) {
+            let (jl, jr) = (j.saturating_sub(1), (j + 1).min(cols.saturating_sub(1)));
+            let wx = if jr > jl { 1.0 / (jr - jl) as f64 } else { 0.0 };
+            add(a, at(here, j), (at(here, jr) - at(here, jl)) * wx, (at(below, j) - at(above, j)) * wz);
+        }
+        return;
+    }
+    if let Some(a) = acc.first_mut() {
+        add(a, at(here, 0), at(here, 1) - at(here, 0), (at(below, 0) - at(above, 0)) * wz);
+    }
+    // interior lines: contiguous windows, no bounds checks in the loop
+    let inner = acc.get_mut(1..cols - 1).unwrap_or(&mut []);
+    let h = here.windows(3);
+    let ab = above.get(1..).unwrap_or(&[]).iter().zip(below.get(1..).unwrap_or(&[]));
+    for ((a, w), (&u, &d)) in inner.iter_mut().zip(h).zip(ab) {
+        if let [l, c, r] = *w {
+            add(a, c, (r - l) * 0.5, (d - u) * wz);
+        }
+    }
+    if let Some(a) = acc.get_mut(cols - 1) {
+        let j = cols - 1;
+        add(a, at(here, j), at(here, j) - at(here, j - 1), (at(below, j) - at(above, j)) * wz);
+    }
+}
+
+/// Lit bands of every line (bit `k` of `lit[j]`: band `k` of line `j` is lit), one pass over
+/// the rows: per band, each line's pixel sum and structure-tensor sums `Jxx, Jzz, Jxz`, then the
+/// tensor summed over the line and its two neighbours.
+fn lit_bands<P: Pixel>(
+    frame: &FrameView<'_, P>,
+    bands: usize,
+    tau: f64,
+    saturated: f64,
+    coherence_max: f64,
+    lit: &mut [u64; MAX_COLUMNS],
+) {
+    let (rows, cols) = (frame.rows(), frame.cols());
+    let last_col = cols.saturating_sub(1);
+    // rows m - 1, m, m + 1 (clamped at the frame's first and last rows)
+    let mut above = [0.0; MAX_COLUMNS];
+    let mut here = [0.0; MAX_COLUMNS];
+    let mut below = [0.0; MAX_COLUMNS];
+    row_into(frame, 0, &mut here);
+    above.copy_from_slice(&here);
+    row_into(frame, 1.min(rows.saturating_sub(1)), &mut below);
+    let mut acc = [[0.0f64; 4]; MAX_COLUMNS];
+    let mut m = 0;
+    for k in 0..bands {
+        for a in acc.iter_mut() {
+            *a = [0.0; 4];
+        }
+        let end = band_edge(k + 1, rows, bands);
+        let n = (end - band_edge(k, rows, bands)).max(1) as f64;
+        while m < end {
+            let wz = match (m > 0, m + 1 < rows) {
+                (true, true) => 0.5,
+                (false, false) => 0.0,
+                _ => 1.0,
+            };
+            accumulate_row(
+                here.get(..cols).unwrap_or(&[]),
+                above.get(..cols).unwrap_or(&[]),
+                below.get(..cols).unwrap_or(&[]),
+                wz,
+                acc.get_mut(..cols).unwrap_or(&mut []),
+            );
+            m += 1;
+            core::mem::swap(&mut above, &mut here);
+            core::mem::swap(&mut here, &mut below);
+            if m + 1 < rows {
+                row_into(frame, m + 1, &mut below);
+            } else {
+                below.copy_from_slice(&here);
+            }
+        }
+        for j in 0..cols {
+            let mut jt = [0.0; 3];
+            for i in j.saturating_sub(1)..=(j + 1).min(last_col) {
+                if let Some(b) = acc.get(i) {
+                    jt[0] += b[1];
+                    jt[1] += b[2];
+                    jt[2] += b[3];
+                }
+            }
+            let trace = jt[0] + jt[1];
+            let coherence = if trace > 0.0 {
+                ((jt[0] - jt[1]) * (jt[0] - jt[1]) + 4.0 * jt[2] * jt[2]) / (trace * trace)
+            } else {
+                1.0
+            };
+            let mean = acc.get(j).map_or(0.0, |b| b[0]) / n;
+            if mean >= tau
+                && (coherence < coherence_max || mean >= saturated)
+                && let Some(l) = lit.get_mut(j)
+            {
+                *l |= 1 << k;
+            }
+        }
     }
 }
 
@@ -259,41 +368,15 @@ pub fn coupled_region<P: Pixel>(frame: &FrameView<'_, P>, peak: f64, p: &OnsetPa
     let top = (libm::ceil(p.top * bands as f64) as usize).max(1);
     let run = (libm::ceil(p.run * bands as f64) as usize).clamp(1, bands);
 
-    // Lines j - 1, j, j + 1 of band sums; the tensor is summed over the three.
-    let mut prev: LineBands = [[0.0; 4]; BANDS];
-    let mut cur: LineBands = [[0.0; 4]; BANDS];
-    let mut next: LineBands = [[0.0; 4]; BANDS];
-    line_bands(frame, 0, bands, &mut cur);
+    let mut lit = [0u64; MAX_COLUMNS];
+    lit_bands(frame, bands, tau, saturated, p.coherence, &mut lit);
     let mut best: Option<Coupled> = None;
     let mut region: Option<Coupled> = None;
-    for j in 0..cols {
-        if j + 1 < cols {
-            line_bands(frame, j + 1, bands, &mut next);
-        }
-        let mut lit = [false; BANDS];
-        for (k, l) in lit.iter_mut().enumerate().take(bands) {
-            let mut jt = [0.0; 3];
-            let sides = [(j > 0, &prev), (true, &cur), (j + 1 < cols, &next)];
-            for (_, line) in sides.iter().filter(|s| s.0) {
-                if let Some(b) = line.get(k) {
-                    jt[0] += b[1];
-                    jt[1] += b[2];
-                    jt[2] += b[3];
-                }
-            }
-            let trace = jt[0] + jt[1];
-            let coherence = if trace > 0.0 {
-                ((jt[0] - jt[1]) * (jt[0] - jt[1]) + 4.0 * jt[2] * jt[2]) / (trace * trace)
-            } else {
-                1.0
-            };
-            let n = (band_edge(k + 1, rows, bands) - band_edge(k, rows, bands)).max(1) as f64;
-            let mean = cur.get(k).map_or(0.0, |b| b[0]) / n;
-            *l = mean >= tau && (coherence < p.coherence || mean >= saturated);
-        }
-        let first_lit = lit.iter().take(bands).position(|&l| l);
-        let filled = lit.iter().take(run).filter(|&&l| l).count();
-        let coupled = first_lit.is_some_and(|k| k < top) && filled as f64 >= FILL * run as f64;
+    let run_mask = if run >= 64 { u64::MAX } else { (1u64 << run) - 1 };
+    for (j, &l) in lit.iter().enumerate().take(cols) {
+        let first_lit = l.trailing_zeros() as usize;
+        let filled = (l & run_mask).count_ones();
+        let coupled = l != 0 && first_lit < top && f64::from(filled) >= FILL * run as f64;
         if coupled {
             region = match region {
                 Some(c) if j <= c.last + BRIDGE + 1 => Some(Coupled { first: c.first, last: j }),
@@ -305,8 +388,6 @@ pub fn coupled_region<P: Pixel>(frame: &FrameView<'_, P>, peak: f64, p: &OnsetPa
                 best = Some(c);
             }
         }
-        core::mem::swap(&mut prev, &mut cur);
-        core::mem::swap(&mut cur, &mut next);
     }
     // FULL_MARGIN lines on a 128-line frame, fewer on narrower ones
     let margin = FULL_MARGIN.min(cols / 32);
