@@ -73,6 +73,45 @@ fn thresholds_sit_between_the_air_and_contact_peaks_and_are_written_into_the_con
 }
 
 #[test]
+fn with_the_onset_gate_air_frames_it_rejects_do_not_constrain_mu_c() {
+    // GIVEN the ring-down air frame, whose column sums are far above the paper's 2000, and
+    // fullwave frames where the probe is just off the surface and sound leaks through the gap
+    let calibrate = |localizer: &str, air: &[PathBuf], contact: &[PathBuf]| {
+        let o = Command::new(BIN)
+            .arg("calibrate")
+            .arg("--localizer")
+            .arg(localizer)
+            .arg("--air")
+            .args(air)
+            .arg("--contact")
+            .args(contact)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).to_string(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let air = vec![simus("air_ring.png")];
+    let contact: Vec<PathBuf> = CONTACT.iter().map(|f| simus(f)).collect();
+    let (ring, w, h) = load(&air[0]);
+    let ring_peak = peak(&ring, w, h);
+    // WHEN calibrating for the paper's parabola, the ring-down is an air peak to stay above
+    let (code, out, err) = calibrate("parabola", &air, &contact);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(value(&out, "mu_c") > ring_peak, "{out}");
+    // THEN for onset the gate already rejects it (a peak of 0 for the contact state): mu_c
+    // drops below the ring-down's column sums, still below every contact peak
+    let (code, out, err) = calibrate("onset", &air, &contact);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(value(&out, "mu_c") < ring_peak, "{out}");
+    // and a contact frame the gate misses (air given as contact) is refused, not averaged in
+    let (code, _, err) = calibrate("onset", &[simus("air.png")], &[simus("air_ring.png")]);
+    assert_eq!(code, Some(1), "{err}");
+}
+
+#[test]
 fn overlapping_frames_are_refused_naming_the_files() {
     let o = Command::new(BIN)
         .arg("calibrate")

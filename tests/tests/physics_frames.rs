@@ -229,25 +229,26 @@ fn peak_and_gate(px: &[u8], rows: usize, cols: usize) -> (f64, bool) {
     (peak, gate)
 }
 
-/// A `mu_c` for the onset gate from a family's calibration frames, by the rule of `contactus
-/// calibrate` (the geometric mean of the brightest air peak and the dimmest contact peak), with
-/// the air frames the gate already rejects left out (they constrain nothing; `calibrate`
-/// itself still counts every air frame); the paper's 2000 when no air frame passes the gate and
-/// 2000 lies below every contact frame.
+/// The `mu_c` that `contactus calibrate --localizer onset` writes from a family's calibration
+/// frames (its rule, restated): peaks as the gated contact state sees them (0 for a frame the
+/// gate rejects), `sqrt(max(hi, 1) lo)` with `hi` the brightest air frame and `lo` the dimmest
+/// contact frame, with `--margin 1.2` (the full-wave set's just-off frames leak sound through the
+/// thin model air and come within a factor 1.5 of its contact frames).
 fn calibrated_mu_c(frames: &[Frame], family: &str) -> f64 {
     let (mut hi, mut lo) = (0.0f64, f64::INFINITY);
     for f in frames.iter().filter(|f| f.family == family && f.calibration) {
         let (px, rows, cols) = load(&f.path);
         let (peak, gate) = peak_and_gate(&px, rows, cols);
+        let seen = if gate { peak } else { 0.0 };
         if f.contact {
-            lo = lo.min(peak);
-        } else if gate {
-            hi = hi.max(peak);
+            lo = lo.min(seen);
+        } else {
+            hi = hi.max(seen);
         }
     }
     assert!(lo.is_finite(), "{family}: no calibration frame in contact");
-    assert!(lo > hi, "{family}: a gated air frame ({hi}) is brighter than a contact frame ({lo})");
-    if hi == 0.0 { if lo > 4000.0 { 2000.0 } else { lo / 2.0 } } else { (hi * lo).sqrt() }
+    assert!(lo >= 1.2 * hi.max(1.0), "{family}: air ({hi}) and contact ({lo}) not separable");
+    (hi.max(1.0) * lo).sqrt()
 }
 
 fn score(frames: &[Frame]) -> Table {
@@ -355,13 +356,14 @@ fn the_onset_localizer_holds_on_every_setting_of_both_physics_families() {
     print(&t);
     let mut failures = vec![];
     // the known misses: printed above, held to their bound, then left out of the targets
+    let grid_mu = calibrated_mu_c(&all, "simus-grid");
     let (misses, rest): (Vec<Frame>, Vec<Frame>) =
         all.into_iter().partition(|f| KNOWN_MISSES.iter().any(|(name, _)| f.path.ends_with(name)));
     assert_eq!(misses.len(), KNOWN_MISSES.len(), "a known miss is not in the sets");
     for f in &misses {
         let (px, rows, cols) = load(&f.path);
         let bound = KNOWN_MISSES.iter().find(|(n, _)| f.path.ends_with(n)).map_or(0.0, |b| b.1);
-        let (state, err) = run(Est::Onset, &px, rows, cols, f, 2000.0);
+        let (state, err) = run(Est::Onset, &px, rows, cols, f, grid_mu);
         let err = err.unwrap_or(f64::INFINITY);
         println!("known miss {}: contact {state}, {err:.2} mm (bound {bound} mm)", f.path.display());
         assert!(state && err.abs() <= bound, "{}: {err:.2} mm, contact {state}", f.path.display());

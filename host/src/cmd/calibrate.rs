@@ -53,7 +53,9 @@ Every frame's column-sum peak A_c is computed as `contactus frame` does. With hi
 air peak and lo the smallest contact peak:
   mu_c     = sqrt(hi * lo)            (the middle of the gap on a log scale)
   mu_leave = hi^(2/3) * lo^(1/3)      (hysteresis: leave a third of the way up the gap)
-Calibration is refused when lo < MARGIN * hi. The values are printed as an [image] table;
+Calibration is refused when lo < MARGIN * hi. With --localizer onset or lowest, a frame without
+a coupled region counts as a peak of 0 (as the core's contact state sees it), so air frames that
+gate rejects leave room, and a contact frame it misses is refused. The values are printed as an [image] table;
 with --config FILE they are written into that TOML file (other keys and comments kept).
 
 Frames: PGM (P5) or greyscale PNG, scan-line frames as `contactus frame` reads them. With
@@ -100,6 +102,11 @@ pub struct CalibrateArgs {
     /// Smallest accepted ratio of the dimmest contact peak to the brightest air peak.
     #[arg(long, default_value_t = 2.0, value_name = "X")]
     pub margin: f64,
+    /// The localiser the run will use: with `onset` or `lowest`, a frame without a coupled
+    /// region (no line whose echoes start at the face) enters the contact state as a peak of 0,
+    /// as in the core, so air frames the gate rejects do not constrain mu_c.
+    #[arg(long, value_enum, default_value = "parabola", value_name = "NAME")]
+    pub localizer: super::frame::LocalizerArg,
     /// Run configuration (TOML) to write `image.mu_c` and `image.mu_leave` into; created if
     /// missing.
     #[arg(long, value_name = "FILE")]
@@ -158,8 +165,32 @@ pub fn thresholds(air: &[f64], contact: &[f64], margin: f64) -> Result<Threshold
     Ok(Thresholds { air_max: hi, contact_min: lo, mu_c, mu_leave })
 }
 
-/// Column-sum peak of one frame file (resampled through `fan` first when given).
-fn peak(path: &Path, fan: Option<&FanGeometry>) -> Result<f64, String> {
+/// The peak the contact state (P2) sees: `A_c`, or 0 when `gate` and the onset localiser finds
+/// no coupled region (`FrameProcessor::process` with `Localizer::Onset | Lowest`).
+fn effective_peak<P: contactus_core::frame::Pixel>(
+    view: contactus_core::Result<FrameView<'_, P>>,
+    gate: bool,
+) -> contactus_core::Result<f64> {
+    let view = view?;
+    let peak = view.profile()?.peak();
+    if !gate {
+        return Ok(peak);
+    }
+    let params = contactus_core::onset::OnsetParams::of(&contactus_core::Params::paper().image);
+    Ok(if contactus_core::onset::coupled_region(&view, peak, &params).is_ok() { peak } else { 0.0 })
+}
+
+/// Whether the chosen localiser gates the contact state by the onset region.
+fn gated(l: super::frame::LocalizerArg) -> bool {
+    matches!(
+        contactus_core::config::Localizer::from(l),
+        contactus_core::config::Localizer::Onset | contactus_core::config::Localizer::Lowest
+    )
+}
+
+/// Column-sum peak of one frame file (resampled through `fan` first when given), as the
+/// contact state sees it (`gate`: [`effective_peak`]).
+fn peak(path: &Path, fan: Option<&FanGeometry>, gate: bool) -> Result<f64, String> {
     let name = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
     let bytes = read_image_file(path).map_err(|e| name(&e))?;
     let frame = match fan {
@@ -170,12 +201,12 @@ fn peak(path: &Path, fan: Option<&FanGeometry>) -> Result<f64, String> {
         }
     };
     let (rows, cols, layout) = (frame.rows, frame.cols, frame.layout);
-    let profile = match &frame.pixels {
-        Pixels::U8(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
-        Pixels::U16(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
-        Pixels::F32(d) => FrameView::new(d, rows, cols, layout).and_then(|v| v.profile()),
+    let peak = match &frame.pixels {
+        Pixels::U8(d) => effective_peak(FrameView::new(d, rows, cols, layout), gate),
+        Pixels::U16(d) => effective_peak(FrameView::new(d, rows, cols, layout), gate),
+        Pixels::F32(d) => effective_peak(FrameView::new(d, rows, cols, layout), gate),
     };
-    profile.map(|p| p.peak()).map_err(|e| name(&e))
+    peak.map_err(|e| name(&e))
 }
 
 /// Robot-time distance, s, within which the cycle records decide a logged frame's label.
@@ -190,6 +221,8 @@ pub struct LabelRule {
     pub contact_force: f64,
     /// Air by the force alone (not also the loop's contact diagnostic).
     pub force_only: bool,
+    /// Peaks as the onset-gated contact state sees them ([`effective_peak`]).
+    pub gate: bool,
 }
 
 /// The frames of a log, labelled: (name, peak) per class.
@@ -203,23 +236,23 @@ pub struct LoggedFrames {
     pub frames: usize,
 }
 
-/// Column-sum peak of a logged image (row-major, rows = depth).
-fn image_peak(f: &FrameImage) -> Result<f64, String> {
+/// Column-sum peak of a logged image (row-major, rows = depth), as the contact state sees it.
+fn image_peak(f: &FrameImage, gate: bool) -> Result<f64, String> {
     let (rows, cols) = (f.height as usize, f.width as usize);
     let layout = contactus_core::Layout::RowMajor;
-    let profile = match f.bytes_per_pixel {
-        1 => FrameView::new(&f.data, rows, cols, layout).and_then(|v| v.profile()),
+    let peak = match f.bytes_per_pixel {
+        1 => effective_peak(FrameView::new(&f.data, rows, cols, layout), gate),
         2 => {
             let px: Vec<u16> = f.data.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect();
-            FrameView::new(&px, rows, cols, layout).and_then(|v| v.profile())
+            effective_peak(FrameView::new(&px, rows, cols, layout), gate)
         }
         _ => {
             let px: Vec<f32> =
                 f.data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-            FrameView::new(&px, rows, cols, layout).and_then(|v| v.profile())
+            effective_peak(FrameView::new(&px, rows, cols, layout), gate)
         }
     };
-    profile.map(|p| p.peak()).map_err(|e| format!("{e:?}"))
+    peak.map_err(|e| format!("{e:?}"))
 }
 
 /// Reads a log's frames and cycle records and labels every frame by `rule`.
@@ -251,7 +284,7 @@ pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, Stri
         if m.channel.topic == TOPIC_FRAME {
             let k = peaks.len();
             let peak = FrameImage::from_raw_image(&m.data)
-                .and_then(|f| image_peak(&f))
+                .and_then(|f| image_peak(&f, rule.gate))
                 .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
             peaks.push((m.log_time, peak));
         } else if m.channel.topic == crate::telemetry::TOPIC_MEASUREMENT {
@@ -361,6 +394,7 @@ fn from_log(path: &Path, args: &CalibrateArgs) -> Result<LoggedFrames, String> {
         air_force: args.air_force,
         contact_force: args.contact_force,
         force_only: args.force_only,
+        gate: gated(args.localizer),
     };
     if !(rule.air_force.is_finite() && rule.contact_force.is_finite() && 0.0 < rule.air_force)
         || rule.air_force > rule.contact_force
@@ -429,7 +463,7 @@ pub fn run(args: &CalibrateArgs) -> ExitCode {
     let mut read = |files: &[PathBuf]| -> Option<Vec<(String, f64)>> {
         let mut out = Vec::new();
         for f in files {
-            match peak(f, fan.as_ref()) {
+            match peak(f, fan.as_ref(), gated(args.localizer)) {
                 Ok(p) => out.push((f.display().to_string(), p)),
                 Err(e) => {
                     let _ = writeln!(err, "error: {e}");
