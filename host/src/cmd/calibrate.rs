@@ -221,7 +221,8 @@ pub struct LabelRule {
     pub contact_force: f64,
     /// Air by the force alone (not also the loop's contact diagnostic).
     pub force_only: bool,
-    /// Peaks as the onset-gated contact state sees them (0 for a frame without a coupled region, with an onset-based localiser).
+    /// Peaks as the onset-gated contact state sees them (0 for a frame without a coupled
+    /// region, with an onset-based localiser).
     pub gate: bool,
 }
 
