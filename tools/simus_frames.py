@@ -86,10 +86,13 @@ REFERENCE = ("ref_d4_r+0", 4.0, 0.0, 999)
 AIR = [("air", 0.0, 0.0, 7)]
 
 
-def param():
+def param(fc=None):
+    """A fresh pymust parameter set of the probe at centre frequency `fc` (default FC), sampled
+    at 4 fc (SIMUS modifies the one it is given)."""
     import pymust
+    fc = FC if fc is None else fc
     p = pymust.utils.Param()
-    p.fc = FC
+    p.fc = fc
     p.Nelements = N_EL
     p.pitch = 2 * RADIUS * math.sin(SPAN / (2 * (N_EL - 1)))
     p.kerf = 0.03e-3
@@ -98,7 +101,7 @@ def param():
     p.bandwidth = BANDWIDTH
     p.attenuation = ATTEN
     p.c = 1540.0
-    p.fs = 4 * FC
+    p.fs = 4 * fc
     return p
 
 
@@ -138,6 +141,25 @@ def scatterers(d, roll, seed):
     return x, z, rc
 
 
+def ring_down(uncoupled, n_t, fc):
+    """The lens ring-down of the `uncoupled` elements on their own channels: `n_t` samples at
+    4 fc, echoes every 2 L / c_lens with ratio RING_RATIO per round trip (unit first echo)."""
+    import pymust
+    fs = 4 * fc
+    pulse, tp = pymust.getpulse(param(fc), 2)  # finely sampled: resample at fs
+    tp = np.asarray(tp).ravel()
+    pulse = np.interp(np.arange(0.0, tp[-1], 1.0 / fs), tp, np.asarray(pulse).ravel())
+    pulse /= np.max(np.abs(pulse))
+    ring = np.zeros((n_t, uncoupled.size))
+    for k in range(1, RING_BOUNCES + 1):
+        i0 = int(round(k * 2 * LENS_L / LENS_C * fs))
+        if i0 >= n_t:
+            break
+        i1 = min(n_t, i0 + pulse.size)
+        ring[i0:i1, uncoupled] += RING_RATIO ** (k - 1) * pulse[: i1 - i0, None]
+    return ring
+
+
 def simulate(job):
     """SIMUS + beamforming of one geometry; returns (tissue IQ image, ring IQ image, noise IQ image)."""
     import pymust
@@ -164,17 +186,7 @@ def simulate(job):
 
     # ring-down of the uncoupled elements (their own channel only)
     fs = 4 * FC
-    pulse, tp = pymust.getpulse(param(), 2)  # finely sampled: resample at fs
-    tp = np.asarray(tp).ravel()
-    pulse = np.interp(np.arange(0.0, tp[-1], 1.0 / fs), tp, np.asarray(pulse).ravel())
-    pulse /= np.max(np.abs(pulse))
-    ring = np.zeros_like(rf)
-    for k in range(1, RING_BOUNCES + 1):
-        i0 = int(round(k * 2 * LENS_L / LENS_C * fs))
-        i1 = min(n_t, i0 + pulse.size)
-        if i0 >= n_t:
-            break
-        ring[i0:i1, ~coupled] += RING_RATIO ** (k - 1) * pulse[: i1 - i0, None]
+    ring = ring_down(~coupled, n_t, FC)
 
     iq_t = pymust.rf2iq(rf, fs, FC)
     iq_r = pymust.rf2iq(ring, fs, FC)

@@ -59,22 +59,6 @@ ROUND = {"dev": 2}  # dev RFs per frequency simulated before the check RFs
 KNEE_DIP_DB, KNEE_DIP_MM, KNEE_MM = -9.0, 10.0, 30.0
 
 
-def param(fc):
-    import pymust
-    p = pymust.utils.Param()
-    p.fc = fc
-    p.Nelements = N_EL
-    p.pitch = 2 * RADIUS * math.sin(SPAN / (2 * (N_EL - 1)))
-    p.kerf = 0.03e-3
-    p.width = p.pitch - p.kerf
-    p.radius = RADIUS
-    p.bandwidth = BANDWIDTH
-    p.attenuation = ATTEN
-    p.c = 1540.0
-    p.fs = 4 * fc
-    return p
-
-
 # --------------------------------------------------------------------------- scenes
 
 def lhs(rng, n, lo, hi):
@@ -208,7 +192,7 @@ def simulate(s, cache):
     n_t = int(math.ceil(2.2 * (DEPTH + 0.01) / 1540.0 * fs))
     if coupled.any():
         x, z, rc = scatterers(s)
-        p = param(fc)
+        p = sf.param(fc)
         p.TXapodization = coupled.astype(float).reshape(1, -1)
         rf, _ = pymust.simus(x, z, rc, np.zeros((1, N_EL)), p)
         rf = np.asarray(rf, dtype=np.float64)
@@ -223,17 +207,7 @@ def simulate(s, cache):
     t_simus = time.time() - t_start
 
     # ring-down of the uncoupled elements' lenses, on their own channels
-    pulse, tp = pymust.getpulse(param(fc), 2)
-    tp = np.asarray(tp).ravel()
-    pulse = np.interp(np.arange(0.0, tp[-1], 1.0 / fs), tp, np.asarray(pulse).ravel())
-    pulse /= np.max(np.abs(pulse))
-    ring = np.zeros_like(rf)
-    for k in range(1, RING_BOUNCES + 1):
-        i0 = int(round(k * 2 * LENS_L / LENS_C * fs))
-        if i0 >= n_t:
-            break
-        i1 = min(n_t, i0 + pulse.size)
-        ring[i0:i1, ~coupled] += RING_RATIO ** (k - 1) * pulse[: i1 - i0, None]
+    ring = sf.ring_down(~coupled, n_t, fc)
 
     iq_t = pymust.rf2iq(rf, fs, fc)
     iq_r = pymust.rf2iq(ring, fs, fc)
@@ -244,7 +218,7 @@ def simulate(s, cache):
     delays = np.where(coupled, 0.0, np.nan).reshape(1, -1)
     if not coupled.any():
         delays = np.zeros((1, N_EL))  # air: beamform as if every element had fired
-    pb = param(fc)
+    pb = sf.param(fc)
     pb.fnumber = None
     m = pymust.dasmtx(1j * np.array(iq_t.shape), gx, gz, delays, pb)
     das = lambda sig: (m @ sig.flatten(order="F")).reshape(gx.shape, order="F")
@@ -363,6 +337,18 @@ def main():
     if os.path.exists(mpath):
         with open(mpath) as fh:
             rows = [r for r in csv.DictReader(fh) if r["split"] not in splits]
+    def emit(s, n, head, tail):
+        """Renders RF `s` under display settings n, n + 1, ... of its split (K of them), writes
+        the frames and their manifest rows (`head`, the settings, `tail`); returns the next n."""
+        z = np.load(os.path.join(a.cache, f"{s['rf']}.npz"))
+        for _ in range(ks[s["split"]]):
+            st = settings(s["split"], n)
+            n += 1
+            fname = frame_name(s, st)
+            sf.write_png(os.path.join(a.out, fname), render(z, *cal[s["fc_mhz"]], s["fc_mhz"], st))
+            rows.append(dict(file=fname, **head, **st, **tail))
+        return n
+
     for sp in splits:
         for old in os.listdir(a.out):  # frames of an earlier rendering of this split
             if old.startswith(sp + "_") and old.endswith(".png"):
@@ -374,34 +360,20 @@ def main():
                 print(f"not simulated yet, skipped: {s['rf']}", flush=True)
                 n += k_per_rf  # the other RFs keep their settings
                 continue
-            z = np.load(os.path.join(a.cache, f"{s['rf']}.npz"))
             t = sf.truth(s["d_mm"], s["roll_deg"]) or {}
             occ = s["occluder"]
-            for _ in range(k_per_rf):
-                st = settings(sp, n)
-                n += 1
-                img = render(z, *cal[s["fc_mhz"]], s["fc_mhz"], st)
-                fname = frame_name(s, st)
-                sf.write_png(os.path.join(a.out, fname), img)
-                rows.append(dict(file=fname, split=sp, rf=s["rf"], fc_mhz=s["fc_mhz"], d_mm=s["d_mm"],
-                                 roll_deg=s["roll_deg"], contact=int(bool(t)), **t, **st,
-                                 skin_mm=s["skin_mm"], fat_mm=s["fat_mm"], fat_db=s["fat_db"],
-                                 fascia_db=s["fascia_db"],
-                                 vessels=";".join(f"{a_}/{b}/{c}" for a_, b, c in s["vessels"]),
-                                 occluder=int(occ is not None),
-                                 occ_depth_mm=occ[1] if occ else "", occ_deg=occ[0] if occ else "",
-                                 occ_len_mm=occ[2] if occ else "", seed=s["seed"]))
+            n = emit(s, n, dict(split=sp, rf=s["rf"], fc_mhz=s["fc_mhz"], d_mm=s["d_mm"],
+                                roll_deg=s["roll_deg"], contact=int(bool(t)), **t),
+                     dict(skin_mm=s["skin_mm"], fat_mm=s["fat_mm"], fat_db=s["fat_db"],
+                          fascia_db=s["fascia_db"],
+                          vessels=";".join(f"{a_}/{b}/{c}" for a_, b, c in s["vessels"]),
+                          occluder=int(occ is not None),
+                          occ_depth_mm=occ[1] if occ else "", occ_deg=occ[0] if occ else "",
+                          occ_len_mm=occ[2] if occ else "", seed=s["seed"]))
         n = 0
         for s in airs(sp):
-            z = np.load(os.path.join(a.cache, f"{s['rf']}.npz"))
-            for _ in range(k_per_rf):
-                st = settings(sp, n)
-                n += 1
-                img = render(z, *cal[s["fc_mhz"]], s["fc_mhz"], st)
-                fname = frame_name(s, st)
-                sf.write_png(os.path.join(a.out, fname), img)
-                rows.append(dict(file=fname, split=sp, rf=s["rf"], fc_mhz=s["fc_mhz"], d_mm=0.0, roll_deg=0.0,
-                                 contact=0, **st, vessels="", occluder=0, seed=s["seed"]))
+            n = emit(s, n, dict(split=sp, rf=s["rf"], fc_mhz=s["fc_mhz"], d_mm=0.0, roll_deg=0.0, contact=0),
+                     dict(vessels="", occluder=0, seed=s["seed"]))
     order = {"dev": 0, "check": 1}
     rows.sort(key=lambda r: (order[r["split"]], r["file"]))
     with open(mpath, "w", newline="") as fh:
