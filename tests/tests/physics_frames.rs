@@ -251,20 +251,21 @@ fn calibrated_mu_c(frames: &[Frame], family: &str) -> f64 {
     (hi.max(1.0) * lo).sqrt()
 }
 
-fn score(frames: &[Frame]) -> Table {
+/// The calibrated `mu_c` of every family.
+fn calibrations(frames: &[Frame]) -> BTreeMap<&'static str, f64> {
+    ["simus", "simus-grid", "fullwave"].into_iter().map(|fam| (fam, calibrated_mu_c(frames, fam))).collect()
+}
+
+/// The table of the estimators `ests` over `frames`, with each family's `mu_c`.
+fn score(frames: &[Frame], mu: &BTreeMap<&str, f64>, ests: &[Est]) -> Table {
     let mut t = Table::new();
-    let mu: BTreeMap<&str, f64> = ["simus", "simus-grid", "fullwave"]
-        .into_iter()
-        .map(|fam| (fam, calibrated_mu_c(frames, fam)))
-        .collect();
-    println!("calibrated mu_c: {mu:?}");
     for f in frames {
         let (px, rows, cols) = load(&f.path);
         let split = if f.check { "check" } else { "dev" };
         let keys: Vec<_> = std::iter::once(("all", "all".to_string()))
             .chain(f.settings.iter().filter(|(_, v)| !v.is_empty()).cloned())
             .collect();
-        for est in ESTS {
+        for &est in ests {
             if (est == Est::Confidence && !f.peer) || (est == Est::LowestUncut && !(f.contact && f.uncut)) {
                 continue;
             }
@@ -277,31 +278,6 @@ fn score(frames: &[Frame]) -> Table {
                 if let Some(e) = err {
                     cell.err.push(e);
                 }
-            }
-        }
-    }
-    t
-}
-
-/// The table for the onset localiser alone.
-fn score_onset(frames: &[Frame]) -> Table {
-    let mut t = Table::new();
-    let mu: BTreeMap<&str, f64> = ["simus", "simus-grid", "fullwave"]
-        .into_iter()
-        .map(|fam| (fam, calibrated_mu_c(frames, fam)))
-        .collect();
-    for f in frames {
-        let (px, rows, cols) = load(&f.path);
-        let split = if f.check { "check" } else { "dev" };
-        let (state, err) = run(Est::Onset, &px, rows, cols, f, mu[f.family]);
-        let keys = std::iter::once(("all", "all".to_string()))
-            .chain(f.settings.iter().filter(|(_, v)| !v.is_empty()).cloned());
-        for (axis, value) in keys {
-            let cell = t.entry((f.family, split, axis, value)).or_default().entry(Est::Onset).or_default();
-            cell.frames += 1;
-            cell.state_right += usize::from(state == f.contact);
-            if let Some(e) = err {
-                cell.err.push(e);
             }
         }
     }
@@ -352,23 +328,24 @@ fn the_onset_localizer_holds_on_every_setting_of_both_physics_families() {
         let n = all.iter().filter(|f| f.family == family && f.contact).count();
         assert!(n >= 16, "{family}: expected the committed frames, found {n} in contact");
     }
-    let t = score(&all);
+    let mu = calibrations(&all);
+    println!("calibrated mu_c: {mu:?}");
+    let t = score(&all, &mu, &ESTS);
     print(&t);
     let mut failures = vec![];
     // the known misses: printed above, held to their bound, then left out of the targets
-    let grid_mu = calibrated_mu_c(&all, "simus-grid");
     let (misses, rest): (Vec<Frame>, Vec<Frame>) =
         all.into_iter().partition(|f| KNOWN_MISSES.iter().any(|(name, _)| f.path.ends_with(name)));
     assert_eq!(misses.len(), KNOWN_MISSES.len(), "a known miss is not in the sets");
     for f in &misses {
         let (px, rows, cols) = load(&f.path);
         let bound = KNOWN_MISSES.iter().find(|(n, _)| f.path.ends_with(n)).map_or(0.0, |b| b.1);
-        let (state, err) = run(Est::Onset, &px, rows, cols, f, grid_mu);
+        let (state, err) = run(Est::Onset, &px, rows, cols, f, mu[f.family]);
         let err = err.unwrap_or(f64::INFINITY);
         println!("known miss {}: contact {state}, {err:.2} mm (bound {bound} mm)", f.path.display());
         assert!(state && err.abs() <= bound, "{}: {err:.2} mm, contact {state}", f.path.display());
     }
-    let t_rest = score_onset(&rest);
+    let t_rest = score(&rest, &mu, &[Est::Onset]);
     for ((family, split, axis, value), cells) in &t_rest {
         let onset = &cells[&Est::Onset];
         let (rmse, max) = (onset.rmse(), onset.max());

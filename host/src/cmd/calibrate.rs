@@ -166,7 +166,8 @@ pub fn thresholds(air: &[f64], contact: &[f64], margin: f64) -> Result<Threshold
 }
 
 /// The peak the contact state (P2) sees: `A_c`, or 0 when `gate` and the onset localiser finds
-/// no coupled region (`FrameProcessor::process` with `Localizer::Onset | Lowest`).
+/// no coupled region. The core's own frame path decides: a fresh `FrameProcessor` with
+/// `mu_c = 0` is in contact exactly when the peak it feeds P2 is positive.
 fn effective_peak<P: contactus_core::frame::Pixel>(
     view: contactus_core::Result<FrameView<'_, P>>,
     gate: bool,
@@ -176,8 +177,11 @@ fn effective_peak<P: contactus_core::frame::Pixel>(
     if !gate {
         return Ok(peak);
     }
-    let params = contactus_core::onset::OnsetParams::of(&contactus_core::Params::paper().image);
-    Ok(if contactus_core::onset::coupled_region(&view, peak, &params).is_ok() { peak } else { 0.0 })
+    let mut params = contactus_core::Params::paper();
+    params.image.localizer = contactus_core::config::Localizer::Onset;
+    (params.image.mu_c, params.image.mu_leave) = (0.0, 0.0);
+    let m = contactus_core::FrameProcessor::new(&params).process(&view, 0.0)?;
+    Ok(if m.contact { peak } else { 0.0 })
 }
 
 /// Whether the chosen localiser gates the contact state by the onset region.
