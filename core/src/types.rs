@@ -1,5 +1,4 @@
-//! Fixed-size linear-algebra aliases used across the crate (f64 throughout; see method.md §3
-//! "Numerics").
+//! Fixed-size linear-algebra aliases, f64 throughout (method.md §3 "Numerics").
 
 /// 3-vector.
 pub type Vec3 = nalgebra::Vector3<f64>;
