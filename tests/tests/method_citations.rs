@@ -128,10 +128,8 @@ fn cited_sections(text: &str) -> Vec<u32> {
 /// The equation labels a citation names: `L4`, `C1–C8` (C1 to C8), `G2`.
 fn cited_labels(text: &str) -> Vec<String> {
     let mut out = Vec::new();
-    let words: Vec<&str> = text
-        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '–'))
-        .filter(|w| !w.is_empty())
-        .collect();
+    let words: Vec<&str> =
+        text.split(|c: char| !(c.is_ascii_alphanumeric() || c == '–')).filter(|w| !w.is_empty()).collect();
     for w in words {
         let (a, b) = w.split_once('–').unwrap_or((w, ""));
         if !is_label(a) {
@@ -189,9 +187,9 @@ fn every_section_label_and_named_paragraph_cited_in_the_sources_exists_in_method
         }
         for name in cited_names(&c.text) {
             checked += 1;
-            let in_section = nums.iter().any(|n| {
-                secs.iter().any(|(s, body)| s == n && body.contains(&format!("**{name}.**")))
-            });
+            let in_section = nums
+                .iter()
+                .any(|n| secs.iter().any(|(s, body)| s == n && body.contains(&format!("**{name}.**"))));
             if !in_section {
                 bad.push(format!("{where_}  (no paragraph \"{name}\" in the cited section)"));
             }
