@@ -34,19 +34,37 @@ fn commands(help: &str) -> BTreeSet<String> {
         .collect()
 }
 
-/// Every command shown in the README: the words after `contactus ` or `cargo run --release -- `
-/// up to the end of the line (continued with `\`), the code span or a `#` comment.
+/// Every command shown in the README's code (shell blocks and code spans): the words after
+/// `contactus ` or `cargo run --release -- ` up to the end of the line (continued with `\`),
+/// the code span or a `#` comment. Prose ("contactus is …") is not code and is not read.
 fn shown_commands(text: &str) -> Vec<String> {
     let joined = text.replace("\\\n", " ");
     let mut out = Vec::new();
+    // Inside a fenced block: `Some(true)` for shell commands, `Some(false)` for output.
+    let mut fence: Option<bool> = None;
     for line in joined.lines() {
-        for span in line.split('`') {
+        if let Some(info) = line.trim_start().strip_prefix("```") {
+            fence = match fence {
+                Some(_) => None,
+                None => Some(matches!(info.trim(), "" | "sh" | "bash" | "console" | "shell")),
+            };
+            continue;
+        }
+        if fence == Some(false) {
+            continue;
+        }
+        let fenced = fence == Some(true);
+        let code: Vec<&str> = if fenced { vec![line] } else { line.split('`').skip(1).step_by(2).collect() };
+        for span in code {
             for marker in ["cargo run --release -- ", "contactus "] {
                 let mut rest = span;
                 while let Some(i) = rest.find(marker) {
                     let after = &rest[i + marker.len()..];
-                    let end = after.find(" #").unwrap_or(after.len());
-                    out.push(after[..end].trim().to_string());
+                    let starts_a_word = i == 0 || rest[..i].ends_with([' ', '$', '(']);
+                    if starts_a_word {
+                        let end = after.find(" #").unwrap_or(after.len());
+                        out.push(after[..end].trim().to_string());
+                    }
                     rest = after;
                 }
             }
@@ -59,12 +77,21 @@ fn shown_commands(text: &str) -> Vec<String> {
 fn every_command_and_flag_the_readme_shows_exists() {
     let top = commands(&help(&[]));
     assert!(top.contains("run") && top.contains("demo"), "{top:?}");
+    let shown = shown_commands(&readme());
+    let named: BTreeSet<String> =
+        shown.iter().filter_map(|c| c.split_whitespace().next()).map(str::to_string).collect();
+    let untold: Vec<&String> = top.iter().filter(|c| !named.contains(*c)).collect();
+    assert!(untold.is_empty(), "subcommands the README never shows: {untold:?}");
     let mut checked = 0;
-    for cmd in shown_commands(&readme()) {
+    for cmd in shown {
         let words: Vec<&str> = cmd.split_whitespace().collect();
         let Some(first) = words.first() else { continue };
-        if !top.contains(*first) {
-            continue; // prose such as "contactus is a Rust system"
+        assert!(
+            top.contains(*first) || first.starts_with('-'),
+            "the README shows `contactus {cmd}`, and `{first}` is not a subcommand (known: {top:?})"
+        );
+        if first.starts_with('-') {
+            continue; // a top-level flag (`contactus --version`)
         }
         let mut path = vec![*first];
         let sub = commands(&help(&path));
