@@ -1,54 +1,15 @@
 //! Zero heap allocations across frame processing and 10,000 `step` calls, counted by a global
-//! allocator that counts only on the test's own thread. (Installing an allocator is the one
-//! place the project needs `unsafe`; the library itself forbids it.)
-#![allow(unsafe_code)]
+//! allocator that counts only on the test's own thread. (The allocator is
+//! `contactus-test-support`'s, the one crate that needs `unsafe`; the library forbids it.)
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
-
-use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
-use std::cell::Cell;
 
 use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 use contactus_core::{Controller, FrameView, Layout, Params};
-
-struct Counting;
-thread_local! {
-    // Both per thread: tests run in parallel, and each counts only its own allocations.
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count_one() {
-    if ARMED.with(|a| a.get()) {
-        ALLOCS.with(|n| n.set(n.get() + 1));
-    }
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; it only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: AllocLayout) -> *mut u8 {
-        count_one();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: AllocLayout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: AllocLayout, new_size: usize) -> *mut u8 {
-        count_one();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use contactus_test_support::{CountingAlloc, counted};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn counted<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = ALLOCS.with(Cell::get);
-    ARMED.with(|a| a.set(true));
-    let r = f();
-    ARMED.with(|a| a.set(false));
-    (r, ALLOCS.with(Cell::get) - before)
-}
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn the_counter_sees_an_allocation() {

@@ -168,17 +168,7 @@ fn dir() -> PathBuf {
 }
 
 fn load(file: &str) -> (Vec<u8>, usize, usize) {
-    let bytes = fs::read(dir().join(file)).expect("frame file");
-    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("png header");
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).expect("png frame");
-    assert_eq!(
-        (info.color_type, info.bit_depth),
-        (png::ColorType::Grayscale, png::BitDepth::Eight),
-        "{file}"
-    );
-    buf.truncate(info.buffer_size());
-    (buf, info.height as usize, info.width as usize)
+    contactus_test_support::gray8_png(&dir().join(file))
 }
 
 /// Arc mm of a column error: 128 columns over the 48° arc of radius 50 mm.

@@ -19,14 +19,10 @@ fn simus(file: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/simus").join(file)
 }
 
-/// Row-major 8-bit greyscale PNG, decoded with the `png` crate.
+/// Row-major 8-bit greyscale PNG, decoded with the `png` crate: pixels, width, height.
 fn load(path: &Path) -> (Vec<u8>, usize, usize) {
-    let mut r =
-        png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap())).read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size()];
-    let info = r.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (buf, info.width as usize, info.height as usize)
+    let (px, rows, cols) = contactus_test_support::gray8_png(path);
+    (px, cols, rows)
 }
 
 /// The column-sum peak A_c, summed here in u64.

@@ -1,10 +1,5 @@
 //! The callback contract of the core's `LoopBody` on FR3 states: a stop ramps to zero within the rate limit and then
 //! finishes; a core fault finishes once the core has ramped to zero; nothing allocates.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use contactus_core::controller::{MeasurementQueue, Reference};
 use contactus_core::geometry::contact_pose;
@@ -12,35 +7,11 @@ use contactus_core::record::Measurement;
 use contactus_core::{Controller, LoopBody, Params, Plan};
 use contactus_fr3::fr3::IDENTITY_16;
 use contactus_fr3::{ArmState, Command, robot_input};
+use contactus_test_support::{CountingAlloc, counted};
 use franka::{Model, RobotState};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; it only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ARMED.with(Cell::get) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ARMED.with(Cell::get) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 fn model() -> Model {
     Model::from_urdf(include_str!("../../robot/fr3.urdf")).expect("the committed URDF parses")
@@ -133,36 +104,30 @@ fn conversion_driver_and_core_step_allocate_nothing_over_ten_thousand_cycles() {
     let first = ArmState { input: robot_input(&m, &states[0], &IDENTITY_16), success_rate: 1.0 };
     let reference = offset_reference(&p, &first);
     let mut d = Box::new(LoopBody::new(ctrl, Plan::Hold(reference), Some(8.0), 10));
-    ARMED.with(|a| a.set(true));
-    let before = ALLOCS.load(Ordering::Relaxed);
     let mut finished = false;
-    for (k, s) in states.iter().enumerate() {
-        if k % 111 == 0 {
-            let contact = k % 2 == 0;
-            let _ = tx.enqueue(Measurement {
-                t: s.time.as_secs_f64(),
-                seq: k as u32,
-                peak: 3000.0,
-                contact,
-                loc: None,
-            });
+    let ((), n) = counted(|| {
+        for (k, s) in states.iter().enumerate() {
+            if k % 111 == 0 {
+                let contact = k % 2 == 0;
+                let _ = tx.enqueue(Measurement {
+                    t: s.time.as_secs_f64(),
+                    seq: k as u32,
+                    peak: 3000.0,
+                    contact,
+                    loc: None,
+                });
+            }
+            let a = ArmState { input: robot_input(&m, s, &IDENTITY_16), success_rate: 1.0 };
+            finished |= d.cycle(&a, &mut rx, false).command == Command::Finish;
         }
-        let a = ArmState { input: robot_input(&m, s, &IDENTITY_16), success_rate: 1.0 };
-        finished |= d.cycle(&a, &mut rx, false).command == Command::Finish;
-    }
-    let n = ALLOCS.load(Ordering::Relaxed) - before;
-    ARMED.with(|a| a.set(false));
+    });
     assert_eq!(n, 0, "heap allocations in the callback body");
     assert!(finished, "the 8 s duration ended inside the 10 s of cycles");
 }
 
 #[test]
 fn the_counter_sees_an_allocation() {
-    ARMED.with(|a| a.set(true));
-    let before = ALLOCS.load(Ordering::Relaxed);
-    let v = std::hint::black_box(vec![1u8; 10]);
-    let n = ALLOCS.load(Ordering::Relaxed) - before;
-    ARMED.with(|a| a.set(false));
+    let (v, n) = counted(|| std::hint::black_box(vec![1u8; 10]));
     drop(v);
     assert!(n >= 1);
 }

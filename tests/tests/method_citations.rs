@@ -39,13 +39,12 @@ fn sources() -> Vec<PathBuf> {
 fn sections(page: &str) -> Vec<(u32, String)> {
     let mut out: Vec<(u32, String)> = Vec::new();
     for line in page.lines() {
-        if let Some(rest) = line.strip_prefix("## ") {
-            if let Some((n, _)) = rest.split_once(". ") {
-                if let Ok(n) = n.parse() {
-                    out.push((n, String::new()));
-                    continue;
-                }
-            }
+        if let Some(rest) = line.strip_prefix("## ")
+            && let Some((n, _)) = rest.split_once(". ")
+            && let Ok(n) = n.parse()
+        {
+            out.push((n, String::new()));
+            continue;
         }
         if let Some(last) = out.last_mut() {
             last.1.push_str(line);
@@ -152,10 +151,10 @@ fn cited_names(text: &str) -> Vec<String> {
     for (i, _) in text.match_indices('§') {
         let after = text[i..].trim_start_matches('§');
         let digits = after.chars().take_while(char::is_ascii_digit).count();
-        if let Some(quoted) = after[digits..].strip_prefix(" \"") {
-            if let Some((name, _)) = quoted.split_once('"') {
-                out.push(name.to_string());
-            }
+        if let Some(quoted) = after[digits..].strip_prefix(" \"")
+            && let Some((name, _)) = quoted.split_once('"')
+        {
+            out.push(name.to_string());
         }
     }
     out

@@ -26,6 +26,8 @@ use std::path::{Path, PathBuf};
 
 use contactus_core::config::Localizer;
 use contactus_core::{FrameProcessor, FrameView, Layout, Params};
+// 8-bit greyscale PNGs, decoded with the `png` crate (not the project's reader).
+use contactus_test_support::gray8_png as load;
 
 const RADIUS_MM: f64 = 50.0;
 
@@ -124,21 +126,6 @@ fn frames() -> Vec<Frame> {
         }
     }
     out
-}
-
-/// An 8-bit greyscale PNG, decoded with the `png` crate (not the project's reader).
-fn load(path: &Path) -> (Vec<u8>, usize, usize) {
-    let bytes = fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("png header");
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).expect("png frame");
-    assert_eq!(
-        (info.color_type, info.bit_depth),
-        (png::ColorType::Grayscale, png::BitDepth::Eight),
-        "{path:?}"
-    );
-    buf.truncate(info.buffer_size());
-    (buf, info.height as usize, info.width as usize)
 }
 
 /// Arc length from column `a` to column `b` on the 48° arc of radius 50 mm, mm.
