@@ -112,8 +112,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::bmode::{PIXELS, ROWS, normal_quantile};
 use crate::phantom::{LINES, line_angle};
+use crate::raster::{PIXELS, ROWS, normal_quantile};
 
 /// How the speckle is made (module docs): the fast and the faithful mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

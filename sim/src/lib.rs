@@ -33,6 +33,7 @@ pub mod bmode_physics;
 pub mod closed_loop;
 pub mod fan;
 pub mod phantom;
+pub mod raster;
 pub mod sensing;
 pub mod sim;
 pub mod torque_arm;
