@@ -526,14 +526,29 @@ impl Default for RunConfig {
     }
 }
 
-/// Loads a configuration file (`None`: the defaults).
+/// Largest configuration file read, bytes.
+pub const MAX_CONFIG_FILE: u64 = 1 << 20;
+
+/// Loads a configuration file (`None`: the defaults), at most [`MAX_CONFIG_FILE`] bytes.
 ///
 /// # Errors
 /// [`ConfigError`] naming the key, or the file when it cannot be read or parsed.
 pub fn load(path: Option<&Path>) -> Result<RunConfig, ConfigError> {
     let Some(path) = path else { return Ok(RunConfig::default()) };
+    let (bytes, _) = crate::image_io::read_bounded(path, MAX_CONFIG_FILE)
+        .map_err(|e| err("", format!("cannot read {}: {e}", path.display())))?;
+    if bytes.len() as u64 > MAX_CONFIG_FILE {
+        return Err(err(
+            "",
+            format!(
+                "{}: larger than {} KiB, not a configuration file",
+                path.display(),
+                MAX_CONFIG_FILE >> 10
+            ),
+        ));
+    }
     let text =
-        std::fs::read_to_string(path).map_err(|e| err("", format!("cannot read {}: {e}", path.display())))?;
+        String::from_utf8(bytes).map_err(|_| err("", format!("{}: not UTF-8 text", path.display())))?;
     let base = path.parent().unwrap_or(Path::new("."));
     parse(&text, base)
         .map_err(|e| if e.key.is_empty() { err("", format!("{}: {}", path.display(), e.message)) } else { e })

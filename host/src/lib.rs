@@ -2,7 +2,7 @@
 //!
 //! `host` owns the world (files, sockets, threads, clocks); the method itself lives in
 //! `contactus-core`, the lab side (experiments, demo, report, plots, fixtures, bench) in
-//! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each;
+//! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each, `contactus run`'s threads in [`session`], one file each; the run path's error is [`Error`];
 //! image files are read by [`image_io`], scan-converted fan images turned back into scan
 //! lines by [`fan`], run logs written and read by [`telemetry`], the run
 //! configuration loaded by [`config`] and written atomically by [`atomic_file`]. The binary
@@ -12,11 +12,15 @@
 pub mod atomic_file;
 pub mod cmd;
 pub mod config;
+pub mod error;
 pub mod fan;
 pub mod image_io;
 pub mod plus;
 pub mod scene;
+pub mod session;
 pub mod telemetry;
+
+pub use error::Error;
 
 use std::process::ExitCode;
 

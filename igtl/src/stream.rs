@@ -93,7 +93,8 @@ impl<R: Read> MessageReader<R> {
         self
     }
 
-    /// Give up with [`ReadError::Stopped`] once `stop` is set (checked on each read timeout).
+    /// Give up with [`ReadError::Stopped`] once `stop` is set: checked before each message (so
+    /// a sender that never pauses cannot keep the reader going) and on each read timeout.
     #[must_use]
     pub fn with_stop_flag(mut self, stop: Arc<AtomicBool>) -> Self {
         self.stop = Some(stop);
@@ -160,6 +161,9 @@ impl<R: Read> MessageReader<R> {
             idle_timeout: self.idle_timeout,
             bytes_read: &mut self.bytes_read,
         };
+        if ctx.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(ReadError::Stopped);
+        }
         let mut head = [0u8; HEADER_SIZE];
         Self::fill(&mut self.inner, &mut head, true, &mut ctx)?;
         let header = Header::parse(&head, &self.limits).map_err(ReadError::Framing)?;
@@ -276,6 +280,18 @@ mod tests {
         let stop = Arc::new(AtomicBool::new(true));
         let trickle = Trickle { data: frame_bytes(9), at: 0, tick: false };
         let mut r = MessageReader::new(trickle, Limits::default()).with_stop_flag(stop);
+        assert!(matches!(r.read_frame(), Err(ReadError::Stopped)));
+    }
+
+    #[test]
+    fn a_raised_stop_flag_ends_reading_before_the_next_message_of_a_stream_that_never_pauses() {
+        // No read ever times out here: every call returns bytes.
+        let endless: Vec<u8> = (0..50).flat_map(|_| frame_bytes(3)).collect();
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut r =
+            MessageReader::new(Cursor::new(endless), Limits::default()).with_stop_flag(Arc::clone(&stop));
+        assert!(r.read_frame().is_ok());
+        stop.store(true, Ordering::Relaxed);
         assert!(matches!(r.read_frame(), Err(ReadError::Stopped)));
     }
 }

@@ -22,7 +22,7 @@ use contactus_core::{ArmState, Command, LoopBody, Measurement};
 use crate::config::{self, SURFACE_CAPACITY};
 use crate::telemetry::{LogContents, TOPIC_MEASUREMENT, read_log};
 
-use super::run::{ReplaySetup, plan_for};
+use crate::session::plan::{ReplaySetup, plan_for};
 
 /// Long help of `contactus replay`.
 pub const LONG_ABOUT: &str = "Re-run a recorded session through the core's loop body.\n\n\

@@ -1,0 +1,109 @@
+//! The torque loop's callback ([`HostLoop`]), run at 1 kHz on the thread that called
+//! `TorqueArm::run` (the session's own thread, raised to realtime priority by franka-rs with
+//! `--realtime enforce`).
+//!
+//! Each cycle: pair the robot clock with the monotonic clock (the offset the probe thread
+//! stamps frames with), step the core's `LoopBody` (with the stop request: a signal, or a
+//! failed log write under `telemetry.on_write_error = "stop"`), push the input and cycle
+//! records into their bounded lock-free queues (a full queue drops the record and counts it),
+//! and publish the loop's state in the status atomics, the cycle count last. It never
+//! allocates, locks, blocks, logs or does I/O; the queues and the atomics are its only outputs
+//! besides the command.
+
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use contactus_core::{LoopBody, Measurement};
+use contactus_fr3::{ArmState, Command};
+
+use super::signals::Stop;
+use super::status::{Status, store_f64};
+use crate::config::SURFACE_CAPACITY;
+use crate::telemetry::{CycleRecord, InputRecord, WallClock, WriterShared};
+
+/// The host's torque callback: the core's loop body plus what only the host has (clocks,
+/// status atomics, the log queue). No allocation, no lock, no I/O.
+pub(crate) struct HostLoop<'a> {
+    /// The core's per-cycle loop.
+    pub(crate) body: Box<LoopBody<SURFACE_CAPACITY>>,
+    pub(crate) status: &'a Status,
+    pub(crate) wall: &'a WallClock,
+    pub(crate) shared: &'a WriterShared,
+    /// The stop request (signals).
+    pub(crate) stop: &'a Stop,
+    /// `telemetry.on_write_error = "stop"`: a failed log write stops the motion like Ctrl-C.
+    pub(crate) stop_on_log_error: bool,
+    /// Measurements the controller has taken from its queue so far (accepted + dropped).
+    pub(crate) taken: u32,
+    /// The simulator at `--speed max`: a full log queue pauses the (virtual-time) motion until
+    /// the writer has room, for at most [`WRITER_WAIT`]; never on a real robot.
+    pub(crate) wait_for_writer: bool,
+}
+
+/// Longest a simulated cycle waits for room in the log queues before it drops a record.
+pub(crate) const WRITER_WAIT: Duration = Duration::from_secs(2);
+
+impl HostLoop<'_> {
+    /// One 1 kHz cycle.
+    pub(crate) fn cycle(
+        &mut self,
+        a: &ArmState,
+        m_rx: &mut heapless::spsc::Consumer<'_, Measurement>,
+        cycle_tx: &mut heapless::spsc::Producer<'_, CycleRecord>,
+        input_tx: &mut heapless::spsc::Producer<'_, InputRecord>,
+    ) -> Command {
+        let now = Instant::now();
+        let status = self.status;
+        store_f64(&status.clock_offset, a.input.t - self.wall.secs(now));
+        let stop =
+            self.stop.is_raised() || (self.stop_on_log_error && self.shared.failed.load(Ordering::Relaxed));
+        let c = self.body.cycle(a, m_rx, stop);
+        let taken = c.output.diag.measurements.wrapping_add(self.body.controller().dropped_measurements());
+        let drained = u8::try_from(taken.wrapping_sub(self.taken)).unwrap_or(u8::MAX);
+        self.taken = taken;
+        let (finish, tau) = match c.command {
+            Command::Finish => (true, c.tau),
+            Command::Torques(t) => (false, t),
+        };
+        let input = InputRecord {
+            wall_ns: self.wall.at_ns(now),
+            cycle: c.cycle,
+            input: a.input,
+            success_rate: a.success_rate,
+            stop,
+            drained,
+            finish,
+            tau,
+        };
+        if self.wait_for_writer && !self.shared.failed.load(Ordering::Relaxed) {
+            let t0 = Instant::now();
+            while !(input_tx.ready() && cycle_tx.ready()) && t0.elapsed() < WRITER_WAIT {
+                std::thread::yield_now();
+            }
+        }
+        if input_tx.enqueue(input).is_err() {
+            self.shared.inputs_dropped.fetch_add(1, Ordering::Relaxed);
+        }
+        if let Some(rec) = c.record
+            && CycleRecord::encode(self.wall.at_ns(now), &rec).is_none_or(|r| cycle_tx.enqueue(r).is_err())
+        {
+            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+        let d = &c.output.diag;
+        // The loop's state first, the cycle count last: a reader that sees a cycle count sees
+        // that cycle's state.
+        status.stale.store(d.estimate.stale, Ordering::Relaxed);
+        status.faulted.store(d.fault.is_some(), Ordering::Relaxed);
+        status.tare_valid.store(d.tare_valid, Ordering::Relaxed);
+        store_f64(&status.robot_t, a.input.t);
+        store_f64(&status.theta, d.theta);
+        store_f64(&status.force, d.o_f_tared.fixed_rows::<3>(0).norm());
+        store_f64(&status.success, a.success_rate);
+        status.contact.store(d.estimate.contact, Ordering::Relaxed);
+        status.dropped.store(u64::from(self.body.controller().dropped_measurements()), Ordering::Relaxed);
+        store_f64(&status.tare_turned, d.tare_turned);
+        store_f64(&status.indentation, d.indentation.unwrap_or(f64::NAN));
+        status.cycles.store(c.cycle, Ordering::Release);
+        c.command
+    }
+}
