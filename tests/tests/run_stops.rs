@@ -137,3 +137,166 @@ fn the_process_exits_within_a_second_of_the_motion_while_a_sender_streams_at_100
     assert!(after_motion <= 1.0, "exited {after_motion:.2} s after the motion ended");
     drop(sender);
 }
+
+/// Runs the approach at real time (every cycle logged), sends `signal` 3 s in (it presses into
+/// the phantom then) and returns the exit status, stderr and the exported cycle and event
+/// records.
+fn stopped_by(signal: &str) -> (std::process::ExitStatus, String, Csv, Csv) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("every.toml"), "[telemetry]\ndecimation = 1\n").unwrap();
+    let log = dir.path().join("run.mcap");
+    let mut child = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--task", "approach", "--duration", "60", "--speed", "1"])
+        .args(["--config", "every.toml", "--log"])
+        .arg(&log)
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(3000));
+    assert!(
+        Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(child.id().to_string())
+            .status()
+            .unwrap()
+            .success()
+    );
+    wait_at_most(&mut child, Duration::from_secs(10));
+    let o = child.wait_with_output().unwrap();
+    let (cycle, event) = export(&log, dir.path());
+    (o.status, String::from_utf8_lossy(&o.stderr).into_owned(), cycle, event)
+}
+
+#[test]
+fn every_terminating_signal_ramps_the_torques_to_zero_and_exits_non_zero_naming_it() {
+    for (signal, number) in
+        [("INT", 2), ("TERM", 15), ("HUP", 1), ("QUIT", 3), ("USR1", 10), ("USR2", 12), ("XFSZ", 25)]
+    {
+        let (status, stderr, cycle, event) = stopped_by(signal);
+        assert_eq!(status.code(), Some(128 + number), "SIG{signal}: {status:?} {stderr}");
+        assert!(stderr.contains(&format!("stopped by SIG{signal}")), "SIG{signal}: {stderr}");
+        let n = cycle.rows.len();
+        assert!(n > 2000, "SIG{signal}: {n} cycle records");
+        for j in 0..7 {
+            let tau = cycle.f64s(&format!("tau_{j}"));
+            assert_eq!(tau[n - 1], 0.0, "SIG{signal}: joint {j} at the end");
+            assert!(
+                tau.windows(2).all(|w| (w[1] - w[0]).abs() <= 1.0 + 1e-9),
+                "SIG{signal}: joint {j} stepped"
+            );
+        }
+        let elapsed = cycle.f64s("elapsed")[n - 1];
+        assert!(elapsed < 30.0, "SIG{signal}: the motion went on to {elapsed} s");
+        let messages = event.col("message");
+        assert!(
+            messages.iter().any(|m| m.starts_with("run failed: stopped by SIG") && m.contains(signal)),
+            "SIG{signal}: {messages:?}"
+        );
+    }
+}
+
+/// A run whose `stream` (1 stdout, 2 stderr) is a pipe whose read end is closed before the
+/// run writes to it.
+fn run_with_closed(stream: u8) {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let mut c = Command::new(BIN);
+    c.args(["run", "--robot", "sim", "--task", "approach", "--duration", "3", "--speed", "2", "--log"])
+        .arg(&log)
+        .current_dir(dir.path());
+    if stream == 1 {
+        c.stdout(Stdio::piped()).stderr(Stdio::null());
+    } else {
+        c.stdout(Stdio::null()).stderr(Stdio::piped());
+    }
+    let mut child = c.spawn().unwrap();
+    drop(child.stdout.take());
+    drop(child.stderr.take());
+    wait_at_most(&mut child, Duration::from_secs(20));
+    let status = child.wait().unwrap();
+    assert!(status.success(), "stream {stream} closed: {status:?}");
+    let (cycle, event) = export(&log, dir.path());
+    assert!(cycle.rows.len() > 100, "stream {stream} closed: the motion ran");
+    let messages = event.col("message");
+    for expected in ["probe stream fresh", "run ended"] {
+        assert!(
+            messages.iter().any(|m| m.contains(expected)),
+            "stream {stream} closed: {expected}: {messages:?}"
+        );
+    }
+}
+
+#[test]
+fn a_closed_stdout_never_panics_the_run_and_the_log_holds_every_event() {
+    run_with_closed(1);
+}
+
+#[test]
+fn a_closed_stderr_never_panics_the_run_and_the_log_holds_every_event() {
+    run_with_closed(2);
+}
+
+#[test]
+fn a_configuration_file_that_never_ends_fails_fast_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--config", "/dev/zero", "--duration", "1"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(t0.elapsed() < Duration::from_secs(5), "took {:?}", t0.elapsed());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
+}
+
+#[test]
+fn a_probe_host_that_does_not_resolve_fails_before_any_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--probe", "igtl://no-such-host.invalid:18944", "--duration", "1"])
+        .arg("--log")
+        .arg(&log)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("no-such-host.invalid") && e.contains("does not resolve"), "{e}");
+    assert!(!log.exists(), "refused before the log was opened");
+}
+
+#[test]
+fn an_unreachable_probe_fails_before_any_motion_unless_the_run_asks_for_no_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let closed = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let log = dir.path().join("run.mcap");
+    let probe = format!("igtl://127.0.0.1:{closed}");
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--probe", &probe, "--duration", "1", "--log"])
+        .arg(&log)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains(&probe) && e.contains("no connection") && e.contains("--probe none"), "{e}");
+    let (cycle, _) = export(&log, dir.path());
+    assert_eq!(cycle.rows.len(), 0, "no cycle ran");
+    // Without images by request: the run goes ahead, stale throughout.
+    let log = dir.path().join("none.mcap");
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim", "--probe", "none", "--duration", "1", "--speed", "max", "--log"])
+        .arg(&log)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (cycle, _) = export(&log, dir.path());
+    assert!(cycle.rows.len() > 10, "the motion ran");
+    assert!(cycle.col("stale").iter().all(|s| *s == "1"), "no frame reached the loop");
+}
