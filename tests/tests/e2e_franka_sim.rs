@@ -422,7 +422,8 @@ fn an_interrupt_ramps_the_torques_to_zero_and_finishes_the_motion_with_replayed_
     let status = run.wait_timeout(Duration::from_secs(10)).expect("contactus ends after Ctrl-C");
     std::thread::sleep(Duration::from_millis(100));
     let out = run.text();
-    assert!(status.success(), "Ctrl-C is a clean end:\n{out}");
+    assert_eq!(status.code(), Some(130), "Ctrl-C ends the motion and exits 128 + SIGINT:\n{out}");
+    assert!(out.contains("stopped by SIGINT"), "{out}");
     let log = p.export();
     log.assert_cycles_complete(summary_value(&out, "cycles") as u64);
     log.assert_torques_within_limits_and_rate();

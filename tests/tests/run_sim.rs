@@ -161,7 +161,8 @@ fn a_health_check_on_the_simulator_passes_without_motion() {
 }
 
 /// Runs the approach at real time (every cycle logged), sends `signals` (0.1 s apart) 3.5 s in
-/// (it presses into the phantom then, so the torques are far from zero), and checks: exit 0,
+/// (it presses into the phantom then, so the torques are far from zero), and checks: exit
+/// 128 + the first signal's number, naming it,
 /// no torque step above `safety.dtau_max` = 1 N m, the last command zero, the end in the log.
 /// Returns the exported cycle and event records.
 fn stop_with(signals: &[&str]) -> (Csv, Csv) {
@@ -187,7 +188,11 @@ fn stop_with(signals: &[&str]) -> (Csv, Csv) {
         std::thread::sleep(Duration::from_millis(20));
     }
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{signals:?}: {}", String::from_utf8_lossy(&o.stderr));
+    // A stop by signal N exits 128 + N, naming the signal.
+    let number = if signals[0] == "-TERM" { 15 } else { 2 };
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(128 + number), "{signals:?}: {stderr}");
+    assert!(stderr.contains(&format!("stopped by SIG{}", &signals[0][1..])), "{signals:?}: {stderr}");
     let (cycle, event) = export(&log, dir.path());
     let n = cycle.rows.len();
     for j in 0..7 {
@@ -195,7 +200,7 @@ fn stop_with(signals: &[&str]) -> (Csv, Csv) {
         assert_eq!(tau[n - 1], 0.0, "{signals:?}: joint {j} at the end");
         assert!(tau.windows(2).all(|w| (w[1] - w[0]).abs() <= 1.0 + 1e-9), "{signals:?}: joint {j} stepped");
     }
-    assert!(event.col("message").iter().any(|m| m.starts_with("run ended")), "{signals:?}");
+    assert!(event.col("message").iter().any(|m| m.starts_with("run failed: stopped by SIG")), "{signals:?}");
     (cycle, event)
 }
 

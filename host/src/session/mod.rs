@@ -472,7 +472,9 @@ fn session<'s, 'e>(
             if let Some(f) = fault {
                 Err(Error::failed(format!("core safety fault {f:?}; torques ramped to zero; {line}")))
             } else if stop.is_raised() {
-                Err(interrupted(stop, &format!("torques ramped to zero; {line}")))
+                // The summary as on a normal end (stdout), then the error naming the signal.
+                let _ = writeln!(std::io::stdout(), "{line}");
+                Err(interrupted(stop, "after the torques were ramped to zero and the motion finished"))
             } else {
                 Ok(line)
             }

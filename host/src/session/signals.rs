@@ -9,6 +9,11 @@
 //! SIGABRT). SIGPIPE stays ignored, as Rust programs start: a closed stdout or stderr is a
 //! write error, which the run ignores (see `status.rs`).
 //!
+//! A signal the process was started with ignored stays ignored (as `nohup` and `trap '' SIG`
+//! ask): read from `/proc/self/status` (`SigIgn`) on Linux; elsewhere every signal above is
+//! caught. With SIGXFSZ ignored, a write past the file-size limit fails with `EFBIG` and
+//! `telemetry.on_write_error` decides what the motion does.
+//!
 //! The flag holds the number of the last signal caught (0: none). A second signal does not
 //! end the process: the ramp already running finishes.
 
@@ -48,7 +53,11 @@ impl Stop {
         static FLAG: OnceLock<Result<Arc<AtomicUsize>, String>> = OnceLock::new();
         let flag = FLAG.get_or_init(|| {
             let flag = Arc::new(AtomicUsize::new(0));
+            let ignored = ignored_at_start();
             for (sig, name) in STOP_SIGNALS {
+                if (1..=64).contains(&sig) && ignored & (1u64 << (sig - 1)) != 0 {
+                    continue;
+                }
                 let value = usize::try_from(sig).unwrap_or(Self::BY_HAND);
                 signal_hook::flag::register_usize(sig, Arc::clone(&flag), value)
                     .map_err(|e| format!("cannot catch {name}: {e}"))?;
@@ -77,6 +86,20 @@ impl Stop {
         let v = self.flag.load(Ordering::SeqCst);
         STOP_SIGNALS.iter().copied().find(|(sig, _)| usize::try_from(*sig).is_ok_and(|s| s == v))
     }
+}
+
+/// The signals this process started with ignored, as a mask (bit N - 1 for signal N): the
+/// `SigIgn` line of `/proc/self/status`; 0 where that cannot be read.
+fn ignored_at_start() -> u64 {
+    crate::image_io::read_bounded(std::path::Path::new("/proc/self/status"), 64 << 10)
+        .ok()
+        .and_then(|(bytes, _)| String::from_utf8(bytes).ok())
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("SigIgn:"))
+                .and_then(|hex| u64::from_str_radix(hex.trim(), 16).ok())
+        })
+        .unwrap_or(0)
 }
 
 #[cfg(test)]
