@@ -107,3 +107,94 @@ impl HostLoop<'_> {
         c.command
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use contactus_core::controller::MeasurementQueue;
+    use contactus_core::geometry::contact_pose;
+    use contactus_core::plan::Plan;
+    use contactus_core::types::Vec3;
+    use contactus_core::{Controller, Params, Reference};
+    use contactus_fr3::TorqueArm as _;
+    use contactus_sim::sim::SimConfig;
+    use contactus_sim::torque_arm::SimTorqueArm;
+
+    use crate::telemetry::{CycleQueue, InputQueue};
+
+    #[test]
+    fn a_stop_request_ramps_the_commanded_torques_to_zero_cycle_by_cycle_then_finishes() {
+        // GIVEN the callback on a simulated FR3's start state, holding a point 2 cm below the
+        // probe (so it commands a pressing torque), stepped by hand one cycle at a time
+        let params = Params::paper();
+        let mut sim = SimTorqueArm::new(SimConfig::paper(1), |_| {}, 10_000).unwrap();
+        let start = sim.read_state().unwrap();
+        let (o_p_c, _) = contact_pose(&params.probe, &start.input.o_p_e, &start.input.o_r_e, 0.0);
+        let plan = Plan::Hold(Reference::hold(o_p_c - Vec3::z() * 0.02, start.input.o_r_e));
+        let ctrl = Controller::<SURFACE_CAPACITY>::new(&params).unwrap();
+        let mut mq: Box<MeasurementQueue> = Box::new(heapless::spsc::Queue::new());
+        let (_m_tx, mut m_rx) = mq.split();
+        let mut cq: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
+        let (mut cycle_tx, mut cycle_rx) = cq.split();
+        let mut iq: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+        let (mut input_tx, mut input_rx) = iq.split();
+        let (status, wall, shared, stop) =
+            (Status::new(), WallClock::new(), WriterShared::default(), Stop::default());
+        let mut lp = HostLoop {
+            body: Box::new(LoopBody::new(ctrl, plan, None, 1)),
+            status: &status,
+            wall: &wall,
+            shared: &shared,
+            stop: &stop,
+            stop_on_log_error: true,
+            taken: 0,
+            wait_for_writer: false,
+        };
+        let dtau_max = params.safety.dtau_max;
+        let (mut taus, mut inputs_logged) = (Vec::new(), 0u64);
+        let mut finished_at = None;
+        let mut at_stop = 0.0f64;
+        for i in 0..2000u32 {
+            // WHEN the stop is requested at cycle 300
+            if i == 300 {
+                stop.raise();
+                at_stop = taus.last().map_or(0.0, |t: &[f64; 7]| t.iter().fold(0.0, |m, v| m.max(v.abs())));
+            }
+            let mut a = start;
+            a.input.t = start.input.t + f64::from(i) * 1e-3;
+            let command = lp.cycle(&a, &mut m_rx, &mut cycle_tx, &mut input_tx);
+            while cycle_rx.dequeue().is_some() {}
+            while input_rx.dequeue().is_some() {
+                inputs_logged += 1;
+            }
+            match command {
+                Command::Torques(t) => taus.push(t),
+                Command::Finish => {
+                    finished_at = Some(i);
+                    break;
+                }
+            }
+        }
+        // THEN the command was pressing, steps by at most dtau_max per cycle, ends at zero and
+        // finishes (zero torques) within the cycles a ramp from its size needs
+        assert!(at_stop > 0.5, "the command before the stop was {at_stop} N m");
+        let finished_at = finished_at.expect("the motion finished");
+        let ramp_cycles = (at_stop / dtau_max).ceil() as u32;
+        assert!(
+            finished_at >= 300 && finished_at <= 300 + ramp_cycles + 2,
+            "finished at cycle {finished_at}"
+        );
+        for w in taus.windows(2) {
+            for j in 0..7 {
+                assert!((w[1][j] - w[0][j]).abs() <= dtau_max + 1e-9, "joint {j} stepped {:?}", w);
+            }
+        }
+        // `Finish` sends zero torques: the last step to it is within the rate limit too.
+        let last = taus.last().unwrap();
+        assert!(last.iter().all(|t| t.abs() <= dtau_max + 1e-9), "last torques {last:?}");
+        // Every cycle published its count and logged its input.
+        assert_eq!(status.cycles.load(Ordering::Relaxed), u64::from(finished_at) + 1);
+        assert_eq!(inputs_logged, u64::from(finished_at) + 1);
+        assert_eq!(shared.inputs_dropped.load(Ordering::Relaxed), 0);
+    }
+}
