@@ -1,4 +1,4 @@
-//! The torque loop's callback ([`HostLoop`]), run at 1 kHz on the thread that called
+//! The torque loop's callback (`HostLoop`), run at 1 kHz on the thread that called
 //! `TorqueArm::run` (the session's own thread, raised to realtime priority by franka-rs with
 //! `--realtime enforce`).
 //!

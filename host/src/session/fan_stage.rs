@@ -1,5 +1,5 @@
 //! The probe thread's fan stage (`[image.fan]`): scan-converted fan images in, scan-line
-//! frames out, through `crate::fan::FanTable` (see [`FanStage`]).
+//! frames out, through `crate::fan::FanTable` (see `FanStage`).
 
 use super::probe::{FrameData, PixelsRef};
 use crate::config::FanSection;

@@ -1,6 +1,6 @@
 //! `contactus run --check`: the health check, read on the session's thread in place of a
 //! motion. It reads the robot state for a while without commanding anything and judges what
-//! a motion would need (see [`health_check`]).
+//! a motion would need (see `health_check`).
 
 use std::time::Instant;
 

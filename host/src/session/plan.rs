@@ -1,6 +1,6 @@
 //! The plan of a run: the task's reference trajectory from the start state
-//! ([`plan_origin`], [`plan_for`]), its limit check before motion ([`check_plan`]), and what a
-//! later `contactus replay` needs to rebuild it ([`ReplaySetup`], logged as metadata).
+//! (`plan_origin`, `plan_for`), its limit check before motion (`check_plan`), and what a
+//! later `contactus replay` needs to rebuild it (`ReplaySetup`, logged as metadata).
 //!
 //! Positions are in the robot base frame O, metres.
 

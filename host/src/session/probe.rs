@@ -1,4 +1,4 @@
-//! The probe thread ([`ProbeLoop`]): frames from one source, turned into measurements by the
+//! The probe thread (`ProbeLoop`): frames from one source, turned into measurements by the
 //! core's `FrameProcessor` and handed to the 1 kHz callback, until the run is over.
 //!
 //! ```text

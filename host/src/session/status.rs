@@ -3,7 +3,7 @@
 //!
 //! Twice a second (four times on a terminal) it prints one status line to stderr; every
 //! 20 ms it turns changes into log events: the probe stream as the loop sees it (fresh,
-//! stale, measurements dropped), the tare's validity ([`StreamWatch`]) and the command success
+//! stale, measurements dropped), the tare's validity (`StreamWatch`) and the command success
 //! rate. A closed or failing stderr loses the line and nothing else: the events go to the log
 //! writer, never to stderr.
 
