@@ -203,8 +203,11 @@ fn run_with_closed(stream: u8) {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.mcap");
     let mut c = Command::new(BIN);
-    c.args(["run", "--robot", "sim", "--task", "approach", "--duration", "3", "--speed", "2", "--log"])
+    // The stall 1.5 s in makes the status thread log "stale" and "fresh again" after its first
+    // status lines.
+    c.args(["run", "--robot", "sim", "--task", "approach", "--duration", "4", "--log"])
         .arg(&log)
+        .args(["--sim-fault", "probe_stall@1.5:1"])
         .current_dir(dir.path());
     if stream == 1 {
         c.stdout(Stdio::piped()).stderr(Stdio::null());
@@ -220,7 +223,9 @@ fn run_with_closed(stream: u8) {
     let (cycle, event) = export(&log, dir.path());
     assert!(cycle.rows.len() > 100, "stream {stream} closed: the motion ran");
     let messages = event.col("message");
-    for expected in ["probe stream fresh", "run ended"] {
+    for expected in
+        ["probe stream fresh: the loop has", "probe stream stale", "probe stream fresh again", "run ended"]
+    {
         assert!(
             messages.iter().any(|m| m.contains(expected)),
             "stream {stream} closed: {expected}: {messages:?}"
@@ -299,4 +304,27 @@ fn an_unreachable_probe_fails_before_any_motion_unless_the_run_asks_for_no_image
     let (cycle, _) = export(&log, dir.path());
     assert!(cycle.rows.len() > 10, "the motion ran");
     assert!(cycle.col("stale").iter().all(|s| *s == "1"), "no frame reached the loop");
+}
+
+#[test]
+fn a_run_started_with_sigint_ignored_by_its_shell_still_stops_on_it() {
+    // A shell starts a background job with SIGINT and SIGQUIT ignored; the run catches them anyway.
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "trap '' INT QUIT; exec {BIN} run --robot sim --task approach --duration 60 --log run.mcap"
+        ))
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(Command::new("kill").arg("-INT").arg(child.id().to_string()).status().unwrap().success());
+    wait_at_most(&mut child, Duration::from_secs(10));
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("stopped by SIGINT"), "{stderr}");
 }

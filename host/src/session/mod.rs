@@ -157,9 +157,7 @@ pub fn run(args: &RunArgs) -> Result<String, Error> {
         return Err(Error::usage("--replay-hz must be in (0, 1000]"));
     }
     let replay = match probe {
-        Some(ProbeSpec::Replay(dir)) => {
-            Some(load_replay(dir, cfg.stream.max_rows, cfg.fan.is_some()).map_err(Error::usage)?)
-        }
+        Some(ProbeSpec::Replay(dir)) => Some(load_replay(dir, cfg.stream.max_rows, cfg.fan.is_some())?),
         _ => None,
     };
     if let Some(ProbeSpec::Igtl { host, port }) = probe {
@@ -393,7 +391,7 @@ fn session<'s, 'e>(
         let plan = plan_for(args.task, &params, &start.input, origin);
         let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
-        check_plan(cfg, &start.input, &plan, horizon).map_err(Error::failed)?;
+        check_plan(cfg, &start.input, &plan, horizon)?;
         let (reference, _) = plan.at(0.0);
         event(
             "info",
@@ -445,6 +443,7 @@ fn session<'s, 'e>(
     let _ = probe_thread.join();
     let _ = status_thread.join();
     let (r, fault, wall_s) = match outcome? {
+        Outcome::Check(_) if stop.is_raised() => return Err(interrupted(stop, "during the health check")),
         Outcome::Check(Ok(report)) => return Ok(report),
         Outcome::Check(Err(report)) => return Err(Error::failed(report)),
         Outcome::Motion(r, fault, wall_s) => (r, fault, wall_s),

@@ -14,6 +14,7 @@ use contactus_core::types::Vec3;
 
 use crate::cmd::run::Task;
 use crate::config::RunConfig;
+use crate::error::Error;
 
 /// What `contactus replay` needs besides the per-cycle input records: the controller's
 /// parameters and surface, and the plan (task, start state, surface-frame origin), as the
@@ -102,13 +103,14 @@ pub(crate) fn check_plan(
     start: &RobotInput,
     plan: &Plan,
     horizon: f64,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let l = &cfg.limits;
     plan::check_plan(l, start, plan, horizon).map_err(|e| {
         let fmt = |p: &[f64; 3]| format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]);
-        match e {
-            plan::PlanError::TooFast { .. } => format!("limits: {e} ({} m/s)", l.max_speed),
-            _ => format!("limits: {e} {} .. {} m", fmt(&l.workspace_min), fmt(&l.workspace_max)),
-        }
+        let why = match e {
+            plan::PlanError::TooFast { .. } => format!("{e} ({} m/s)", l.max_speed),
+            _ => format!("{e} {} .. {} m", fmt(&l.workspace_min), fmt(&l.workspace_max)),
+        };
+        Error::failed(why).context("limits")
     })
 }

@@ -30,6 +30,7 @@ use super::callback::WRITER_WAIT;
 use super::fan_stage::FanStage;
 use super::status::{Status, load_f64};
 use crate::config::{FanSection, Timestamps};
+use crate::error::{Context as _, Error};
 use crate::image_io;
 use crate::telemetry::{Event, FRAMES_PENDING_MAX, FrameImage, Note, WallClock, WriterShared};
 
@@ -58,8 +59,9 @@ pub(crate) struct Replay {
 /// # Errors
 /// The directory or a file that cannot be read or decoded, or a directory over the limits,
 /// named.
-pub(crate) fn load_replay(dir: &Path, max_rows: usize, fan: bool) -> Result<Replay, String> {
-    let rd = std::fs::read_dir(dir).map_err(|e| format!("replay: cannot read {}: {e}", dir.display()))?;
+pub(crate) fn load_replay(dir: &Path, max_rows: usize, fan: bool) -> Result<Replay, Error> {
+    let in_dir = || format!("replay: {}", dir.display());
+    let rd = std::fs::read_dir(dir).usage_in(format!("replay: cannot read {}", dir.display()))?;
     let mut paths: Vec<PathBuf> = rd
         .filter_map(Result::ok)
         .map(|e| e.path())
@@ -68,33 +70,31 @@ pub(crate) fn load_replay(dir: &Path, max_rows: usize, fan: bool) -> Result<Repl
                 .and_then(|x| x.to_str())
                 .is_some_and(|x| x.eq_ignore_ascii_case("pgm") || x.eq_ignore_ascii_case("png"))
         })
+        .take(MAX_REPLAY_FILES + 1)
         .collect();
     if paths.len() > MAX_REPLAY_FILES {
-        return Err(format!(
-            "replay: {} holds {} frame files, more than the {MAX_REPLAY_FILES} a replay reads",
-            dir.display(),
-            paths.len()
-        ));
+        return Err(Error::usage(format!("more than the {MAX_REPLAY_FILES} frame files a replay reads"))
+            .context(in_dir()));
     }
     paths.sort();
     if paths.is_empty() {
-        return Err(format!("replay: no .pgm or .png files in {}", dir.display()));
+        return Err(Error::usage(format!("replay: no .pgm or .png files in {}", dir.display())));
     }
     let mut files = Vec::new();
     let mut total = 0u64;
     for p in paths {
-        let bytes = image_io::read_image_file(&p).map_err(|e| format!("replay: {}: {e}", p.display()))?;
+        let bytes = image_io::read_image_file(&p).usage_in(format!("replay: {}", p.display()))?;
         total = total.saturating_add(bytes.len() as u64);
         if total > MAX_REPLAY_BYTES {
-            return Err(format!(
-                "replay: the frame files of {} exceed {} MiB in all (read up to {})",
-                dir.display(),
+            return Err(Error::usage(format!(
+                "the frame files exceed {} MiB in all (read up to {})",
                 MAX_REPLAY_BYTES >> 20,
                 p.display()
-            ));
+            ))
+            .context(in_dir()));
         }
         image_io::decode_image_limited(&bytes, max_rows, replay_max_cols(fan))
-            .map_err(|e| format!("replay: {}: {e}", p.display()))?;
+            .usage_in(format!("replay: {}", p.display()))?;
         files.push((p, bytes));
     }
     Ok(Replay { files, max_rows, fan })

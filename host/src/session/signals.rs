@@ -9,10 +9,12 @@
 //! SIGABRT). SIGPIPE stays ignored, as Rust programs start: a closed stdout or stderr is a
 //! write error, which the run ignores (see `status.rs`).
 //!
-//! A signal the process was started with ignored stays ignored (as `nohup` and `trap '' SIG`
-//! ask): read from `/proc/self/status` (`SigIgn`) on Linux; elsewhere every signal above is
-//! caught. With SIGXFSZ ignored, a write past the file-size limit fails with `EFBIG` and
-//! `telemetry.on_write_error` decides what the motion does.
+//! SIGHUP and SIGXFSZ stay ignored when the process was started with them ignored (`nohup`,
+//! `trap '' XFSZ`: with SIGXFSZ ignored, a write past the file-size limit fails with `EFBIG`
+//! and `telemetry.on_write_error` decides what the motion does); read from `/proc/self/status`
+//! (`SigIgn`) on Linux, elsewhere they are caught. The others are caught whatever the process
+//! inherited: a shell starts background jobs with SIGINT and SIGQUIT ignored, and a robot must
+//! still stop on them.
 //!
 //! The flag holds the number of the last signal caught (0: none). A second signal does not
 //! end the process: the ramp already running finishes.
@@ -32,6 +34,9 @@ pub const STOP_SIGNALS: [(i32, &str); 7] = [
     (SIGUSR2, "SIGUSR2"),
     (SIGXFSZ, "SIGXFSZ"),
 ];
+
+/// The signals left ignored when the process started with them ignored.
+const KEEP_IGNORED: [i32; 2] = [SIGHUP, SIGXFSZ];
 
 /// The stop request of a run: raised by a signal, or by hand (tests, the log writer policy).
 #[derive(Debug, Clone, Default)]
@@ -55,7 +60,8 @@ impl Stop {
             let flag = Arc::new(AtomicUsize::new(0));
             let ignored = ignored_at_start();
             for (sig, name) in STOP_SIGNALS {
-                if (1..=64).contains(&sig) && ignored & (1u64 << (sig - 1)) != 0 {
+                let inherited_ignore = (1..=64).contains(&sig) && ignored & (1u64 << (sig - 1)) != 0;
+                if inherited_ignore && KEEP_IGNORED.contains(&sig) {
                     continue;
                 }
                 let value = usize::try_from(sig).unwrap_or(Self::BY_HAND);
