@@ -150,7 +150,8 @@ fn an_interrupted_session_replays_bit_for_bit_with_its_stop_ramp() {
     let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(kill.success());
     let out = child.wait_with_output().unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    // A stop by SIGINT exits 128 + 2, naming it.
+    assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
     let log = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
     let stops = log.inputs.iter().filter(|r| r.stop).count();
     assert!(stops > 0 && log.inputs.last().unwrap().finish, "the stop and the finish are recorded");
