@@ -5,6 +5,8 @@
 //! Exit statuses shared by every subcommand: 0 success, [`EXIT_FAILURE`] when some input
 //! could not be processed (the others still were), [`EXIT_USAGE`] for a usage error (clap's
 //! own status for bad arguments, also used for out-of-range parameters).
+//! `contactus run` stopped by signal N (after its stop ramp) exits 128 + N
+//! ([`crate::Error::exit_code`]).
 
 pub mod calibrate;
 pub mod frame;
