@@ -268,3 +268,40 @@ impl StreamWatch {
         self.max_turn.to_degrees()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The loop's state at robot time `t`, cycle `cycle`.
+    fn at(status: &Status, cycle: u64, t: f64, stale: bool) {
+        status.stale.store(stale, Ordering::Relaxed);
+        store_f64(&status.robot_t, t);
+        status.cycles.store(cycle, Ordering::Release);
+    }
+
+    fn messages(events: &[(&'static str, String)]) -> Vec<String> {
+        events.iter().map(|(level, m)| format!("{level} {}", m.split(':').next().unwrap_or(""))).collect()
+    }
+
+    #[test]
+    fn stream_changes_are_logged_at_most_once_a_robot_second_and_the_end_reports_what_is_pending() {
+        let status = Status::new();
+        let mut watch = StreamWatch::new(0.8, true, false);
+        // Before the first cycle there is no loop state to report.
+        assert!(watch.watch(&status, false).is_empty());
+        at(&status, 1, 0.0, false);
+        assert_eq!(messages(&watch.watch(&status, false)), ["info probe stream fresh"]);
+        at(&status, 100, 0.1, true);
+        assert_eq!(messages(&watch.watch(&status, false)), ["warn probe stream stale"]);
+        // Fresh again 0.4 s later: held back, then reported once a second has passed.
+        at(&status, 500, 0.5, false);
+        assert!(watch.watch(&status, false).is_empty());
+        at(&status, 1200, 1.2, false);
+        assert_eq!(messages(&watch.watch(&status, false)), ["info probe stream fresh again"]);
+        // Stale 0.1 s later: held back; the end of the run reports it.
+        at(&status, 1300, 1.3, true);
+        assert!(watch.watch(&status, false).is_empty());
+        assert_eq!(messages(&watch.watch(&status, true)), ["warn probe stream stale"]);
+    }
+}
