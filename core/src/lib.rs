@@ -43,6 +43,7 @@ pub mod cycle;
 pub mod edges;
 pub mod error;
 pub mod estimator;
+pub mod fan;
 pub mod fit;
 pub mod frame;
 pub mod geometry;

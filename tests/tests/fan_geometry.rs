@@ -165,7 +165,7 @@ fn detect_fan_on_the_command_line_accumulates_a_sequence() {
     assert!(toml.contains("the union of 3 images"), "{toml}");
     assert_eq!(toml.matches("[image.fan]").count(), 1, "{toml}");
     let line = toml.lines().find_map(|l| l.strip_prefix("# contactus frame --fan ")).expect("--fan line");
-    let g: FanGeometry = line.parse().unwrap();
+    let g: FanGeometry = contactus::fan::parse_geometry(line).unwrap();
     assert!(within(errors(&g, &s.truth)), "{g:?} vs {:?}", s.truth);
     // One frame alone (its left part dark: partial contact) does not show the geometry.
     let o = Command::new(BIN)

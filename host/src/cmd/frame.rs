@@ -152,6 +152,7 @@ pub struct FrameArgs {
         long,
         value_name = "APEX_X,APEX_Y,SPACING,R_START,R_STOP,THETA_START,THETA_STOP",
         allow_hyphen_values = true,
+        value_parser = crate::fan::parse_geometry,
         conflicts_with_all = ["raw", "detect_fan", "plus_config"]
     )]
     pub fan: Option<FanGeometry>,
