@@ -500,7 +500,8 @@ impl<S: AsRef<[Tap]> + AsMut<[Tap]>> FanTable<S> {
         check_output(lines, samples)?;
         let total = lines * samples;
         let capacity = storage.as_ref().len();
-        let taps = storage.as_mut().get_mut(..total).ok_or(FanError::TableCapacity { needed: total, capacity })?;
+        let taps =
+            storage.as_mut().get_mut(..total).ok_or(FanError::TableCapacity { needed: total, capacity })?;
         let g = geometry;
         let (t0, t1) = (g.theta_start_deg.to_radians(), g.theta_stop_deg.to_radians());
         let (r0, r1) = (g.radius_start_mm, g.radius_stop_mm);
@@ -518,7 +519,8 @@ impl<S: AsRef<[Tap]> + AsMut<[Tap]>> FanTable<S> {
                 // Upper-left neighbour, moved in by one on the last column or row so that all
                 // four neighbours exist (the fraction is then 1). `x`, `y` are in range, so
                 // the conversions are exact.
-                let (c0, row0) = ((libm::floor(x) as usize).min(width - 2), (libm::floor(y) as usize).min(height - 2));
+                let (c0, row0) =
+                    ((libm::floor(x) as usize).min(width - 2), (libm::floor(y) as usize).min(height - 2));
                 // Neighbours outside the fan (zero in a scanner's image) do not count: at the
                 // fan's edges the sample comes from the pixels inside.
                 let in_fan = [(c0, row0), (c0 + 1, row0), (c0, row0 + 1), (c0 + 1, row0 + 1)]
@@ -626,5 +628,30 @@ impl<S: AsRef<[Tap]>> FanTable<S> {
             };
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantised_weights_always_sum_to_one() {
+        for i in 0..=64 {
+            for k in 0..=64 {
+                for inside in [
+                    [true; 4],
+                    [false, true, true, true],
+                    [true, false, false, false],
+                    [false, false, true, true],
+                ] {
+                    let Some(w) = weights(f64::from(i) / 64.0, f64::from(k) / 64.0, inside) else {
+                        panic!("{i} {k} {inside:?}: some neighbour is inside");
+                    };
+                    assert_eq!(w.iter().map(|&v| u32::from(v)).sum::<u32>(), ONE, "{i} {k} {inside:?}");
+                    assert!(w.iter().zip(&inside).all(|(&w, &i)| i || w == 0), "{i} {k} {inside:?}: {w:?}");
+                }
+            }
+        }
     }
 }

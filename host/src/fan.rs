@@ -12,7 +12,8 @@
 //!   a workstation, never on the loop's path.
 
 pub use contactus_core::fan::{
-    DEFAULT_LINES, DEFAULT_SAMPLES, FanError, FanGeometry, FanPixel, MAX_FAN_SIDE, MAX_SAMPLES, Tap, check_output,
+    DEFAULT_LINES, DEFAULT_SAMPLES, FanError, FanGeometry, FanPixel, MAX_FAN_SIDE, MAX_SAMPLES, Tap,
+    check_output,
 };
 
 /// The core's resampling table ([`contactus_core::fan::FanTable`]) with its taps on the heap.
@@ -36,7 +37,8 @@ impl FanTable {
         geometry.validate_for(width, height)?;
         check_output(lines, samples)?;
         let n = lines * samples;
-        contactus_core::fan::FanTable::build(geometry, width, height, lines, samples, vec![Tap::EMPTY; n]).map(Self)
+        contactus_core::fan::FanTable::build(geometry, width, height, lines, samples, vec![Tap::EMPTY; n])
+            .map(Self)
     }
 
     /// The core's table.
@@ -106,7 +108,8 @@ pub fn parse_geometry(s: &str) -> Result<FanGeometry, String> {
             "`{s}`: expected 7 comma-separated numbers apex_x,apex_y,spacing_mm,r_start_mm,r_stop_mm,theta_start_deg,theta_stop_deg"
         ));
     };
-    let num = |name: &str, v: &str| v.parse::<f64>().map_err(|_| format!("`{s}`: {name} `{v}` is not a number"));
+    let num =
+        |name: &str, v: &str| v.parse::<f64>().map_err(|_| format!("`{s}`: {name} `{v}` is not a number"));
     let spacing = match sp.split_once(':') {
         Some((x, y)) => [num("spacing_mm x", x)?, num("spacing_mm y", y)?],
         None => [num("spacing_mm", sp)?; 2],

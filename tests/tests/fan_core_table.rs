@@ -123,7 +123,9 @@ mod previous {
     }
     impl Blend for f32 {
         fn blend(p: [Self; 4], w: [u16; 4]) -> Self {
-            let s = f32::from(w[0]) * p[0] + f32::from(w[1]) * p[1] + f32::from(w[2]) * p[2]
+            let s = f32::from(w[0]) * p[0]
+                + f32::from(w[1]) * p[1]
+                + f32::from(w[2]) * p[2]
                 + f32::from(w[3]) * p[3];
             s * (1.0 / ONE as f32)
         }
@@ -207,7 +209,8 @@ fn every_test_set_frame_resamples_bit_identically_to_the_previous_formulation() 
     let csv = Csv::read(&dir.join("manifest.csv"));
     let f = |k: &str| csv.f64s(k);
     let (ax, ay, sx, sy) = (f("apex_x"), f("apex_y"), f("sx"), f("sy"));
-    let (r0, r1, t0, t1) = (f("radius_start_mm"), f("radius_stop_mm"), f("theta_start_deg"), f("theta_stop_deg"));
+    let (r0, r1, t0, t1) =
+        (f("radius_start_mm"), f("radius_stop_mm"), f("theta_start_deg"), f("theta_stop_deg"));
     let (mut frames, mut lit) = (0, 0);
     for (i, (set, files)) in csv.col("set").iter().zip(csv.col("files")).enumerate() {
         let plus = contactus::plus::read(&dir.join(csv.col("plus")[i])).unwrap();
@@ -268,7 +271,7 @@ fn random_geometries_and_images_resample_bit_identically_to_the_previous_formula
     for _ in 0..40 {
         let (w, h) = (200 + (rng.next() % 500) as usize, 150 + (rng.next() % 400) as usize);
         let s = rng.uniform(0.05, 0.5);
-        let aniso = if rng.next() % 3 == 0 { rng.uniform(0.7, 1.4) } else { 1.0 };
+        let aniso = if rng.next().is_multiple_of(3) { rng.uniform(0.7, 1.4) } else { 1.0 };
         let half = rng.uniform(10.0, 45.0);
         let skew = rng.uniform(-8.0, 8.0);
         let r_start = rng.uniform(5.0, 60.0);

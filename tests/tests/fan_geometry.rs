@@ -175,7 +175,10 @@ fn detect_fan_on_the_command_line_accumulates_a_sequence() {
         .unwrap();
     let alone = String::from_utf8(o.stdout).unwrap();
     let line = alone.lines().find_map(|l| l.strip_prefix("# contactus frame --fan "));
-    assert!(line.is_none_or(|l| !within(errors(&l.parse().unwrap(), &s.truth))), "{alone}");
+    assert!(
+        line.is_none_or(|l| !within(errors(&contactus::fan::parse_geometry(l).unwrap(), &s.truth))),
+        "{alone}"
+    );
     // Images of two sizes: the odd one is reported and left out, exit 1.
     let other = dir().join("g1_sweep_0.png");
     let o = Command::new(BIN)
