@@ -55,6 +55,7 @@ pub mod plan;
 pub mod preflight;
 pub mod record;
 pub mod safety;
+pub mod shape;
 pub mod surface;
 pub mod tare;
 pub mod types;

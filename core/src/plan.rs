@@ -21,8 +21,9 @@
 //! contact "Y"); see [`SurfaceFrame::aligned`]. On the FR3 at its ready pose the flange is
 //! turned 45 deg about the vertical, so S is turned 45 deg from O.
 
+use crate::config::ProbeParams;
 use crate::controller::{Reference, RobotInput};
-use crate::geometry::{rot_x, so3_log};
+use crate::geometry::{contact_pose, rot_x, so3_log};
 use crate::types::{Mat3, Vec3, Vec6, all_finite};
 
 /// Nominal indentation of every experiment, m (paper: 3 mm, about 15 N).
@@ -427,6 +428,62 @@ impl Plan {
             Plan::Hold(_) => None,
             Plan::Protocol { protocol, .. } => Some(protocol.duration()),
         }
+    }
+}
+
+/// The tasks a run can be given (`contactus run --task`), each a [`Plan`] through
+/// [`Plan::for_task`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Task {
+    /// Keep the start pose, contact-aware.
+    Hold,
+    /// Hover [`HOVER_HEIGHT`] above the surface, touch down to [`INDENTATION`], settle, hold.
+    Approach,
+    /// The localisation experiment: approach, then roll [`ROLL_AMPLITUDE_DEG`] over
+    /// [`ROLL_DURATION`].
+    Localize,
+    /// The static experiment (the same rolling protocol).
+    Static,
+    /// The scan: roll to -15 deg, touch down, sweep [`SWEEP_LENGTH`] at [`SWEEP_SPEED`] along
+    /// S's y, roll to 0 and +15 deg with a sweep after each.
+    Scan,
+}
+
+impl Task {
+    /// Every task, in the order above.
+    pub const ALL: [Task; 5] = [Task::Hold, Task::Approach, Task::Localize, Task::Static, Task::Scan];
+
+    /// The task's name, as the command line and the records spell it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Hold => "hold",
+            Task::Approach => "approach",
+            Task::Localize => "localize",
+            Task::Static => "static",
+            Task::Scan => "scan",
+        }
+    }
+}
+
+impl Plan {
+    /// The plan of `task` from the start state `start`: a hold keeps the probe's arc point at
+    /// `theta_C = 0` and the start orientation; the protocols run in the surface frame with
+    /// origin `o_origin` (O, m) aligned with the start orientation ([`SurfaceFrame::aligned`]).
+    #[must_use]
+    pub fn for_task(task: Task, probe: &ProbeParams, start: &RobotInput, o_origin: Vec3) -> Self {
+        let protocol = match task {
+            Task::Hold => {
+                let (o_p_c, _) = contact_pose(probe, &start.o_p_e, &start.o_r_e, 0.0);
+                return Plan::Hold(Reference::hold(o_p_c, start.o_r_e));
+            }
+            Task::Approach => Protocol::rolling("approach", 0.0),
+            Task::Localize => Protocol::rolling("localize", ROLL_DURATION),
+            Task::Static => Protocol::rolling("static", ROLL_DURATION),
+            Task::Scan => Protocol::scan("scan-y", Vec3::y(), SWEEP_LENGTH / SWEEP_SPEED),
+        };
+        Plan::Protocol { protocol, frame: SurfaceFrame::aligned(o_origin, start.o_r_e) }
     }
 }
 

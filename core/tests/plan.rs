@@ -5,8 +5,8 @@
 use contactus_core::Reference;
 use contactus_core::controller::RobotInput;
 use contactus_core::plan::{
-    DESCENT, HOVER, INDENTATION, Limits, Phase, Plan, PlanError, Protocol, SETTLE, SWEEP_LENGTH, SWEEP_SPEED,
-    SurfaceFrame, check_plan,
+    DESCENT, HOVER, HOVER_HEIGHT, INDENTATION, Limits, Phase, Plan, PlanError, Protocol, ROLL_DURATION,
+    SETTLE, SWEEP_LENGTH, SWEEP_SPEED, SurfaceFrame, Task, check_plan,
 };
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 
@@ -115,4 +115,51 @@ fn a_plan_is_checked_against_the_workspace_box_and_the_speed_limit_before_motion
     for bad in [Vec3::new(0.5, 0.0, 1.5), Vec3::new(f64::NAN, 0.0, 0.4)] {
         assert!(matches!(check_plan(&l, &start(bad), &hold, 1.0), Err(PlanError::StartOutside { .. })));
     }
+}
+
+#[test]
+fn each_task_becomes_its_plan_from_the_start_pose() {
+    let probe = contactus_core::Params::default().probe;
+    // A start pose turned 90 deg about z, so that E's axes differ from O's.
+    let r0 = Mat3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    let s = RobotInput { o_r_e: r0, ..start(Vec3::new(0.45, 0.05, 0.35)) };
+    let origin = Vec3::new(0.45, 0.05, 0.2);
+    // The hold keeps the arc point at theta_C = 0, E's origin + R (e_c_p + r z_E), and R.
+    let arc = s.o_p_e + r0 * (Vec3::from(probe.e_c_p) + Vec3::z() * probe.radius);
+    let Plan::Hold(r) = Plan::for_task(Task::Hold, &probe, &s, origin) else { panic!("hold is not a hold") };
+    assert!((r.o_p_d - arc).norm() < 1e-15, "{:?} vs {arc:?}", r.o_p_d);
+    assert_eq!(r.o_r_d, r0);
+    assert_eq!(r.o_twist_d, Vec6::zeros());
+    for task in [Task::Approach, Task::Localize, Task::Static, Task::Scan] {
+        let plan = Plan::for_task(task, &probe, &s, origin);
+        let Plan::Protocol { protocol, frame } = &plan else { panic!("{task:?} is not a protocol") };
+        // The surface frame sits at the origin, aligned with the start pose.
+        assert_eq!(*frame, SurfaceFrame::aligned(origin, r0), "{task:?}");
+        let phases: Vec<Phase> = (0..(protocol.duration() * 10.0) as usize)
+            .map(|k| protocol.setpoint(k as f64 / 10.0).phase)
+            .collect();
+        // Every protocol starts hovering HOVER_HEIGHT above the surface.
+        let (r, phase) = plan.at(0.0);
+        assert_eq!(phase, Phase::Hover, "{task:?}");
+        assert!((frame.s_from_o(&r.o_p_d).z - HOVER_HEIGHT).abs() < 1e-12, "{task:?}");
+        let rolls = phases.contains(&Phase::Roll);
+        let sweeps = phases.iter().filter(|p| matches!(p, Phase::Sweep(_))).count();
+        match task {
+            Task::Approach => {
+                assert!(!rolls && sweeps == 0 && protocol.duration() == HOVER + DESCENT + SETTLE)
+            }
+            Task::Localize | Task::Static => {
+                assert!(rolls && sweeps == 0);
+                assert!((protocol.duration() - (HOVER + DESCENT + SETTLE + ROLL_DURATION)).abs() < 1e-12);
+            }
+            Task::Scan => {
+                assert!(!rolls);
+                // Three sweeps of SWEEP_LENGTH at SWEEP_SPEED, sampled every 0.1 s.
+                let expected = 3.0 * SWEEP_LENGTH / SWEEP_SPEED * 10.0;
+                assert!((sweeps as f64 - expected).abs() <= 3.0, "{sweeps} samples in sweeps");
+            }
+            Task::Hold => unreachable!(),
+        }
+    }
+    assert_eq!(Task::ALL.map(Task::name), ["hold", "approach", "localize", "static", "scan"]);
 }

@@ -121,3 +121,39 @@ fn the_largest_cycle_record_fits_the_bound() {
     assert_eq!(n, 10 + 5 * 8 + 212);
     assert!(CycleRecord::decode(&buf[..n - 1]).is_err(), "a truncated record is an error");
 }
+
+/// The input record of the worked example in docs/records.md ("Input records"): cycle 1, the
+/// state all zero except `t = 1.5`, success rate 1, `tau[6] = -0.0625`, stop and finish set,
+/// two measurements drained.
+#[test]
+fn input_record_bytes_match_the_spec_and_parse_back() {
+    use contactus_core::controller::{ROBOT_INPUT_LEN, RobotInput};
+    use contactus_core::record::{INPUT_RECORD_BYTES, InputRecord};
+    let mut state = [0.0; ROBOT_INPUT_LEN];
+    state[0] = 1.5;
+    let mut tau = [0.0; 7];
+    tau[6] = -0.0625;
+    let r = InputRecord {
+        cycle: 1,
+        input: RobotInput::from_array(&state),
+        success_rate: 1.0,
+        stop: true,
+        drained: 2,
+        finish: true,
+        tau,
+    };
+    let bytes = r.to_bytes();
+    assert_eq!(INPUT_RECORD_BYTES, 730);
+    let mut expected = vec![0u8; 730];
+    expected[0] = 0x01; // cycle 1, u64 LE
+    expected[8 + 6..8 + 8].copy_from_slice(&[0xF8, 0x3F]); // t = 1.5
+    expected[664 + 6..664 + 8].copy_from_slice(&[0xF0, 0x3F]); // success rate 1.0
+    expected[720 + 6..720 + 8].copy_from_slice(&[0xB0, 0xBF]); // tau[6] = -0.0625 at 672 + 6 * 8
+    expected[728] = 0x03; // flags: stop | finish << 1
+    expected[729] = 0x02; // drained
+    assert_eq!(bytes.to_vec(), expected);
+    assert_eq!(InputRecord::from_bytes(&bytes), Some(r));
+    assert_eq!(InputRecord::from_bytes(&bytes[..729]), None);
+    let only_stop = InputRecord { finish: false, ..r };
+    assert_eq!(only_stop.to_bytes()[728], 0x01);
+}

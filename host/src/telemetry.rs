@@ -81,10 +81,12 @@ impl CycleRecord {
 }
 
 /// One cycle as the loop body saw it and answered: what `contactus replay` re-runs. Fixed
-/// size and `Copy`, pushed by the real-time thread into an [`InputQueue`].
+/// size and `Copy`, pushed by the real-time thread into an [`InputQueue`]: the core's
+/// [`contactus_core::record::InputRecord`] (whose byte layout is the message) and the wall-clock
+/// time the log stamps it with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InputRecord {
-    /// Wall-clock time, ns since the Unix epoch (the MCAP log time).
+    /// Wall-clock time, ns since the Unix epoch (the MCAP log time; not in the bytes).
     pub wall_ns: u64,
     /// Cycle index (1 for the first cycle of the motion).
     pub cycle: u64,
@@ -104,64 +106,28 @@ pub struct InputRecord {
     pub tau: [f64; 7],
 }
 
-/// Bytes of an [`InputRecord`] on the wire: cycle (u64), 82 input f64, success rate, 7 torques,
-/// flags (bit 0 stop, bit 1 finish), drained (u8), all little-endian.
-pub const INPUT_RECORD_BYTES: usize = 8 + 8 * contactus_core::controller::ROBOT_INPUT_LEN + 8 + 56 + 2;
-
-/// Message encoding of `/contactus/input`.
-pub const INPUT_ENCODING: &str = "contactus.input.le.v1";
+pub use contactus_core::record::{INPUT_ENCODING, INPUT_RECORD_BYTES};
 
 impl InputRecord {
-    /// The little-endian layout of [`INPUT_RECORD_BYTES`].
+    /// The core's record (everything but the wall-clock time).
     #[must_use]
-    pub fn to_bytes(&self) -> [u8; INPUT_RECORD_BYTES] {
-        let mut out = [0u8; INPUT_RECORD_BYTES];
-        let words = core::iter::once(self.cycle)
-            .chain(self.input.to_array().into_iter().map(f64::to_bits))
-            .chain(core::iter::once(self.success_rate.to_bits()))
-            .chain(self.tau.iter().map(|v| v.to_bits()));
-        for (chunk, w) in out.chunks_exact_mut(8).zip(words) {
-            chunk.copy_from_slice(&w.to_le_bytes());
-        }
-        let [.., flags, drained] = &mut out;
-        {
-            *flags = u8::from(self.stop) | (u8::from(self.finish) << 1);
-            *drained = self.drained;
-        }
-        out
+    pub fn core(&self) -> contactus_core::record::InputRecord {
+        let Self { wall_ns: _, cycle, input, success_rate, stop, drained, finish, tau } = *self;
+        contactus_core::record::InputRecord { cycle, input, success_rate, stop, drained, finish, tau }
     }
 
-    /// Parses [`InputRecord::to_bytes`] (`None` for another length).
+    /// The core's layout, [`contactus_core::record::InputRecord::to_bytes`].
+    #[must_use]
+    pub fn to_bytes(&self) -> [u8; INPUT_RECORD_BYTES] {
+        self.core().to_bytes()
+    }
+
+    /// Parses [`InputRecord::to_bytes`] (`None` for another length), stamped `wall_ns`.
     #[must_use]
     pub fn from_bytes(wall_ns: u64, b: &[u8]) -> Option<Self> {
-        if b.len() != INPUT_RECORD_BYTES {
-            return None;
-        }
-        let mut words = b.chunks_exact(8).map(|c| c.try_into().map(u64::from_le_bytes).unwrap_or(0));
-        let cycle = words.next()?;
-        let mut input = [0.0; contactus_core::controller::ROBOT_INPUT_LEN];
-        for v in &mut input {
-            *v = f64::from_bits(words.next()?);
-        }
-        let success_rate = f64::from_bits(words.next()?);
-        let mut tau = [0.0; 7];
-        for v in &mut tau {
-            *v = f64::from_bits(words.next()?);
-        }
-        let (flags, drained) = match b {
-            [.., f, d] => (*f, *d),
-            _ => return None,
-        };
-        Some(Self {
-            wall_ns,
-            cycle,
-            input: contactus_core::controller::RobotInput::from_array(&input),
-            success_rate,
-            stop: flags & 1 != 0,
-            drained,
-            finish: flags & 2 != 0,
-            tau,
-        })
+        let contactus_core::record::InputRecord { cycle, input, success_rate, stop, drained, finish, tau } =
+            contactus_core::record::InputRecord::from_bytes(b)?;
+        Some(Self { wall_ns, cycle, input, success_rate, stop, drained, finish, tau })
     }
 }
 

@@ -22,7 +22,7 @@ use contactus_core::{ArmState, Command, LoopBody, Measurement};
 use crate::config::{self, SURFACE_CAPACITY};
 use crate::telemetry::{LogContents, TOPIC_MEASUREMENT, read_log};
 
-use super::run::{ReplaySetup, plan_for};
+use super::run::ReplaySetup;
 
 /// Long help of `contactus replay`.
 pub const LONG_ABOUT: &str = "Re-run a recorded session through the core's loop body.\n\n\
@@ -133,7 +133,7 @@ pub fn replay_collect(
         .try_into()
         .map_err(|_| "replay metadata: start state of the wrong length".to_string())?;
     let start = RobotInput::from_array(&start);
-    let plan = plan_for(setup.task, &params, &start, setup.origin.into());
+    let plan = contactus_core::Plan::for_task(setup.task.into(), &params.probe, &start, setup.origin.into());
     let mut body = Box::new(LoopBody::new(ctrl, plan, setup.duration, setup.decimation));
     let empty = Vec::new();
     let queued: Vec<Measurement> = log

@@ -46,9 +46,10 @@ use clap::{Args, ValueEnum};
 use contactus_core::config::Mode;
 use contactus_core::controller::{MeasurementQueue, RobotInput};
 use contactus_core::geometry::contact_pose;
-use contactus_core::plan::{self, PLAN_CHECK_HORIZON, Plan, Protocol, SurfaceFrame};
+use contactus_core::plan::{self, PLAN_CHECK_HORIZON, Plan};
+use contactus_core::shape::{FrameShape, ShapeCheck, ShapeGuard};
 use contactus_core::types::Vec3;
-use contactus_core::{Controller, FrameProcessor, FrameView, Layout, LoopBody, Measurement, Reference};
+use contactus_core::{Controller, FrameProcessor, FrameView, Layout, LoopBody, Measurement};
 use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, TorqueArm};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
 use contactus_sim::sim::SimConfig;
@@ -101,6 +102,18 @@ pub enum Task {
     /// The scan: roll to -15 deg, touch down, sweep 50 mm at 2.75 mm/s along S's y, roll to 0
     /// and +15 deg with a sweep after each.
     Scan,
+}
+
+impl From<Task> for plan::Task {
+    fn from(t: Task) -> Self {
+        match t {
+            Task::Hold => plan::Task::Hold,
+            Task::Approach => plan::Task::Approach,
+            Task::Localize => plan::Task::Localize,
+            Task::Static => plan::Task::Static,
+            Task::Scan => plan::Task::Scan,
+        }
+    }
 }
 
 /// `--realtime`.
@@ -630,7 +643,7 @@ fn session<'s, 'e>(
         }
         preflight.map_err(|e| RunError::Failed(format!("refusing to start: {e}")))?;
         let origin = plan_origin(&params, cfg, &start.input, sim_surface);
-        let plan = plan_for(args.task, &params, &start.input, origin);
+        let plan = Plan::for_task(args.task.into(), &params.probe, &start.input, origin);
         let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
         check_plan(cfg, &start.input, &plan, horizon).map_err(RunError::Failed)?;
@@ -924,20 +937,6 @@ fn plan_origin(
         .map(Vec3::from)
         .or(sim_surface)
         .unwrap_or_else(|| o_p_c - Vec3::z() * plan::HOVER_HEIGHT)
-}
-
-/// The plan of `task` from the start state, its surface frame at `origin` (O, m) aligned with
-/// the start orientation.
-pub(crate) fn plan_for(task: Task, p: &contactus_core::Params, start: &RobotInput, origin: Vec3) -> Plan {
-    let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
-    let protocol = match task {
-        Task::Hold => return Plan::Hold(Reference::hold(o_p_c, start.o_r_e)),
-        Task::Approach => Protocol::rolling("approach", 0.0),
-        Task::Localize => Protocol::rolling("localize", plan::ROLL_DURATION),
-        Task::Static => Protocol::rolling("static", plan::ROLL_DURATION),
-        Task::Scan => Protocol::scan("scan-y", Vec3::y(), plan::SWEEP_LENGTH / plan::SWEEP_SPEED),
-    };
-    Plan::Protocol { protocol, frame: SurfaceFrame::aligned(origin, start.o_r_e) }
 }
 
 /// The core's limit check before motion ([`contactus_core::plan::check_plan`]), with the box
@@ -1443,40 +1442,45 @@ fn probe_loop(
     // The first frame's size is the stream's: the contact threshold (a column sum) and the
     // column-to-angle map hold for it only, so frames of another size are refused and counted,
     // with one event per change (a depth or line-density change on the scanner mid-run).
-    let mut shape: Option<(usize, usize)> = None;
-    let mut refused_shape: Option<(usize, usize)> = None;
+    let mut shape = ShapeGuard::new();
+    // The refused size last logged (one event per change).
+    let mut refused_shape: Option<FrameShape> = None;
     // At most one refusal event per second (frames alternating between sizes).
     let mut refusal_logged: Option<Instant> = None;
     let mut hand_off = |processor: &mut FrameProcessor,
                         frame: FrameData<'_>,
                         at: Instant,
                         t_robot: Option<f64>| {
-        let this = (frame.rows, frame.cols);
-        let first = *shape.get_or_insert(this);
-        if this != first {
-            status.rejected.fetch_add(1, Ordering::Relaxed);
-            if refused_shape != Some(this)
-                && refusal_logged.is_none_or(|t| at.duration_since(t) >= WATCH_EVERY)
-            {
-                refused_shape = Some(this);
-                refusal_logged = Some(at);
-                let _ = notes.send(Note::Event(Event {
+        match shape.check(frame.rows, frame.cols) {
+            Err(refused) => {
+                status.rejected.fetch_add(1, Ordering::Relaxed);
+                if refused_shape != Some(refused.found)
+                    && refusal_logged.is_none_or(|t| at.duration_since(t) >= WATCH_EVERY)
+                {
+                    refused_shape = Some(refused.found);
+                    refusal_logged = Some(at);
+                    let _ = notes.send(Note::Event(Event {
                         wall_ns: wall.at_ns(at),
                         level: "warn",
                         message: format!(
-                            "frame size changed from {}x{} to {}x{} (rows x columns): frames of the new size are refused (the contact threshold and the column-to-angle map hold for the first size); restart the run after changing the scanner's depth or line density",
-                            first.0, first.1, this.0, this.1
+                            "{refused}: frames of the new size are refused (the contact threshold and the column-to-angle map hold for the first size); restart the run after changing the scanner's depth or line density"
                         ),
                     }));
+                }
+                return;
             }
-            return;
-        }
-        if refused_shape.take().is_some() {
-            let _ = notes.send(Note::Event(Event {
-                wall_ns: wall.at_ns(at),
-                level: "info",
-                message: format!("frame size back at {}x{}: frames accepted again", first.0, first.1),
-            }));
+            Ok(ShapeCheck::Recovered) => {
+                refused_shape = None;
+                let _ = notes.send(Note::Event(Event {
+                    wall_ns: wall.at_ns(at),
+                    level: "info",
+                    message: format!(
+                        "frame size back at {}x{}: frames accepted again",
+                        frame.rows, frame.cols
+                    ),
+                }));
+            }
+            Ok(ShapeCheck::Locked | ShapeCheck::Accepted) => {}
         }
         let offset = load_f64(&status.clock_offset);
         let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
