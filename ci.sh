@@ -68,6 +68,12 @@ if grep -rnE 'step_draining\(|[^_a-z]impedance\(|ctrl\.step\(|ctl\.step\(|contro
   exit 1
 fi
 
+step "one torque path by visibility: Controller::step is not public without core's internals feature (the compile_fail doctest on Controller)"
+# Alone, without contactus-lab (which turns `internals` on for a workspace build), so the
+# compile_fail example is compiled and must fail with E0624 (a private method). The grep above
+# stays as the second guard: in a workspace build the feature is on for every crate.
+cargo test -p contactus-core --doc
+
 step "RUSTDOCFLAGS=-D warnings cargo doc --workspace --no-deps"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 

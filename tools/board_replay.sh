@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Emulated Cortex-M replay (docs/performance.md, "Emulated Cortex-M replay"): builds
 # core/embedded-replay/ twice and runs it under QEMU over semihosting, failing on any output
-# that is not bit-identical to the host's (the committed fixtures/sim-rolling/):
+# that is not bit-identical to the host's (the committed fixtures/sim-rolling/, and a fan image
+# of fixtures/fan/ resampled to 128 x 512 scan lines by a table built on the board, against
+# the same core's resampling on the build machine):
 #   m4f  thumbv7em-none-eabihf as is (single-precision FPU: f64 in software)  on mps2-an386 (Cortex-M4)
 #   m7   the same with -C target-cpu=cortex-m7 (double-precision FPU)          on mps2-an500 (Cortex-M7)
 # Each run prints instructions per frame and per step (QEMU -icount shift=0, SysTick) and the
@@ -105,7 +107,7 @@ for variant in m4f m7; do
   printf '%s\n' "$out"
   echo "==> board replay $variant: QEMU run $((SECONDS - t_run)) s"
   size_line="$(sizes "$elf")"
-  echo "code size ($variant, the whole replay binary; .rodata holds the 1.3 MB of fixture data): $size_line"
+  echo "code size ($variant, the whole replay binary; .rodata holds the 1.5 MB of fixture data, .bss the fan table): $size_line"
   if [ "$rc" -eq 124 ]; then
     echo "==> board replay $variant: FAILED (no exit within ${timeout_s} s)"
     failed+=("$variant")
@@ -117,7 +119,7 @@ for variant in m4f m7; do
   fi
   while IFS= read -r line; do
     summary+=("$variant $line")
-  done < <(grep -E '^(frame|step) ' <<<"$out" |
+  done < <(grep -E '^(frame|step|fan) ' <<<"$out" |
     sed -E 's/: n=[0-9]+ instructions median=([0-9]+) .*max=([0-9]+) .*stack max ([0-9]+) B/: median \1, max \2 instructions; stack \3 B/')
 done
 

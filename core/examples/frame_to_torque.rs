@@ -1,19 +1,20 @@
-//! From a B-mode frame to a joint-torque command: the two entry points of the controller.
+//! From a B-mode frame to a joint-torque command: the two entry points of the core.
 //!
 //! The image thread turns frames into measurements and hands them over a lock-free queue; the
-//! 1 kHz loop drains the queue and computes torques. Here both run on one thread with a
-//! synthetic frame and a made-up robot state.
+//! 1 kHz loop body ([`contactus_core::LoopBody`], the only public way to torques) drains the
+//! queue and computes torques. Here both run on one thread with a synthetic frame and a
+//! made-up robot state.
 //!
 //! `cargo run -p contactus-core --example frame_to_torque`
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
 use contactus_core::controller::{MeasurementQueue, Reference, RobotInput};
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
-use contactus_core::{Controller, FrameView, Layout, Params};
+use contactus_core::{ArmState, Command, Controller, FrameView, Layout, LoopBody, Params, Plan};
 
 fn main() -> Result<(), contactus_core::Error> {
     let params = Params::paper();
-    let mut controller: Controller = Controller::new(&params)?;
+    let controller: Controller = Controller::new(&params)?;
     let mut frames = controller.frame_processor();
     let mut queue = MeasurementQueue::new();
     let (mut to_loop, mut from_frames) = queue.split();
@@ -47,8 +48,13 @@ fn main() -> Result<(), contactus_core::Error> {
     };
     let reference =
         Reference::hold(Vec3::new(0.4, 0.0, 0.3 - params.probe.radius - 0.002), o_r_e * Mat3::identity());
-    let out = controller.step_draining(&mut from_frames, &input, &reference);
-    println!("tau = {:.3?} N m (rate-limited from zero)", out.tau.as_slice());
+    // A hold for one second of robot time, telemetry every 10 cycles.
+    let mut body = LoopBody::new(controller, Plan::Hold(reference), Some(1.0), 10);
+    let c = body.cycle(&ArmState { input, success_rate: 1.0 }, &mut from_frames, false);
+    let out = c.output;
+    if let Command::Torques(tau) = c.command {
+        println!("tau = {tau:.3?} N m (rate-limited from zero)");
+    }
     println!(
         "contact point p_C = {:.4?} m, x_p = {:.4?} m",
         out.diag.o_p_c.as_slice(),

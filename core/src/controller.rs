@@ -3,7 +3,7 @@
 //! Two entry points:
 //! - [`FrameProcessor::process`] (any thread, defined with the frame side in
 //!   [`crate::measurement`]): a frame becomes a small `Copy` [`Measurement`] (P1–P2, L1–L5).
-//! - [`Controller::step`] (the 1 kHz callback): measurements handed over through a lock-free
+//! - `Controller::step` (the 1 kHz callback, run by [`crate::LoopBody::cycle`]): measurements handed over through a lock-free
 //!   single-producer single-consumer queue ([`MeasurementQueue`]) update the estimator; then
 //!   tare, potential contact point, geometry, the law (C1–C8) and the safety layer run on the
 //!   robot input, and torques come out.
@@ -217,6 +217,56 @@ impl From<&StepOutput> for Telemetry {
 
 /// The loop side of the method, with a surface point set of capacity `S` for the potential
 /// contact point.
+///
+/// Its torques reach an application through [`crate::LoopBody::cycle`] only: `step` and
+/// `step_draining` are not public without the `internals` feature (not an API), so stepping a
+/// controller from outside the crate does not compile:
+///
+#[cfg_attr(not(feature = "internals"), doc = "```compile_fail,E0624")]
+#[cfg_attr(feature = "internals", doc = "```ignore")]
+/// use contactus_core::controller::{Controller, Reference, RobotInput};
+/// use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+///
+/// let mut c: Controller = Controller::new(&contactus_core::Params::paper()).unwrap();
+/// let input = RobotInput {
+///     t: 0.0,
+///     q: Vec7::zeros(),
+///     dq: Vec7::zeros(),
+///     o_p_e: Vec3::new(0.4, 0.0, 0.3),
+///     o_r_e: Mat3::identity(),
+///     j_e: Jac::zeros(),
+///     o_f_ext: Vec6::zeros(),
+///     coriolis: Vec7::zeros(),
+/// };
+/// let reference = Reference::hold(Vec3::new(0.4, 0.0, 0.2), Mat3::identity());
+/// let _tau = c.step(&input, &reference).tau; // error[E0624]: method `step` is private
+/// ```
+///
+/// (Checked by `cargo test -p contactus-core --doc`, where the feature is off; with it on the
+/// example is not run.) The same code through the loop body compiles:
+///
+/// ```
+/// use contactus_core::controller::{Controller, MeasurementQueue, Reference, RobotInput};
+/// use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
+/// use contactus_core::{ArmState, LoopBody, Plan};
+///
+/// let c: Controller = Controller::new(&contactus_core::Params::paper()).unwrap();
+/// let input = RobotInput {
+///     t: 0.0,
+///     q: Vec7::zeros(),
+///     dq: Vec7::zeros(),
+///     o_p_e: Vec3::new(0.4, 0.0, 0.3),
+///     o_r_e: Mat3::identity(),
+///     j_e: Jac::zeros(),
+///     o_f_ext: Vec6::zeros(),
+///     coriolis: Vec7::zeros(),
+/// };
+/// let plan = Plan::Hold(Reference::hold(Vec3::new(0.4, 0.0, 0.2), Mat3::identity()));
+/// let mut body = LoopBody::new(c, plan, Some(1.0), 10);
+/// let mut queue = MeasurementQueue::new();
+/// let (_, mut from_frames) = queue.split();
+/// let _command = body.cycle(&ArmState { input, success_rate: 1.0 }, &mut from_frames, false);
+/// ```
 #[derive(Clone, Debug)]
 pub struct Controller<const S: usize = 1024> {
     params: Params,
@@ -327,9 +377,11 @@ impl<const S: usize> Controller<S> {
         }
     }
 
+    crate::internal! {
     /// Drains the hand-off queue (at most [`MEASUREMENT_QUEUE`] items per cycle), then runs
-    /// [`Controller::step`].
-    pub fn step_draining(
+    /// `Controller::step`. Outside the crate only with the `internals` feature (not an API):
+    /// an application's torques come from [`crate::LoopBody::cycle`].
+    fn step_draining(
         &mut self,
         queue: &mut MeasurementConsumer<'_>,
         input: &RobotInput,
@@ -344,9 +396,13 @@ impl<const S: usize> Controller<S> {
         }
         self.step(input, reference)
     }
+    }
 
-    /// One 1 kHz cycle; see the module docs for its stages.
-    pub fn step(&mut self, input: &RobotInput, reference: &Reference) -> StepOutput {
+    crate::internal! {
+    /// One 1 kHz cycle; see the module docs for its stages. Outside the crate only with the
+    /// `internals` feature (not an API): an application's torques come from
+    /// [`crate::LoopBody::cycle`].
+    fn step(&mut self, input: &RobotInput, reference: &Reference) -> StepOutput {
         let p = self.params;
         if !input.is_finite() {
             self.safety.trip(Fault::NonFiniteInput);
@@ -466,6 +522,7 @@ impl<const S: usize> Controller<S> {
                 indentation: self.indentation,
             },
         }
+    }
     }
 
     /// The integral term (`law.integral_rate`): in image contact the offset integrates the

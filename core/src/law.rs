@@ -349,9 +349,11 @@ pub fn nullspace_torque(j_e: &Jac, q: &Vec7, dq: &Vec7, gains: &Gains) -> Vec7 {
     Vec7::from(nullspace_arr(&j_e.data.0, &q, &dq, gains))
 }
 
-/// Evaluates (C1)–(C8).
+crate::internal! {
+/// Evaluates (C1)–(C8). Outside the crate only with the `internals` feature (not an API): an
+/// application's torques come from [`crate::LoopBody::cycle`].
 #[must_use]
-pub fn impedance(gains: &Gains, input: &LawInput<'_>) -> LawOutput {
+fn impedance(gains: &Gains, input: &LawInput<'_>) -> LawOutput {
     let r_ec = input.o_p_c - input.o_p_e;
     let x_p = input.o_p_d - input.o_p_c;
     let x_r = so3_log(&mul_transpose3(input.o_r_d, input.o_r_e));
@@ -384,4 +386,5 @@ pub fn impedance(gains: &Gains, input: &LawInput<'_>) -> LawOutput {
         *t += n;
     }
     LawOutput { tau: Vec7::from(tau), x_p, x_r, f_cmd: Vec6::from(f_cmd), tau_null: Vec7::from(tau_null) }
+}
 }

@@ -35,6 +35,23 @@
 )]
 #![warn(missing_docs)]
 
+/// Declares a function `pub` with the `internals` feature and `pub(crate)` without it: the
+/// pieces of the torque path (`Controller::step`, `Controller::step_draining`,
+/// `law::impedance`) that an application reaches only through [`LoopBody`]. The feature exists
+/// for the benches, the fixture generator, the board replay and the core's own integration
+/// tests; it is not an API (`docs/design.md`, "One torque path").
+macro_rules! internal {
+    ($(#[$meta:meta])* fn $name:ident $($rest:tt)*) => {
+        #[cfg(feature = "internals")]
+        $(#[$meta])*
+        pub fn $name $($rest)*
+        #[cfg(not(feature = "internals"))]
+        $(#[$meta])*
+        pub(crate) fn $name $($rest)*
+    };
+}
+pub(crate) use internal;
+
 pub mod angle;
 pub mod config;
 pub mod contact;

@@ -12,7 +12,7 @@
 //! ([`crate::fit`], [`crate::edges`]) and the column-to-angle map ([`crate::angle`]) give a
 //! small `Copy` [`Measurement`]. [`FrameProcessor::hand_off`] queues it for the loop through
 //! the lock-free single-producer single-consumer [`MeasurementQueue`]; the loop drains it in
-//! [`crate::controller::Controller::step_draining`].
+//! `Controller::step_draining` (run by [`crate::LoopBody::cycle`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -185,7 +185,7 @@ impl FrameProcessor {
     /// The frame side of the hand-off to the loop, the same wherever the loop runs: takes the
     /// loop's latest indentation hint ([`Diagnostics::indentation`](crate::controller::Diagnostics::indentation), for the `Edges`
     /// localizer), processes the frame acquired at `t` (loop clock, s) and, when a queue is
-    /// given, queues the measurement for [`Controller::step_draining`](crate::controller::Controller::step_draining). Returns the
+    /// given, queues the measurement for `Controller::step_draining` (the loop body's). Returns the
     /// measurement and whether it was queued (a full queue hands it back: the loop is not
     /// draining).
     ///

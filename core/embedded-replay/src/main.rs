@@ -4,6 +4,9 @@
 //! - every frame through a fresh `FrameProcessor` per estimator (parabola, edges), as
 //!   `tests/tests/fixtures_replay.rs` does: peak, contact, and the localisation (`a`, `b`,
 //!   residual, `|V|`, `theta_C`);
+//! - a fan image of `fixtures/fan/` resampled to 128 x 512 scan lines by a
+//!   `contactus_core::fan::FanTable` built on the board into static tap storage: the samples
+//!   inside the image and every output byte against the host's;
 //! - the 200-cycle step window through a fresh `Controller::<1024>` with the fixture's surface,
 //!   the board's own parabola measurements accepted at their delivery cycles: the seven
 //!   torques, the contact point, `theta_C`, `thetadot_C`, the image weight, contact and fault.
@@ -21,21 +24,35 @@ mod count;
 mod fixture;
 mod stack;
 
+use core::cell::RefCell;
 use core::fmt::{self, Write as _};
 use core::hint::black_box;
 
 use contactus_core::config::Localizer;
+use contactus_core::fan::{FanTable, Tap};
 use contactus_core::types::{Jac, Mat3, Vec3, Vec6, Vec7};
 use contactus_core::{
     Controller, FrameProcessor, FrameView, Layout, Measurement, Params, Reference, RobotInput, StepOutput,
 };
+use cortex_m::interrupt::Mutex;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 
-use fixture::{ExpectedMeasurement, FRAME_COLS, FRAME_ROWS, FRAMES, STEPS, SURFACE};
+use fixture::{
+    ExpectedMeasurement, FAN_EXPECTED, FAN_FILE, FAN_GEOMETRY, FAN_HEIGHT, FAN_INSIDE, FAN_LINES, FAN_PIXELS,
+    FAN_SAMPLES, FAN_WIDTH, FRAME_COLS, FRAME_ROWS, FRAMES, STEPS, SURFACE,
+};
 
 /// Surface capacity, as in the host replay test.
 const SURFACE_CAPACITY: usize = 1024;
+
+/// Output samples of the fan case.
+const FAN_OUT: usize = FAN_LINES * FAN_SAMPLES;
+
+/// The fan table's taps, in static storage as a board keeps them (768 KiB of RAM for 128 x
+/// 512), and its output frame.
+static FAN_TAPS: Mutex<RefCell<[Tap; FAN_OUT]>> = Mutex::new(RefCell::new([Tap::EMPTY; FAN_OUT]));
+static FAN_SCAN_LINES: Mutex<RefCell<[u8; FAN_OUT]>> = Mutex::new(RefCell::new([0; FAN_OUT]));
 
 #[entry]
 fn main() -> ! {
@@ -175,6 +192,49 @@ fn run() -> Result<bool, &'static str> {
         counts.print(label.as_str());
     }
 
+    // A fan image -> scan lines: the table built here, from the geometry alone.
+    let fan_differ = cortex_m::interrupt::free(|cs| -> Result<usize, &'static str> {
+        let mut taps = FAN_TAPS.borrow(cs).try_borrow_mut().map_err(|_| "fan taps in use")?;
+        let mut out = FAN_SCAN_LINES.borrow(cs).try_borrow_mut().map_err(|_| "fan output in use")?;
+        let (table, insns, stack) = timer.measure(|| {
+            black_box(FanTable::build(
+                black_box(&FAN_GEOMETRY),
+                FAN_WIDTH,
+                FAN_HEIGHT,
+                FAN_LINES,
+                FAN_SAMPLES,
+                taps.as_mut_slice(),
+            ))
+        });
+        let table = table.map_err(|_| "FanTable::build refused the fixture's fan geometry")?;
+        let mut counts = Counts::<1>::new();
+        counts.push(insns, stack);
+        counts.print("fan table (FanTable::build, once at setup)");
+        div.eq(format_args!("fan {FAN_FILE} samples inside"), table.inside(), FAN_INSIDE);
+        let (r, insns, stack) = timer.measure(|| fan_frame(&table, FAN_PIXELS, out.as_mut_slice()));
+        r.map_err(|_| "FanTable::convert refused the fixture's fan frame")?;
+        let mut counts = Counts::<1>::new();
+        counts.push(insns, stack);
+        let mut label = Label::default();
+        let _ = write!(label, "fan frame ({FAN_WIDTH}x{FAN_HEIGHT} u8 -> {FAN_LINES}x{FAN_SAMPLES})");
+        counts.print(label.as_str());
+        if FAN_EXPECTED.len() != FAN_OUT {
+            return Err("fan_expected.u8 is not lines x samples long");
+        }
+        let mut differ = 0;
+        for (i, (&board, &host)) in out.iter().zip(FAN_EXPECTED).enumerate() {
+            if board != host {
+                differ += 1;
+                div.eq(
+                    format_args!("fan {FAN_FILE} line {} sample {}", i / FAN_SAMPLES, i % FAN_SAMPLES),
+                    board,
+                    host,
+                );
+            }
+        }
+        Ok(differ)
+    })?;
+
     // Robot inputs -> torques: a fresh controller with the fixture's surface.
     let mut ctl =
         Controller::<SURFACE_CAPACITY>::new(&params).map_err(|_| "Controller::new refused params.json")?;
@@ -230,10 +290,12 @@ fn run() -> Result<bool, &'static str> {
     }
 
     hprintln!(
-        "compared: {} frames x 2 estimators, {} steps ({} measurements accepted); divergences: {}",
+        "compared: {} frames x 2 estimators, {} steps ({} measurements accepted), a fan frame ({} samples, {} differ); divergences: {}",
         FRAMES.len(),
         STEPS.len(),
         accepted,
+        FAN_OUT,
+        fan_differ,
         div.count
     );
     Ok(div.count == 0)
@@ -243,6 +305,16 @@ fn run() -> Result<bool, &'static str> {
 #[inline(never)]
 fn frame(proc: &mut FrameProcessor, view: &FrameView<'_, u8>, t: f64) -> contactus_core::Result<Measurement> {
     black_box(proc.process(black_box(view), black_box(t)))
+}
+
+/// One fan image resampled; not inlined, so the count covers exactly this call.
+#[inline(never)]
+fn fan_frame(
+    table: &FanTable<&mut [Tap]>,
+    image: &[u8],
+    out: &mut [u8],
+) -> Result<(), contactus_core::fan::FanError> {
+    black_box(table.convert(black_box(image), out))
 }
 
 /// One 1 kHz cycle; not inlined, so the count covers exactly this call.
