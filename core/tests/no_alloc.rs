@@ -1,6 +1,7 @@
-//! Zero heap allocations across frame processing and 10,000 `step` calls, counted by a global
-//! allocator that counts only on the test's own thread. (Installing an allocator is the one
-//! place the project needs `unsafe`; the library itself forbids it.)
+//! Zero heap allocations across frame processing, 10,000 `step` calls and the fan table (built
+//! into given storage, then applied), counted by a global allocator that counts only on the
+//! test's own thread. (Installing an allocator is the one place the project needs `unsafe`;
+//! the library itself forbids it.)
 #![allow(unsafe_code)]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and example code: a failure panics
 
@@ -112,4 +113,31 @@ fn frame_processing_and_ten_thousand_steps_allocate_nothing() {
     });
     assert!(torque_sum.is_finite());
     assert_eq!(n, 0, "allocations in the loop");
+}
+
+#[test]
+fn building_a_fan_table_into_given_storage_and_resampling_allocate_nothing() {
+    use contactus_core::fan::{FanGeometry, FanTable, Tap};
+    let g = FanGeometry {
+        apex: [319.5, -150.0],
+        spacing_mm: [0.3, 0.3],
+        radius_start_mm: 50.0,
+        radius_stop_mm: 150.0,
+        theta_start_deg: -24.0,
+        theta_stop_deg: 24.0,
+    };
+    let mut storage = vec![Tap::EMPTY; 128 * 512];
+    let image: Vec<u8> = (0..640 * 480).map(|i| (i % 251) as u8).collect();
+    let mut out = vec![0u8; 128 * 512];
+    let (inside, n) = counted(|| {
+        let table = FanTable::build(&g, 640, 480, 128, 512, storage.as_mut_slice()).unwrap();
+        for _ in 0..10 {
+            table.convert(std::hint::black_box(&image), &mut out).unwrap();
+        }
+        // A refused frame allocates nothing either.
+        assert!(table.convert(&image[1..], &mut out).is_err());
+        table.inside()
+    });
+    assert_eq!(n, 0, "heap allocations building the table and resampling 10 frames");
+    assert!(inside > 128 * 256 && out.iter().any(|&v| v != 0));
 }
