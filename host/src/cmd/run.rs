@@ -55,6 +55,19 @@ pub enum Task {
     Scan,
 }
 
+impl From<Task> for contactus_core::plan::Task {
+    fn from(t: Task) -> Self {
+        use contactus_core::plan::Task as Core;
+        match t {
+            Task::Hold => Core::Hold,
+            Task::Approach => Core::Approach,
+            Task::Localize => Core::Localize,
+            Task::Static => Core::Static,
+            Task::Scan => Core::Scan,
+        }
+    }
+}
+
 /// `--realtime`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum RealtimeArg {

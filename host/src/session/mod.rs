@@ -47,7 +47,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use contactus_core::config::Mode;
 use contactus_core::controller::MeasurementQueue;
-use contactus_core::plan::PLAN_CHECK_HORIZON;
+use contactus_core::plan::{PLAN_CHECK_HORIZON, Plan};
 use contactus_core::types::Vec3;
 use contactus_core::{Controller, LoopBody, Measurement};
 use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, TorqueArm};
@@ -63,7 +63,7 @@ use crate::telemetry::{
 };
 use callback::HostLoop;
 use health::health_check;
-use plan::{ReplaySetup, check_plan, plan_for, plan_origin};
+use plan::{ReplaySetup, check_plan, plan_origin};
 use probe::{Images, ProbeLoop, Replay, Source, load_replay};
 use signals::Stop;
 use status::{SUCCESS_WARN, Status, StreamWatch, status_loop};
@@ -388,7 +388,7 @@ fn session<'s, 'e>(
         }
         preflight.map_err(|e| Error::failed(format!("refusing to start: {e}")))?;
         let origin = plan_origin(&params, cfg, &start.input, sim_surface);
-        let plan = plan_for(args.task, &params, &start.input, origin);
+        let plan = Plan::for_task(args.task.into(), &params.probe, &start.input, origin);
         let duration = args.duration.or_else(|| plan.duration());
         let horizon = duration.unwrap_or(PLAN_CHECK_HORIZON);
         check_plan(cfg, &start.input, &plan, horizon)?;

@@ -1,15 +1,14 @@
 //! The plan of a run: the task's reference trajectory from the start state
-//! (`plan_origin`, `plan_for`), its limit check before motion (`check_plan`), and what a
+//! (`plan_origin`; the plan itself is the core's `Plan::for_task`), its limit check before motion (`check_plan`), and what a
 //! later `contactus replay` needs to rebuild it (`ReplaySetup`, logged as metadata).
 //!
 //! Positions are in the robot base frame O, metres.
 
 use std::collections::BTreeMap;
 
-use contactus_core::Reference;
 use contactus_core::controller::RobotInput;
 use contactus_core::geometry::contact_pose;
-use contactus_core::plan::{self, Plan, Protocol, SurfaceFrame};
+use contactus_core::plan::{self, Plan};
 use contactus_core::types::Vec3;
 
 use crate::cmd::run::Task;
@@ -80,20 +79,6 @@ pub(crate) fn plan_origin(
         .map(Vec3::from)
         .or(sim_surface)
         .unwrap_or_else(|| o_p_c - Vec3::z() * plan::HOVER_HEIGHT)
-}
-
-/// The plan of `task` from the start state, its surface frame at `origin` (O, m) aligned with
-/// the start orientation.
-pub(crate) fn plan_for(task: Task, p: &contactus_core::Params, start: &RobotInput, origin: Vec3) -> Plan {
-    let (o_p_c, _) = contact_pose(&p.probe, &start.o_p_e, &start.o_r_e, 0.0);
-    let protocol = match task {
-        Task::Hold => return Plan::Hold(Reference::hold(o_p_c, start.o_r_e)),
-        Task::Approach => Protocol::rolling("approach", 0.0),
-        Task::Localize => Protocol::rolling("localize", plan::ROLL_DURATION),
-        Task::Static => Protocol::rolling("static", plan::ROLL_DURATION),
-        Task::Scan => Protocol::scan("scan-y", Vec3::y(), plan::SWEEP_LENGTH / plan::SWEEP_SPEED),
-    };
-    Plan::Protocol { protocol, frame: SurfaceFrame::aligned(origin, start.o_r_e) }
 }
 
 /// The core's limit check before motion ([`contactus_core::plan::check_plan`]), with the box

@@ -23,6 +23,7 @@ use std::sync::atomic::Ordering;
 use std::sync::mpsc::Sender;
 use std::time::{Duration, Instant};
 
+use contactus_core::shape::{FrameShape, ShapeCheck, ShapeGuard};
 use contactus_core::{FrameProcessor, FrameView, Layout, Measurement};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
 
@@ -150,8 +151,9 @@ struct HandOff<'a> {
     /// The first frame's size is the stream's: the contact threshold (a column sum) and the
     /// column-to-angle map hold for it only, so frames of another size are refused and counted,
     /// with one event per change (a depth or line-density change on the scanner mid-run).
-    shape: Option<(usize, usize)>,
-    refused_shape: Option<(usize, usize)>,
+    shape: ShapeGuard,
+    /// The refused size last logged (one event per change).
+    refused_shape: Option<FrameShape>,
     /// At most one refusal event per second (frames alternating between sizes).
     refusal_logged: Option<Instant>,
     /// The last fan-stage refusal event: when, and why.
@@ -181,7 +183,7 @@ impl<'a> ProbeLoop<'a> {
             shared,
             images,
             shown: 0,
-            shape: None,
+            shape: ShapeGuard::new(),
             refused_shape: None,
             refusal_logged: None,
             fan_refusal: None,
@@ -413,32 +415,33 @@ impl HandOff<'_> {
     fn frame(&mut self, frame: FrameData<'_>, at: Instant, t_robot: Option<f64>) {
         let (status, wall) = (self.status, self.wall);
         // The frame-shape lock.
-        let this = (frame.rows, frame.cols);
-        let first = *self.shape.get_or_insert(this);
-        if this != first {
-            status.rejected.fetch_add(1, Ordering::Relaxed);
-            if self.refused_shape != Some(this)
-                && self.refusal_logged.is_none_or(|t| at.duration_since(t) >= REFUSAL_EVERY)
-            {
-                self.refused_shape = Some(this);
-                self.refusal_logged = Some(at);
+        match self.shape.check(frame.rows, frame.cols) {
+            Err(refused) => {
+                status.rejected.fetch_add(1, Ordering::Relaxed);
+                if self.refused_shape != Some(refused.found)
+                    && self.refusal_logged.is_none_or(|t| at.duration_since(t) >= REFUSAL_EVERY)
+                {
+                    self.refused_shape = Some(refused.found);
+                    self.refusal_logged = Some(at);
+                    self.event(
+                        at,
+                        "warn",
+                        format!(
+                            "{refused}: frames of the new size are refused (the contact threshold and the column-to-angle map hold for the first size); restart the run after changing the scanner's depth or line density"
+                        ),
+                    );
+                }
+                return;
+            }
+            Ok(ShapeCheck::Recovered) => {
+                self.refused_shape = None;
                 self.event(
                     at,
-                    "warn",
-                    format!(
-                        "frame size changed from {}x{} to {}x{} (rows x columns): frames of the new size are refused (the contact threshold and the column-to-angle map hold for the first size); restart the run after changing the scanner's depth or line density",
-                        first.0, first.1, this.0, this.1
-                    ),
+                    "info",
+                    format!("frame size back at {}x{}: frames accepted again", frame.rows, frame.cols),
                 );
             }
-            return;
-        }
-        if self.refused_shape.take().is_some() {
-            self.event(
-                at,
-                "info",
-                format!("frame size back at {}x{}: frames accepted again", first.0, first.1),
-            );
+            Ok(ShapeCheck::Locked | ShapeCheck::Accepted) => {}
         }
         let offset = load_f64(&status.clock_offset);
         let t = t_robot.unwrap_or_else(|| wall.secs(at) + if offset.is_nan() { 0.0 } else { offset });
