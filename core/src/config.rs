@@ -1,12 +1,13 @@
 //! Parameters: one `Copy` struct, the paper's values as the default preset, `validate()` once
 //! before the loop starts (method.md: defaults of §§2–6).
 //!
-//! Every parameter has an entry in [`PARAMS`] (name, unit, range) so that the edges (TOML
-//! loader, README table) share one description.
+//! Every parameter is declared once, in [`PARAMS`] (dotted key, kind, unit, bounds per
+//! element, doc line; `crate::param`): `validate()` checks those bounds, and the edges (the
+//! TOML loader, the printed configuration, the README table) read the same declarations.
 
 use core::f64::consts::PI;
 
-pub use crate::param_id::ParamId;
+use crate::param::{Field, Param, Value, kind_of};
 
 /// Which estimator places the contact centre on the image (method.md §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -260,7 +261,7 @@ pub const PANDA_FRICTION_COULOMB: [f64; 7] =
 pub const PANDA_FRICTION_SMOOTHING: [f64; 7] =
     [2.0 / 5.1181, 2.0 / 9.0657, 2.0 / 10.136, 2.0 / 5.5903, 2.0 / 8.3469, 2.0 / 17.133, 2.0 / 10.336];
 
-/// FR3 recommended torque bounds, N m.
+/// FR3 recommended torque bounds, N m (also the bounds of `safety.tau_max`).
 pub const FR3_TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
 
 /// A comfortable FR3 posture (the libfranka examples' start pose), rad.
@@ -363,15 +364,15 @@ impl Params {
         p
     }
 
-    /// Checks every parameter against its range in [`PARAMS`].
+    /// Checks every parameter against its declaration in [`PARAMS`], then the relations
+    /// between parameters (`mu_leave <= mu_c`, `discard < window`, …).
     ///
     /// # Errors
     /// [`crate::Error::InvalidParameter`] naming the first parameter out of range.
     pub fn validate(&self) -> crate::Result<()> {
-        for spec in PARAMS {
-            let ok = (spec.get)(self).iter().all(|&v| v.is_finite() && v >= spec.min && v <= spec.max);
-            if !ok {
-                return Err(crate::Error::InvalidParameter(spec.id));
+        for (spec, id) in PARAMS.iter().zip(ParamId::ALL) {
+            if spec.check_in(self).is_err() {
+                return Err(crate::Error::InvalidParameter(*id));
             }
         }
         let i = &self.image;
@@ -393,111 +394,127 @@ impl Params {
     }
 }
 
-macro_rules! param_table {
-    ($( $id:ident, $unit:literal, $min:expr, $max:expr, |$p:ident| $get:expr; )*) => {
-        /// The parameter table: name, unit, inclusive range, and how to read the value(s). The
-        /// name and doc line of each entry come from its [`ParamId`].
-        pub const PARAMS: &[ParamSpec] = &[
-            $( ParamSpec { id: ParamId::$id, name: ParamId::$id.name(), unit: $unit, min: $min, max: $max,
-                doc: ParamId::$id.doc(), get: { fn get($p: &Params) -> Values { $get } get } }, )*
-        ];
+/// FR3 joint position limits, lower, rad (Franka's robot and interface specifications).
+pub const FR3_Q_MIN: [f64; 7] = [-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159];
+
+/// FR3 joint position limits, upper, rad.
+pub const FR3_Q_MAX: [f64; 7] = [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159];
+
+/// FR3 joint velocity limits, rad/s.
+pub const FR3_DQ_MAX: [f64; 7] = [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26];
+
+crate::named!(Localizer { Parabola => "parabola", Edges => "edges", Onset => "onset", Lowest => "lowest" });
+crate::named!(Mode { Proposed => "proposed", Baseline => "baseline" });
+
+/// The relations between parameters that [`Params::validate`] checks beyond each
+/// parameter's own bounds, by the parameter it reports, in words (for error messages and the
+/// README).
+pub const RELATIONS: &[(ParamId, &str)] = &[
+    (ParamId::ImageMuLeave, "must not exceed image.mu_c"),
+    (ParamId::ImageDirection, "must be 1 or -1"),
+    (ParamId::TareDiscard, "must be below tare.window"),
+    (ParamId::EstimatorOmega, "omega * 10 * safety.period must not exceed 0.5 (the tracker's stability)"),
+];
+
+/// One declaration per parameter: identifier, dotted key, field of [`Params`], unit, bounds
+/// per element (`&[one]` for every element, `&[]` for none) and doc line. The kind follows from
+/// the field's type. Generates [`ParamId`] (in this order: records carry its index) and
+/// [`PARAMS`].
+macro_rules! params {
+    ($( $id:ident, $name:literal, $($field:ident).+, $unit:literal, $min:expr, $max:expr, $doc:literal; )*) => {
+        /// Identifies one parameter of [`Params`] (one entry of [`PARAMS`]).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+        #[non_exhaustive]
+        pub enum ParamId {
+            $( #[doc = $doc] $id, )*
+        }
+
+        impl ParamId {
+            /// Every identifier, in declaration order (the order of [`PARAMS`]).
+            pub const ALL: &[ParamId] = &[ $( ParamId::$id, )* ];
+
+            /// Dotted name, as in the TOML configuration (`image.mu_c`).
+            #[must_use]
+            pub const fn name(self) -> &'static str {
+                match self { $( ParamId::$id => $name, )* }
+            }
+
+            /// The parameter's declaration.
+            #[must_use]
+            pub fn spec(self) -> &'static Param<Params> {
+                match self { $( ParamId::$id => &PARAMS_BY_ID.$id, )* }
+            }
+        }
+
+        #[allow(non_snake_case)]
+        struct ParamsById { $( $id: Param<Params>, )* }
+
+        const PARAMS_BY_ID: ParamsById = ParamsById { $( $id: {
+            fn get(p: &Params) -> Option<Value<'_>> { Field::value(&p.$($field).+) }
+            fn set(p: &mut Params, v: Value<'_>) { Field::assign(&mut p.$($field).+, v) }
+            let (kind, optional) = kind_of(|p: &Params| &p.$($field).+);
+            Param { name: $name, kind, unit: $unit, doc: $doc, min: $min, max: $max, optional, get, set }
+        }, )* };
+
+        /// The core's parameter declarations, in [`ParamId`] order.
+        pub static PARAMS: &[Param<Params>] = &[ $( PARAMS_BY_ID.$id, )* ];
     };
 }
 
-/// Up to seven values of one parameter entry, for range checks.
-#[derive(Clone, Copy, Debug)]
-pub struct Values {
-    buf: [f64; 7],
-    len: usize,
-}
-
-impl Values {
-    fn one(v: f64) -> Self {
-        Self { buf: [v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], len: 1 }
-    }
-    fn many(v: &[f64]) -> Self {
-        let mut buf = [0.0; 7];
-        let len = v.len().min(7);
-        for (b, x) in buf.iter_mut().zip(v) {
-            *b = *x;
-        }
-        Self { buf, len }
-    }
-    /// The values.
-    pub fn iter(&self) -> impl Iterator<Item = &f64> {
-        self.buf.iter().take(self.len)
-    }
-}
-
-/// One row of the parameter table.
-#[derive(Clone, Copy, Debug)]
-pub struct ParamSpec {
-    /// Identifier.
-    pub id: ParamId,
-    /// Dotted name.
-    pub name: &'static str,
-    /// Unit.
-    pub unit: &'static str,
-    /// Smallest allowed value.
-    pub min: f64,
-    /// Largest allowed value.
-    pub max: f64,
-    /// One line of documentation.
-    pub doc: &'static str,
-    /// Reads the value(s) from a parameter set.
-    pub get: fn(&Params) -> Values,
-}
-
-param_table! {
-    ImageMuC, "pixel sum", 0.0, 1e15, |p| Values::one(p.image.mu_c);
-    ImageMuLeave, "pixel sum", 0.0, 1e15, |p| Values::one(p.image.mu_leave);
-    ImageDebounce, "frames", 0.0, 1000.0, |p| Values::one(f64::from(p.image.debounce));
-    ImageValidFraction, "1", 0.0, 0.99, |p| Values::one(p.image.valid_fraction);
-    ImageWidthDivisor, "1", 0.1, 100.0, |p| Values::one(p.image.width_divisor);
-    ImageDirection, "1", -1.0, 1.0, |p| Values::one(p.image.direction);
-    ImageEdgeFraction, "1", 0.01, 0.99, |p| Values::one(p.image.edge_fraction);
-    ImageEdgeHalfWidth, "rad", 0.0, 3.2, |p| Values::one(p.image.edge_half_width);
-    ImageEdgeLearnRate, "1", 0.001, 1.0, |p| Values::one(p.image.edge_learn_rate);
-    ImageOnsetContrast, "dB", 1.0, 120.0, |p| Values::one(p.image.onset_contrast_db);
-    ImageOnsetCoherence, "1", 0.01, 1.0, |p| Values::one(p.image.onset_coherence);
-    ImageOnsetTop, "1", 0.0, 1.0, |p| Values::one(p.image.onset_top);
-    ImageOnsetRun, "1", 0.0, 1.0, |p| Values::one(p.image.onset_run);
-    ProbeRadius, "m", 1e-3, 1.0, |p| Values::one(p.probe.radius);
-    ProbeSpan, "rad", 1e-3, 3.0, |p| Values::one(p.probe.span);
-    ProbeCentre, "m", -1.0, 1.0, |p| Values::many(&p.probe.e_c_p);
-    LawStiffness, "N/m, N m/rad", 0.0, 1e5, |p| Values::many(&p.law.stiffness);
-    LawInertia, "kg, kg m^2", 1e-6, 1e3, |p| Values::many(&p.law.inertia);
-    LawDampingRatio, "1", 0.0, 10.0, |p| Values::one(p.law.damping_ratio);
-    LawNullspaceStiffness, "N m/rad", 0.0, 1e3, |p| Values::one(p.law.nullspace_stiffness);
-    LawQNullspace, "rad", -3.2, 3.2, |p| Values::many(&p.law.q_nullspace);
-    LawFeedforwardForceMax, "N", 0.0, 1e3, |p| Values::one(p.law.feedforward_force_max);
-    LawFeedforwardMomentMax, "N m", 0.0, 1e3, |p| Values::one(p.law.feedforward_moment_max);
-    LawWrenchCutoff, "Hz", 0.1, 1e4, |p| Values::one(p.law.wrench_cutoff_hz);
-    TareWindow, "samples", 2.0, 1000.0, |p| Values::one(p.tare.window as f64);
-    TareDiscard, "samples", 0.0, 999.0, |p| Values::one(p.tare.discard as f64);
-    TareSettle, "s", 0.0, 60.0, |p| Values::one(p.tare.settle);
-    TareInitial, "N, N m", -1e3, 1e3, |p| Values::many(&p.tare.initial);
-    TareSampleMax, "N, N m", 1.0, 1e4, |p| Values::one(p.tare.sample_max);
-    TareMaxTurn, "rad", 0.0, core::f64::consts::PI, |p| Values::one(p.tare.max_turn);
-    EstimatorOmega, "rad/s", 0.1, 1e3, |p| Values::one(p.estimator.omega);
-    EstimatorMaxRate, "rad/s", 1e-3, 100.0, |p| Values::one(p.estimator.max_rate);
-    EstimatorMaxAccel, "rad/s^2", 1e-3, 1e4, |p| Values::one(p.estimator.max_accel);
-    EstimatorStaleAfter, "s", 1e-3, 60.0, |p| Values::one(p.estimator.stale_after);
-    EstimatorSurfaceK, "points", 3.0, 32.0, |p| Values::one(p.estimator.surface_k as f64);
-    EstimatorBlend, "s", 0.0, 10.0, |p| Values::one(p.estimator.blend);
-    SafetyTauMax, "N m", 0.0, 87.0, |p| Values::many(&p.safety.tau_max);
-    SafetyDtauMax, "N m per cycle", 1e-3, 1.0, |p| Values::one(p.safety.dtau_max);
-    SafetyForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.force_max);
-    SafetyRawForceMax, "N", 1.0, 1e3, |p| Values::one(p.safety.raw_force_max);
-    SafetyMomentMax, "N m", 0.1, 1e3, |p| Values::one(p.safety.moment_max);
-    SafetyPeriod, "s", 1e-4, 0.1, |p| Values::one(p.safety.period);
-    LawFrictionCoulomb, "N m", 0.0, 10.0, |p| Values::many(&p.law.friction_coulomb);
-    LawFrictionSmoothing, "rad/s", 1e-3, 10.0, |p| Values::many(&p.law.friction_smoothing);
-    LawIntegralRate, "1/s", 0.0, 100.0, |p| Values::one(p.law.integral_rate);
-    LawIntegralMax, "m", 0.0, 0.02, |p| Values::one(p.law.integral_max);
-    LawForceTarget, "N", 0.0, 100.0, |p| Values::one(p.law.force_target);
-    LawForceRate, "1/s", 0.0, 100.0, |p| Values::one(p.law.force_rate);
-    LawForceGain, "1", 0.0, 10.0, |p| Values::one(p.law.force_gain);
+params! {
+    ImageMuC, "image.mu_c", image.mu_c, "pixel sum", &[0.0], &[1e15], "contact enter threshold on the column-sum peak";
+    ImageMuLeave, "image.mu_leave", image.mu_leave, "pixel sum", &[0.0], &[1e15], "contact leave threshold (<= mu_c)";
+    ImageDebounce, "image.debounce", image.debounce, "frames", &[0.0], &[1000.0], "frames of disagreement before the contact state switches";
+    ImageValidFraction, "image.valid_fraction", image.valid_fraction, "1", &[0.0], &[0.99], "fraction of the peak a column must exceed to enter the fit";
+    ImageWidthDivisor, "image.width_divisor", image.width_divisor, "1", &[0.1], &[100.0], "parabola width W = N / width_divisor";
+    ImageDirection, "image.direction", image.direction, "1", &[-1.0], &[1.0], "+1: column N-1 at positive theta; -1: column 0";
+    ImageEdgeFraction, "image.edge_fraction", image.edge_fraction, "1", &[0.01], &[0.99], "edge threshold as a fraction of the peak (edges localizer)";
+    ImageEdgeHalfWidth, "image.edge_half_width", image.edge_half_width, "rad", &[0.0], &[3.2], "nominal coupled half-angle (edges localizer)";
+    ImageEdgeLearnRate, "image.edge_learn_rate", image.edge_learn_rate, "1", &[0.001], &[1.0], "half-width learning rate (edges localizer)";
+    ImageOnsetContrast, "image.onset_contrast_db", image.onset_contrast_db, "dB", &[1.0], &[120.0], "lit level below the tissue level on the frame's speckle scale (onset, lowest localizers)";
+    ImageOnsetCoherence, "image.onset_coherence", image.onset_coherence, "1", &[0.01], &[1.0], "largest structure-tensor coherence of a lit band: speckle, not a ring-down (onset, lowest localizers)";
+    ImageOnsetTop, "image.onset_top", image.onset_top, "1", &[0.0], &[1.0], "depth fraction within which a coupled line's echoes start (onset, lowest localizers)";
+    ImageOnsetRun, "image.onset_run", image.onset_run, "1", &[0.0], &[1.0], "depth fraction, at least half of it lit, over which echoes continue to count as tissue (onset, lowest localizers)";
+    ProbeRadius, "probe.radius", probe.radius, "m", &[0.005], &[0.2], "arc radius r_p (a convex probe: 5 mm to 200 mm)";
+    ProbeSpan, "probe.span", probe.span, "rad", &[1e-3], &[2.7], "arc span Psi_p (below 155 deg)";
+    ProbeCentre, "probe.e_c_p", probe.e_c_p, "m", &[-0.5], &[0.5], "centre of curvature c_p in E (x, y, z), within 0.5 m of the mount";
+    LawStiffness, "law.stiffness", law.stiffness, "N/m, N m/rad", &[0.0], &[1e5, 1e5, 1e5, 1e4, 1e4, 1e4], "diagonal Cartesian stiffness K in O (x, y, z, rx, ry, rz)";
+    LawInertia, "law.inertia", law.inertia, "kg, kg m^2", &[1e-6], &[1e3], "diagonal desired inertia M_d (x, y, z, rx, ry, rz)";
+    LawDampingRatio, "law.damping_ratio", law.damping_ratio, "1", &[0.0], &[10.0], "damping ratio zeta";
+    LawNullspaceStiffness, "law.nullspace_stiffness", law.nullspace_stiffness, "N m/rad", &[0.0], &[1e3], "null-space posture stiffness";
+    LawQNullspace, "law.q_nullspace", law.q_nullspace, "rad", &FR3_Q_MIN, &FR3_Q_MAX, "null-space posture, joints 1 to 7, within the FR3's joint limits";
+    LawFeedforwardForceMax, "law.feedforward_force_max", law.feedforward_force_max, "N", &[0.0], &[1e3], "bound on the fed-forward force";
+    LawFeedforwardMomentMax, "law.feedforward_moment_max", law.feedforward_moment_max, "N m", &[0.0], &[1e3], "bound on the fed-forward moment";
+    LawWrenchCutoff, "law.wrench_cutoff_hz", law.wrench_cutoff_hz, "Hz", &[0.1], &[1e4], "low-pass cutoff on the tared wrench";
+    TareWindow, "tare.window", tare.window, "samples", &[2.0], &[1000.0], "tare ring-buffer length";
+    TareDiscard, "tare.discard", tare.discard, "samples", &[0.0], &[999.0], "newest samples dropped at contact onset (< window)";
+    TareSettle, "tare.settle", tare.settle, "s", &[0.0], &[60.0], "wait after contact loss before collecting";
+    TareInitial, "tare.initial", tare.initial, "N, N m", &[-1e3], &[1e3], "offset before the first tare, &[f; m] in O";
+    TareSampleMax, "tare.sample_max", tare.sample_max, "N, N m", &[1.0], &[1e4], "largest wrench component the tare collects";
+    TareMaxTurn, "tare.max_turn", tare.max_turn, "rad", &[0.0], &[PI], "rotation of E beyond which the tare offset is not trusted";
+    EstimatorOmega, "estimator.omega", estimator.omega, "rad/s", &[0.1], &[1e3], "theta tracker natural frequency (omega * 10 * safety.period <= 0.5)";
+    EstimatorMaxRate, "estimator.max_rate", estimator.max_rate, "rad/s", &[1e-3], &[100.0], "bound on |thetadot_C|";
+    EstimatorMaxAccel, "estimator.max_accel", estimator.max_accel, "rad/s^2", &[1e-3], &[1e4], "bound on |thetaddot_C|";
+    EstimatorStaleAfter, "estimator.stale_after", estimator.stale_after, "s", &[1e-3], &[60.0], "stale-stream timeout";
+    EstimatorSurfaceK, "estimator.surface_k", estimator.surface_k, "points", &[3.0], &[32.0], "surface points per local plane (k)";
+    EstimatorBlend, "estimator.blend", estimator.blend, "s", &[0.0], &[10.0], "cross-fade between image and geometric estimates";
+    SafetyTauMax, "safety.tau_max", safety.tau_max, "N m", &[0.0], &FR3_TAU_MAX, "per-joint torque bound, joints 1 to 7, within the FR3's limits";
+    SafetyDtauMax, "safety.dtau_max", safety.dtau_max, "N m per cycle", &[1e-3], &[1.0], "per-joint torque change bound per cycle";
+    SafetyForceMax, "safety.force_max", safety.force_max, "N", &[1.0], &[1e3], "force watchdog on the tared force";
+    SafetyRawForceMax, "safety.raw_force_max", safety.raw_force_max, "N", &[1.0], &[1e3], "force watchdog on the raw (untared) force";
+    SafetyMomentMax, "safety.moment_max", safety.moment_max, "N m", &[0.1], &[1e3], "moment watchdog on the raw moment at E";
+    SafetyPeriod, "safety.period", safety.period, "s", &[1e-4], &[0.1], "nominal loop period";
+    LawFrictionCoulomb, "law.friction_coulomb", law.friction_coulomb, "N m", &[0.0], &[10.0], "joint Coulomb friction feed-forward, joints 1 to 7 (0 = off)";
+    LawFrictionSmoothing, "law.friction_smoothing", law.friction_smoothing, "rad/s", &[1e-3], &FR3_DQ_MAX, "smoothing velocity of the friction feed-forward, joints 1 to 7, within the FR3's joint velocity limits";
+    LawIntegralRate, "law.integral_rate", law.integral_rate, "1/s", &[0.0], &[100.0], "integral rate on the contact-point error in contact (0 = off)";
+    LawIntegralMax, "law.integral_max", law.integral_max, "m", &[0.0], &[0.02], "bound on each component of the integral's setpoint offset";
+    LawForceTarget, "law.force_target", law.force_target, "N", &[0.0], &[100.0], "target normal force of the force term (0 = off)";
+    LawForceRate, "law.force_rate", law.force_rate, "1/s", &[0.0], &[100.0], "rate of the force term";
+    LawForceGain, "law.force_gain", law.force_gain, "1", &[0.0], &[10.0], "proportional gain of the force term";
+    ImageLocalizer, "image.localizer", image.localizer, "", &[], &[], "estimator of the contact centre: the paper's parabola (L1-L4), edges, onset or lowest";
+    LawMode, "law.mode", law.mode, "", &[], &[], "proposed (contact-aware) or baseline (fixed tip point, no adaptive tare)";
+    LawWrenchFeedforward, "law.wrench_feedforward", law.wrench_feedforward, "", &[], &[], "feed the tared external wrench forward (C6-C7)";
+    EstimatorRollCompensation, "estimator.roll_compensation", estimator.roll_compensation, "", &[], &[], "carry each frame's theta to now by the probe's roll since acquisition";
 }
 
 #[cfg(test)]
@@ -506,7 +523,10 @@ mod tests {
 
     #[test]
     fn the_table_has_one_entry_per_parameter_id_in_declaration_order() {
-        let ids: heapless::Vec<ParamId, 64> = PARAMS.iter().map(|s| s.id).collect();
-        assert_eq!(ids.as_slice(), ParamId::ALL);
+        assert_eq!(PARAMS.len(), ParamId::ALL.len());
+        for (spec, id) in PARAMS.iter().zip(ParamId::ALL) {
+            assert_eq!(spec.name, id.name());
+            assert_eq!(id.spec().name, id.name());
+        }
     }
 }

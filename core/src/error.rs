@@ -20,7 +20,7 @@ pub enum Error {
     /// The column profile has a non-positive or non-finite peak: nothing to normalise by.
     NoSignal,
     /// A parameter is out of its documented range (see [`crate::config::Params::validate`]).
-    InvalidParameter(crate::param_id::ParamId),
+    InvalidParameter(crate::config::ParamId),
     /// A value that must be finite is not.
     NonFinite,
     /// The surface point set is full.

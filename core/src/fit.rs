@@ -64,7 +64,7 @@
 //!   moments, the result is [`Error::NonFinite`].
 
 use crate::error::{Error, Result};
-use crate::param_id::ParamId;
+use crate::config::ParamId;
 
 /// Fit configuration (L2, L3).
 #[derive(Clone, Copy, Debug, PartialEq)]

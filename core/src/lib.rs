@@ -11,7 +11,8 @@
 //! feed-forward bound), an estimator between the ~9 Hz frames and the loop ([`estimator`])
 //! and a safety layer ([`safety`]). [`measurement`] composes the frame side (P1–P2, L1–L5)
 //! and [`controller`] the 1 kHz loop side; [`record`] holds the postcard-serialisable
-//! records; [`config`] holds the parameters and the paper preset ([`param_id`] names them).
+//! records; [`config`] holds the parameters, their declarations and the presets ([`param`]
+//! is the declaration type).
 //!
 //! Frames: `O` robot base, `E` end effector (probe mount, also the FCI stiffness frame `K`),
 //! `C` the instantaneous contact frame. Units are SI (m, rad, s, N, N m) unless a name says
@@ -49,7 +50,7 @@ pub mod geometry;
 pub mod law;
 pub mod measurement;
 pub mod onset;
-pub mod param_id;
+pub mod param;
 pub mod plan;
 pub mod preflight;
 pub mod record;

@@ -61,16 +61,20 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use contactus_core::Params;
-use contactus_core::config::{Mode, PARAMS};
+use contactus_core::config::{Mode, PARAMS, RELATIONS};
+use contactus_core::param::{Kind, MAX_ELEMENTS, Named, Param, Value as ParamValue, Violation};
 use contactus_fr3::CollisionThresholds;
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
+mod decl;
+mod print;
+
+pub use decl::{HOST_PARAMS, REACH_MAX, REACH_MIN};
+pub use print::{config_toml, defaults_toml, parameter_table};
+
 /// Largest surface point set (the controller's capacity).
 pub const SURFACE_CAPACITY: usize = 1024;
-
-/// The core sections of the file, in `Params` order.
-const CORE_SECTIONS: [&str; 6] = ["image", "probe", "law", "tare", "estimator", "safety"];
 
 /// A configuration error, naming the key (or the file).
 #[derive(Debug, Clone, PartialEq)]
@@ -167,6 +171,9 @@ pub struct LoadSection {
 }
 
 impl LoadSection {
+    /// A section before its keys are read: `mass` is required, the rest default to zero.
+    pub const UNSET: Self = Self { mass: f64::NAN, com: [0.0; 3], inertia: [0.0; 9] };
+
     /// As the core's load.
     #[must_use]
     pub fn load(&self) -> contactus_core::preflight::Load {
@@ -236,6 +243,8 @@ pub enum OnWriteError {
     Continue,
 }
 
+contactus_core::named!(OnWriteError { Stop => "stop", Continue => "continue" });
+
 /// Which clock stamps a probe frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -246,6 +255,8 @@ pub enum Timestamps {
     /// The sender's message timestamp (only with synchronised clocks); arrival time when 0.
     Message,
 }
+
+contactus_core::named!(Timestamps { Arrival => "arrival", Message => "message" });
 
 /// Where the experiment protocols (`--task approach|localize|static|scan`) run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
@@ -284,6 +295,13 @@ pub enum SpacingValue {
     One(f64),
     /// `[x, z]`.
     Two([f64; 2]),
+}
+
+impl Default for SpacingValue {
+    /// Square pixels of 1 mm (a starting value that the loader overwrites with the file's).
+    fn default() -> Self {
+        SpacingValue::One(1.0)
+    }
 }
 
 impl SpacingValue {
@@ -341,6 +359,21 @@ pub struct FanSection {
 }
 
 impl FanSection {
+    /// A section before its keys are read: the geometry keys are required (or `plus`), the
+    /// output size defaults to 128 x 512.
+    pub const UNSET: Self = Self {
+        apex: [f64::NAN; 2],
+        spacing_mm: None,
+        radius_start_mm: f64::NAN,
+        radius_stop_mm: f64::NAN,
+        theta_start_deg: f64::NAN,
+        theta_stop_deg: f64::NAN,
+        lines: crate::fan::DEFAULT_LINES,
+        samples: crate::fan::DEFAULT_SAMPLES,
+        width: None,
+        height: None,
+    };
+
     /// The geometry; its spacing is NaN (refused by every check) when `spacing_mm` is unset
     /// and the stream has not given one ([`FanSection::geometry_with_spacing`]).
     #[must_use]
@@ -365,81 +398,62 @@ impl FanSection {
 /// Largest difference between the fan's angular span and `probe.span`, rad (0.05 deg).
 pub const FAN_SPAN_TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
 
-/// `[image.fan]` with `plus = "FILE"`: the geometry comes from the PLUS file; only the output
-/// size may be given beside it.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PlusFanSection {
-    plus: PathBuf,
-    #[serde(default = "default_lines")]
-    lines: usize,
-    #[serde(default = "default_samples")]
-    samples: usize,
-}
-
-/// `[image.fan] plus = "FILE"`: reads the PLUS device-set configuration (relative to the run
-/// configuration's folder) and checks it against `probe.span`; errors name `image.fan.plus`,
-/// the PLUS file and its key.
-fn parse_plus_fan(v: Value, params: &Params, base: &Path) -> Result<FanSection, ConfigError> {
+/// Reads the PLUS device-set configuration `image.fan.plus` names (relative to the run
+/// configuration's folder), checks it against `probe.span` and puts its geometry and image
+/// size into `fan`; errors name `image.fan.plus`, the PLUS file and its key.
+fn read_plus_fan(plus: &Path, fan: &mut FanSection, params: &Params, base: &Path) -> Result<(), ConfigError> {
     let key = "image.fan.plus";
-    let s: PlusFanSection = v.try_into().map_err(|e: toml::de::Error| {
-        err(
-            "image.fan",
-            format!(
-                "{} (with plus = \"FILE\" the geometry comes from the PLUS file: only lines and samples may be given beside it)",
-                e.message().trim().replace('\n', " ")
-            ),
-        )
-    })?;
-    let path = base.join(&s.plus);
-    let plus = crate::plus::read(&path).map_err(|e| err(key, e.to_string()))?;
-    plus.check_span(params.probe.span)
+    let path = base.join(plus);
+    let read = crate::plus::read(&path).map_err(|e| err(key, e.to_string()))?;
+    read.check_span(params.probe.span)
         .map_err(|e| err(key, format!("PLUS configuration {}: {e}", path.display())))?;
-    let g = plus.geometry;
-    let fan = FanSection {
+    let g = read.geometry;
+    *fan = FanSection {
         apex: g.apex,
         spacing_mm: Some(SpacingValue::Two(g.spacing_mm)),
         radius_start_mm: g.radius_start_mm,
         radius_stop_mm: g.radius_stop_mm,
         theta_start_deg: g.theta_start_deg,
         theta_stop_deg: g.theta_stop_deg,
-        lines: s.lines,
-        samples: s.samples,
-        width: Some(plus.width),
-        height: Some(plus.height),
+        width: Some(read.width),
+        height: Some(read.height),
+        ..*fan
     };
-    crate::fan::check_output(fan.lines, fan.samples).map_err(|e| match e {
-        crate::fan::FanError::Lines(_) => err("image.fan.lines", e.to_string()),
-        _ => err("image.fan.samples", e.to_string()),
-    })?;
-    crate::fan::FanTable::new(&g, plus.width, plus.height, fan.lines, fan.samples)
+    crate::fan::FanTable::new(&g, read.width, read.height, fan.lines, fan.samples)
         .map_err(|e| err(key, format!("PLUS configuration {}: {e}", path.display())))?;
-    Ok(fan)
+    Ok(())
 }
 
-/// Reads and checks `[image.fan]` against the core parameters.
-fn parse_fan(v: Value, params: &Params, base: &Path) -> Result<FanSection, ConfigError> {
+/// Checks `[image.fan]` as a whole (its keys passed their declarations): the required keys,
+/// the geometry, its span against `probe.span` and its fit in the image; with `plus`, reads
+/// the PLUS file instead.
+fn check_fan(c: &mut RunConfig, given: &[String], base: &Path) -> Result<(), ConfigError> {
     let key = "image.fan";
-    if matches!(&v, Value::Table(t) if t.contains_key("plus")) {
-        return parse_plus_fan(v, params, base);
+    let Some(fan) = c.fan.as_mut() else { return Ok(()) };
+    let has = |k: &str| given.iter().any(|g| g == k);
+    if let Some(plus) = &c.fan_plus {
+        if decl::FAN_GEOMETRY_KEYS.iter().any(|k| has(k)) {
+            return Err(err(
+                key,
+                "with plus = \"FILE\" the geometry comes from the PLUS file: only lines and samples may be given beside it",
+            ));
+        }
+        return read_plus_fan(plus, fan, &c.params, base);
     }
-    let fan: FanSection =
-        v.try_into().map_err(|e: toml::de::Error| err(key, e.message().trim().replace('\n', " ")))?;
+    if let Some(missing) = decl::FAN_REQUIRED_KEYS.iter().find(|k| !has(k)) {
+        return Err(err(*missing, "required in [image.fan] (or give image.fan.plus, a PLUS file)"));
+    }
     // Without spacing_mm the stream's spacing fills it at the first frame: the rest is checked
     // now (with unit spacing), the fit of the fan in the image then.
     let g = fan.geometry_with_spacing(fan.spacing_mm.map_or([1.0; 2], SpacingValue::xz));
     g.validate().map_err(|e| err(key, e.to_string()))?;
-    crate::fan::check_output(fan.lines, fan.samples).map_err(|e| match e {
-        crate::fan::FanError::Lines(_) => err("image.fan.lines", e.to_string()),
-        _ => err("image.fan.samples", e.to_string()),
-    })?;
-    if (g.span() - params.probe.span).abs() > FAN_SPAN_TOLERANCE {
+    if (g.span() - c.params.probe.span).abs() > FAN_SPAN_TOLERANCE {
         return Err(err(
             key,
             format!(
                 "theta_stop_deg - theta_start_deg = {} deg but probe.span = {} deg: the core spreads the scan lines over probe.span, so they must agree; set probe.span = {:.6} (rad) or correct the angles",
                 g.theta_stop_deg - g.theta_start_deg,
-                params.probe.span.to_degrees(),
+                c.params.probe.span.to_degrees(),
                 g.span()
             ),
         ));
@@ -458,43 +472,47 @@ fn parse_fan(v: Value, params: &Params, base: &Path) -> Result<FanSection, Confi
             ));
         }
     }
-    Ok(fan)
+    Ok(())
 }
 
-/// The non-core part of the file.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Extra {
-    #[serde(default)]
-    mount: Mount,
-    #[serde(default)]
-    surface: Option<SurfaceSection>,
-    #[serde(default)]
-    limits: Limits,
-    #[serde(default)]
-    robot: RobotSection,
-    #[serde(default)]
-    telemetry: TelemetrySection,
-    #[serde(default)]
-    stream: StreamSection,
-    #[serde(default)]
-    task: TaskSection,
+/// The core preset a run configuration starts from (`preset = "…"`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Preset {
+    /// [`Params::paper`]: the method as published. The default.
+    #[default]
+    Paper,
+    /// [`Params::contactus`]: with the options that measured better (`docs/design.md`
+    /// "Beyond the paper").
+    Contactus,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SurfaceSection {
-    points: PathBuf,
+contactus_core::named!(Preset { Paper => "paper", Contactus => "contactus" });
+
+impl Preset {
+    /// The preset's core parameters.
+    #[must_use]
+    pub const fn params(self) -> Params {
+        match self {
+            Preset::Paper => Params::paper(),
+            Preset::Contactus => Params::contactus(),
+        }
+    }
 }
 
 /// A loaded, validated run configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunConfig {
+    /// The preset the core parameters started from.
+    pub preset: Preset,
     /// Core parameters (validated).
     pub params: Params,
     /// Probe mount.
     pub mount: Mount,
-    /// Surface points for the potential contact point, O, m (possibly empty).
+    /// The surface point file (`surface.points`, as written: relative to the configuration's
+    /// folder), if any.
+    pub surface_points: Option<PathBuf>,
+    /// Surface points for the potential contact point, O, m (possibly empty), read from
+    /// `surface_points`.
     pub surface: Vec<[f64; 3]>,
     /// Limits.
     pub limits: Limits,
@@ -508,13 +526,25 @@ pub struct RunConfig {
     pub task: TaskSection,
     /// Scan-converted input (`[image.fan]`); `None`: the stream sends scan-line frames.
     pub fan: Option<FanSection>,
+    /// The PLUS file the fan's geometry came from (`image.fan.plus`, as written), if any.
+    pub fan_plus: Option<PathBuf>,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
+        Self::of_preset(Preset::Paper)
+    }
+}
+
+impl RunConfig {
+    /// The defaults with the core parameters of `preset`.
+    #[must_use]
+    pub fn of_preset(preset: Preset) -> Self {
         Self {
-            params: Params::paper(),
+            preset,
+            params: preset.params(),
             mount: Mount::default(),
+            surface_points: None,
             surface: Vec::new(),
             limits: Limits::default(),
             robot: RobotSection::default(),
@@ -522,6 +552,7 @@ impl Default for RunConfig {
             stream: StreamSection::default(),
             task: TaskSection::default(),
             fan: None,
+            fan_plus: None,
         }
     }
 }
@@ -539,123 +570,28 @@ pub fn load(path: Option<&Path>) -> Result<RunConfig, ConfigError> {
         .map_err(|e| if e.key.is_empty() { err("", format!("{}: {}", path.display(), e.message)) } else { e })
 }
 
-/// Parses configuration text; relative paths resolve against `base`.
-///
-/// # Errors
-/// [`ConfigError`] naming the key.
-pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
-    let mut user: Table = text.parse().map_err(|e: toml::de::Error| err("", format!("bad TOML: {e}")))?;
-    // `[image.fan]` is ours, not a core parameter: taken out before the core merge.
-    let fan_value = match user.get_mut("image") {
-        Some(Value::Table(t)) => t.remove("fan"),
-        _ => None,
-    };
-
-    // The preset the core keys merge onto: `preset = "paper"` (the default) or "contactus".
-    let preset = match user.remove("preset") {
-        None => Params::paper(),
-        Some(Value::String(s)) => preset_named(&s)
-            .ok_or_else(|| err("preset", format!("unknown preset {s:?} (\"paper\" or \"contactus\")")))?,
-        Some(_) => return Err(err("preset", "expected a string: \"paper\" or \"contactus\"")),
-    };
-
-    // Core part: merge onto the serialised preset, key by key.
-    let mut merged = Value::try_from(preset).map_err(|e| err("", format!("internal: {e}")))?;
-    let Value::Table(merged_t) = &mut merged else { return Err(err("", "internal: preset is not a table")) };
-    for section in CORE_SECTIONS {
-        if let Some(v) = user.remove(section) {
-            let Value::Table(ut) = v else { return Err(err(section, "expected a table")) };
-            let Some(Value::Table(dt)) = merged_t.get_mut(section) else {
-                return Err(err(section, "internal: missing preset section"));
-            };
-            for (k, v) in ut {
-                let key = format!("{section}.{k}");
-                let Some(slot) = dt.get_mut(&k) else { return Err(err(key, "unknown key")) };
-                *slot = coerce(&key, slot, v)?;
-            }
-        }
-    }
-    let params: Params = merged.try_into().map_err(|e: toml::de::Error| err("", format!("{e}")))?;
-    params.validate().map_err(|e| match e {
-        contactus_core::Error::InvalidParameter(id) => {
-            let spec = PARAMS.iter().find(|s| s.id == id);
-            let range =
-                spec.map_or(String::new(), |s| format!(" (allowed {} ..= {} {})", s.min, s.max, s.unit));
-            err(id.name(), format!("value out of range{range}"))
-        }
-        other => err("", format!("{other:?}")),
-    })?;
-
-    // The rest: typed sections with deny_unknown_fields.
-    let extra: Extra = Value::Table(user).try_into().map_err(|e: toml::de::Error| {
-        let msg = e.to_string();
-        err("", msg.trim().replace('\n', " "))
-    })?;
-    check_extra(&extra)?;
-    let fan = fan_value.map(|v| parse_fan(v, &params, base)).transpose()?;
-    let surface = match &extra.surface {
-        Some(s) => read_points(&base.join(&s.points))?,
-        None => Vec::new(),
-    };
-    Ok(RunConfig {
-        params,
-        mount: extra.mount,
-        surface,
-        limits: extra.limits,
-        robot: extra.robot,
-        telemetry: extra.telemetry,
-        stream: extra.stream,
-        task: extra.task,
-        fan,
-    })
+/// Is `name` declared, or a table holding declared keys (`"image"`, `"robot.load"`)?
+fn declared(name: &str) -> (bool, bool) {
+    let names = || PARAMS.iter().map(|p| p.name).chain(HOST_PARAMS.iter().map(|p| p.name));
+    let key = names().any(|n| n == name);
+    let table = names().any(|n| n.len() > name.len() && n.starts_with(name) && n[name.len()..].starts_with('.'));
+    (key, table)
 }
 
-/// The core preset of a name: `paper` (`Params::paper`, the method as published, the
-/// default) or `contactus` (`Params::contactus`, with the options that measured better;
-/// `docs/design.md` "Beyond the paper").
-#[must_use]
-pub fn preset_named(name: &str) -> Option<Params> {
-    match name.trim().to_ascii_lowercase().as_str() {
-        "paper" => Some(Params::paper()),
-        "contactus" => Some(Params::contactus()),
-        _ => None,
+/// Every value of the file with its dotted key; an undeclared key or section is an error
+/// naming it.
+fn leaves(table: &Table, prefix: &str, out: &mut Vec<(String, Value)>) -> Result<(), ConfigError> {
+    for (k, v) in table {
+        let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match (declared(&name), v) {
+            ((true, _), _) => out.push((name, v.clone())),
+            ((false, true), Value::Table(t)) => leaves(t, &name, out)?,
+            ((false, true), _) => return Err(err(name, "expected a table")),
+            ((false, false), Value::Table(_)) => return Err(err(name.clone(), format!("unknown section [{name}]"))),
+            ((false, false), _) => return Err(err(name, "unknown key")),
+        }
     }
-}
-
-/// The user's value for a preset slot, with the preset's type and length.
-fn coerce(key: &str, preset: &Value, v: Value) -> Result<Value, ConfigError> {
-    match (preset, v) {
-        (Value::Float(_), Value::Float(f)) => Ok(Value::Float(f)),
-        (Value::Float(_), Value::Integer(i)) => Ok(Value::Float(i as f64)),
-        (Value::Integer(_), Value::Integer(i)) => {
-            if i < 0 {
-                Err(err(key, "value out of range (must not be negative)"))
-            } else {
-                Ok(Value::Integer(i))
-            }
-        }
-        (Value::Boolean(_), Value::Boolean(b)) => Ok(Value::Boolean(b)),
-        (Value::String(_), Value::String(s)) => {
-            // Enums: `proposed` or `Proposed`; checked here so that the error names the key.
-            let mut c = s.chars();
-            let s = c.next().map(|f| f.to_uppercase().chain(c).collect::<String>()).unwrap_or_default();
-            let v = Value::String(s);
-            let check = match key {
-                "law.mode" => v.clone().try_into::<Mode>().map(drop),
-                "image.localizer" => v.clone().try_into::<contactus_core::config::Localizer>().map(drop),
-                _ => Ok(()),
-            };
-            check.map(|()| v).map_err(|e: toml::de::Error| err(key, e.message().to_lowercase()))
-        }
-        (Value::Array(p), Value::Array(a)) => {
-            if p.len() != a.len() {
-                return Err(err(key, format!("expected {} values, got {}", p.len(), a.len())));
-            }
-            let elem = p.first().cloned().unwrap_or(Value::Float(0.0));
-            a.into_iter().map(|x| coerce(key, &elem, x)).collect::<Result<Vec<_>, _>>().map(Value::Array)
-        }
-        (p, v) => Err(err(key, format!("expected {}, got {}", type_name(p), type_name(&v)))),
-    }
+    Ok(())
 }
 
 fn type_name(v: &Value) -> &'static str {
@@ -670,55 +606,162 @@ fn type_name(v: &Value) -> &'static str {
     }
 }
 
-fn check_extra(x: &Extra) -> Result<(), ConfigError> {
-    let finite = |key: &str, v: &[f64]| {
-        if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(err(key, "values must be finite")) }
-    };
-    finite("mount.translation", &x.mount.translation)?;
-    finite("mount.rpy", &x.mount.rpy)?;
-    if x.mount.translation.iter().any(|t| t.abs() > 0.5) {
-        return Err(err("mount.translation", "value out of range (allowed -0.5 ..= 0.5 m)"));
+fn number(key: &str, v: &Value) -> Result<f64, ConfigError> {
+    match v {
+        Value::Float(f) => Ok(*f),
+        Value::Integer(i) => Ok(*i as f64),
+        other => Err(err(key, format!("expected a number, got {}", type_name(other)))),
     }
-    let l = &x.limits;
-    finite("limits.workspace_min", &l.workspace_min)?;
-    finite("limits.workspace_max", &l.workspace_max)?;
-    if (0..3).any(|i| l.workspace_min[i] >= l.workspace_max[i]) {
+}
+
+/// The file's value as a value of the declared kind (`buf` holds a vector's elements).
+fn convert<'a>(
+    key: &str,
+    kind: Kind,
+    v: &'a Value,
+    buf: &'a mut [f64; MAX_ELEMENTS],
+) -> Result<ParamValue<'a>, ConfigError> {
+    Ok(match (kind, v) {
+        (Kind::Number, v) => ParamValue::Number(number(key, v)?),
+        (Kind::NumberOrVector(_), Value::Float(_) | Value::Integer(_)) => ParamValue::Number(number(key, v)?),
+        (Kind::Integer, Value::Integer(i)) => match u64::try_from(*i) {
+            Ok(i) => ParamValue::Integer(i),
+            Err(_) => return Err(err(key, format!("value out of range: {i} is negative"))),
+        },
+        (Kind::Integer, other) => {
+            return Err(err(key, format!("expected an integer, got {}", type_name(other))));
+        }
+        (Kind::Vector(n) | Kind::NumberOrVector(n), Value::Array(a)) => {
+            if a.len() != n {
+                return Err(err(key, format!("expected {n} numbers, got {}", a.len())));
+            }
+            for (slot, x) in buf.iter_mut().zip(a) {
+                *slot = number(key, x)?;
+            }
+            ParamValue::Vector(buf.get(..n).unwrap_or(&[]))
+        }
+        (Kind::Vector(n), other) => {
+            return Err(err(key, format!("expected an array of {n} numbers, got {}", type_name(other))));
+        }
+        (Kind::NumberOrVector(n), other) => {
+            return Err(err(key, format!("expected a number or {n} numbers, got {}", type_name(other))));
+        }
+        (Kind::Bool, Value::Boolean(b)) => ParamValue::Bool(*b),
+        (Kind::Enum(names), Value::String(s)) => match names.iter().position(|n| n.eq_ignore_ascii_case(s.trim())) {
+            Some(i) => ParamValue::Enum(i),
+            None => return Err(err(key, format!("unknown value {s:?}: expected {}", print::one_of(names)))),
+        },
+        (Kind::Path, Value::String(s)) => ParamValue::Text(s),
+        (Kind::Bool, other) => return Err(err(key, format!("expected true or false, got {}", type_name(other)))),
+        (Kind::Enum(names), other) => {
+            return Err(err(key, format!("expected {}, got {}", print::one_of(names), type_name(other))));
+        }
+        (_, other) => return Err(err(key, format!("expected a string, got {}", type_name(other)))),
+    })
+}
+
+/// Why a value is refused, in words.
+fn violation_message<T>(spec: &Param<T>, v: Violation) -> String {
+    match v {
+        Violation::NotFinite { element } if spec.len() > 1 => {
+            format!("element {} of {} is not finite", element + 1, spec.len())
+        }
+        Violation::NotFinite { .. } => "value is not finite".into(),
+        Violation::OutOfRange { element, value, min, max } => {
+            let unit = if spec.unit.is_empty() || spec.unit == "1" { String::new() } else { format!(" {}", spec.unit) };
+            if spec.len() > 1 {
+                format!(
+                    "value out of range: element {} of {} is {value}, allowed {min} ..= {max}{unit}",
+                    element + 1,
+                    spec.len()
+                )
+            } else {
+                format!("value out of range: {value} is outside {min} ..= {max}{unit}")
+            }
+        }
+        _ => "value of the wrong kind".into(),
+    }
+}
+
+/// Applies the file's value of `spec`, if it gives one, to `target`.
+fn apply<T>(spec: &Param<T>, leaves: &[(String, Value)], target: &mut T) -> Result<(), ConfigError> {
+    let Some((key, v)) = leaves.iter().find(|(k, _)| k == spec.name) else { return Ok(()) };
+    let mut buf = [0.0; MAX_ELEMENTS];
+    let value = convert(key, spec.kind, v, &mut buf)?;
+    spec.check(value).map_err(|e| err(key.as_str(), violation_message(spec, e)))?;
+    (spec.set)(target, value);
+    Ok(())
+}
+
+/// Parses configuration text; relative paths resolve against `base`.
+///
+/// Every key is read through its declaration ([`PARAMS`], [`HOST_PARAMS`]): kind, length and
+/// bounds per element; then the relations between keys (`Params::validate`, the workspace
+/// box, the collision thresholds, the load, the fan) and the surface file.
+///
+/// # Errors
+/// [`ConfigError`] naming the key.
+pub fn parse(text: &str, base: &Path) -> Result<RunConfig, ConfigError> {
+    let user: Table = text.parse().map_err(|e: toml::de::Error| err("", format!("bad TOML: {e}")))?;
+    let mut given = Vec::new();
+    leaves(&user, "", &mut given)?;
+    let mut c = RunConfig::default();
+    // The preset first: the core keys override it.
+    let (preset, host) = HOST_PARAMS.split_first().ok_or_else(|| err("", "internal: no declarations"))?;
+    apply(preset, &given, &mut c)?;
+    c.params = c.preset.params();
+    for spec in PARAMS {
+        apply(spec, &given, &mut c.params)?;
+    }
+    for spec in host {
+        apply(spec, &given, &mut c)?;
+    }
+    c.params.validate().map_err(|e| match e {
+        contactus_core::Error::InvalidParameter(id) => err(
+            id.name(),
+            RELATIONS.iter().find(|(r, _)| *r == id).map_or("value out of range", |(_, says)| *says),
+        ),
+        other => err("", format!("{other}")),
+    })?;
+    let keys: Vec<String> = given.into_iter().map(|(k, _)| k).collect();
+    check_relations(&c, &keys)?;
+    check_fan(&mut c, &keys, base)?;
+    if let Some(points) = &c.surface_points {
+        c.surface = read_points(&base.join(points))?;
+    }
+    Ok(c)
+}
+
+/// The relations between the host's keys (each key passed its own bounds).
+fn check_relations(c: &RunConfig, given: &[String]) -> Result<(), ConfigError> {
+    let l = &c.limits;
+    if (0..3).any(|i| l.workspace_min.get(i) >= l.workspace_max.get(i)) {
         return Err(err("limits.workspace_max", "must be above limits.workspace_min on every axis"));
     }
-    if !(l.max_speed > 0.0 && l.max_speed <= 0.5) {
-        return Err(err("limits.max_speed", "value out of range (allowed 0 < v <= 0.5 m/s)"));
-    }
-    if !(l.rest_force_max > 0.0 && l.rest_force_max <= 200.0) {
-        return Err(err("limits.rest_force_max", "value out of range (allowed 0 < f <= 200 N)"));
-    }
-    let r = &x.robot;
-    if !(r.cutoff_hz > 0.0 && r.cutoff_hz <= 1000.0) {
-        return Err(err("robot.cutoff_hz", "value out of range (allowed 0 < f <= 1000 Hz)"));
-    }
+    let r = &c.robot;
     for (key, lo, hi) in [
         ("robot.upper_torque", &r.lower_torque[..], &r.upper_torque[..]),
         ("robot.upper_force", &r.lower_force[..], &r.upper_force[..]),
     ] {
-        if lo.iter().chain(hi).any(|v| !v.is_finite() || *v < 0.0) || lo.iter().zip(hi).any(|(l, h)| l > h) {
-            return Err(err(key, "thresholds must be finite, non-negative and upper >= lower"));
+        if lo.iter().zip(hi).any(|(l, h)| l > h) {
+            return Err(err(key, "must be at or above the lower threshold of every element"));
         }
     }
-    if let Some(o) = &x.task.surface_origin {
-        finite("task.surface_origin", o)?;
-    }
-    if x.stream.max_rows == 0 || x.stream.max_rows > 65_536 {
-        return Err(err("stream.max_rows", "value out of range (allowed 1 ..= 65536 rows)"));
-    }
-    if let Some(l) = &x.robot.load {
-        contactus_core::preflight::check_load(&l.load()).map_err(|e| err("robot.load", e.to_string()))?;
-    }
-    if x.telemetry.frames_every > 1000 {
-        return Err(err("telemetry.frames_every", "value out of range (allowed 0 ..= 1000)"));
-    }
-    if x.telemetry.decimation == 0 || x.telemetry.decimation > 1000 {
-        return Err(err("telemetry.decimation", "value out of range (allowed 1 ..= 1000)"));
+    if let Some(load) = &c.robot.load {
+        if !given.iter().any(|k| k == "robot.load.mass") {
+            return Err(err("robot.load.mass", "required in [robot.load]"));
+        }
+        contactus_core::preflight::check_load(&load.load()).map_err(|e| err("robot.load", e.to_string()))?;
     }
     Ok(())
+}
+
+/// The core preset of a name: `paper` (`Params::paper`, the method as published, the
+/// default) or `contactus` (`Params::contactus`, with the options that measured better;
+/// `docs/design.md` "Beyond the paper").
+#[must_use]
+pub fn preset_named(name: &str) -> Option<Params> {
+    Preset::from_name(name).map(Preset::params)
 }
 
 /// Reads a surface point file: `x y z` (m, in O) per line, `#` comments, blank lines ignored.
@@ -763,117 +806,6 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, ConfigError> {
         }
     }
     Ok(out)
-}
-
-/// The default configuration as a commented TOML file: every key, its unit, range and
-/// meaning (from the core's parameter table for the core sections). Parses back to
-/// [`RunConfig::default`].
-#[must_use]
-pub fn defaults_toml() -> String {
-    config_toml(&RunConfig::default())
-}
-
-/// A configuration as a commented TOML file: every key with its value in `c`, its unit, range
-/// and meaning. Parses back to `c` apart from `[surface]` and `[image.fan]`, which are named
-/// in comments (the surface points came from a file).
-#[must_use]
-pub fn config_toml(c: &RunConfig) -> String {
-    use std::fmt::Write as _;
-    let mut out = String::from(
-        "# contactus run configuration. Every key is optional; these are the defaults (the paper\n\
-         # preset for the core). Units SI; O is the robot base frame, E the probe mount.\n\
-         # The core keys below merge onto a preset: \"paper\" (these values) or \"contactus\"\n\
-         # (friction feed-forward, force term, roll-compensated estimator; docs/design.md).\n\
-         preset = \"paper\"\n",
-    );
-    let preset = Value::try_from(c.params).unwrap_or(Value::Table(Table::new()));
-    for section in CORE_SECTIONS {
-        let _ = writeln!(out, "\n[{section}]");
-        if let Some(Value::Table(t)) = preset.get(section) {
-            for (k, v) in t {
-                let name = format!("{section}.{k}");
-                let comment = match PARAMS.iter().find(|p| p.name == name) {
-                    Some(p) => format!("{} ({}, {} ..= {})", p.doc, p.unit, p.min, p.max),
-                    None => match name.as_str() {
-                        "law.mode" => {
-                            "\"proposed\" (contact-aware) or \"baseline\" (fixed tip, no adaptive tare)"
-                                .into()
-                        }
-                        "image.localizer" => {
-                            "\"parabola\" (the paper's, L1-L4), \"edges\", \"onset\" or \"lowest\"".into()
-                        }
-                        "law.wrench_feedforward" => "feed the tared wrench forward (C6-C7)".into(),
-                        "estimator.roll_compensation" => {
-                            "carry each frame's theta to now by the probe's roll since acquisition".into()
-                        }
-                        _ => String::new(),
-                    },
-                };
-                let v = match v {
-                    Value::String(s) => Value::String(s.to_lowercase()),
-                    other => other.clone(),
-                };
-                let _ = writeln!(out, "# {comment}\n{k} = {v}");
-            }
-        }
-    }
-    let d = c;
-    let extra = [
-        (
-            "mount",
-            "pose of E in the flange frame: translation (m) and roll, pitch, yaw (rad)",
-            toml::to_string(&d.mount),
-        ),
-        (
-            "surface",
-            "points = \"FILE\": surface for the potential contact point, `x y z` per line, O, m \
-         (relative to this file); none by default",
-            Ok(String::new()),
-        ),
-        (
-            "limits",
-            "workspace box in O (m) that E and the task targets must stay in; largest task speed (m/s)",
-            toml::to_string(&d.limits),
-        ),
-        (
-            "robot",
-            "FCI options: automatic error recovery after a reflex, franka-rs torque filter and rate \
-         limiter, collision thresholds (N m; N and N m)",
-            toml::to_string(&d.robot),
-        ),
-        ("telemetry", "one cycle record every `decimation` cycles", toml::to_string(&d.telemetry)),
-        (
-            "stream",
-            "frame time source: \"arrival\" or \"message\" (sender clock synchronised)",
-            toml::to_string(&d.stream),
-        ),
-    ];
-    out.push_str(
-        "\n# Scan-converted input (none by default): the probe sends fan images, turned back into\n\
-         # scan lines before the core sees them. Apex [column, row] px, spacing mm/px, radii mm\n\
-         # from the apex, angles deg (column 0 = theta_start = the fan's left edge; the span must\n\
-         # equal probe.span). `contactus frame --detect-fan IMAGE` proposes this section.\n\
-         # [image.fan]\n# apex = [319.5, -150.0]\n# spacing_mm = 0.3\n# radius_start_mm = 50.0\n\
-         # radius_stop_mm = 150.0\n# theta_start_deg = -24.0\n# theta_stop_deg = 24.0\n\
-         # lines = 128\n# samples = 512\n# width = 640\n# height = 480\n",
-    );
-    if c.fan.is_some() {
-        out.push_str("# (this configuration has an [image.fan] section)\n");
-    }
-    for (name, comment, body) in extra {
-        let _ = writeln!(out, "\n# {comment}");
-        if name == "surface" {
-            if !c.surface.is_empty() {
-                let _ = writeln!(out, "# (this configuration loads {} surface points)", c.surface.len());
-            }
-            let _ = writeln!(out, "# [surface]\n# points = \"surface.xyz\"");
-        } else if name == "task" {
-            let _ = writeln!(out, "# [task]\n# surface_origin = [0.55, 0.0, 0.52]");
-        } else {
-            let _ = write!(out, "[{name}]\n{}", body.unwrap_or_default());
-        }
-    }
-    out
 }
 
 /// Overrides the mode from the command line.

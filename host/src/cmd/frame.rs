@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
-use contactus_core::config::{PARAMS, ParamId};
+use contactus_core::config::ParamId;
 use contactus_core::{FrameProcessor, FrameView, Layout, Measurement, Params};
 use serde::Serialize;
 
@@ -242,9 +242,8 @@ fn params_from(args: &FrameArgs, fan: Option<&FanGeometry>) -> Result<Params, St
 }
 
 fn describe_invalid(id: ParamId, args: &FrameArgs, e: contactus_core::Error) -> String {
-    let Some(spec) = PARAMS.iter().find(|s| s.id == id) else {
-        return format!("invalid parameters: {e}");
-    };
+    let spec = id.spec();
+    let (min, max) = spec.bounds(0);
     let flag = match id {
         ParamId::ImageMuC | ParamId::ImageMuLeave => args.mu_c.map(|v| format!("--mu-c {v}")),
         ParamId::ProbeSpan => args.psi_deg.map(|v| format!("--psi-deg {v}")),
@@ -252,9 +251,9 @@ fn describe_invalid(id: ParamId, args: &FrameArgs, e: contactus_core::Error) -> 
         _ => None,
     };
     let range = if id == ParamId::ProbeSpan {
-        format!("{:.4} to {:.4} deg", spec.min.to_degrees(), spec.max.to_degrees())
+        format!("{:.4} to {:.4} deg", min.to_degrees(), max.to_degrees())
     } else {
-        format!("{} to {} {}", short(spec.min), short(spec.max), spec.unit)
+        format!("{} to {} {}", short(min), short(max), spec.unit)
     };
     match flag {
         Some(flag) => format!("invalid {flag}: {e} (allowed: finite, {range})"),
