@@ -489,7 +489,7 @@ params! {
     TareWindow, "tare.window", tare.window, "samples", &[2.0], &[1000.0], "tare ring-buffer length";
     TareDiscard, "tare.discard", tare.discard, "samples", &[0.0], &[999.0], "newest samples dropped at contact onset (< window)";
     TareSettle, "tare.settle", tare.settle, "s", &[0.0], &[60.0], "wait after contact loss before collecting";
-    TareInitial, "tare.initial", tare.initial, "N, N m", &[-1e3], &[1e3], "offset before the first tare, &[f; m] in O";
+    TareInitial, "tare.initial", tare.initial, "N, N m", &[-1e3], &[1e3], "offset before the first tare, [f; m] in O";
     TareSampleMax, "tare.sample_max", tare.sample_max, "N, N m", &[1.0], &[1e4], "largest wrench component the tare collects";
     TareMaxTurn, "tare.max_turn", tare.max_turn, "rad", &[0.0], &[PI], "rotation of E beyond which the tare offset is not trusted";
     EstimatorOmega, "estimator.omega", estimator.omega, "rad/s", &[0.1], &[1e3], "theta tracker natural frequency (omega * 10 * safety.period <= 0.5)";

@@ -872,16 +872,18 @@ mod tests {
             Some(contactus_core::preflight::Load { mass: 0.4, com: [0.0, 0.0, 0.06], inertia: [0.0; 9] })
         );
         assert_eq!(p("").unwrap().robot.load, None);
-        for (toml, says) in [
-            ("mass = 4.0", "outside 0 ..= 3 kg"),
-            ("mass = 0.4\ncom = [0.0, 0.0, 60.0]", "from the flange"),
-            ("mass = 0.4\ninertia = [1e-3, 0, 0, 0, 1e-3, 0, 0, 0, 3e-3]", "not a body's"),
+        for (toml, key, says) in [
+            ("mass = 4.0", "robot.load.mass", "outside 0 ..= 3 kg"),
+            ("mass = 0.4\ncom = [0.0, 0.0, 60.0]", "robot.load.com", "element 3 of 3 is 60"),
+            ("mass = 0.4\ncom = [0.25, 0.25, 0.0]", "robot.load", "from the flange"),
+            ("mass = 0.4\ninertia = [1e-3, 0, 0, 0, 1e-3, 0, 0, 0, 3e-3]", "robot.load", "not a body's"),
         ] {
             let e = p(&format!("[robot.load]\n{toml}\n")).unwrap_err();
-            assert_eq!(e.key, "robot.load", "{toml}");
+            assert_eq!(e.key, key, "{toml}");
             assert!(e.message.contains(says), "{toml}: {e}");
         }
-        assert!(p("[robot.load]\ncom = [0.0, 0.0, 0.06]\n").is_err(), "the mass is required");
+        let e = p("[robot.load]\ncom = [0.0, 0.0, 0.06]\n").unwrap_err();
+        assert_eq!((e.key.as_str(), e.message.as_str()), ("robot.load.mass", "required in [robot.load]"));
     }
 
     #[test]
@@ -961,7 +963,8 @@ mod tests {
             (("radius_stop_mm = 150.0", "radius_stop_mm = 20.0"), "image.fan", "need 0 <= start < stop"),
             (("theta_start_deg = -24.0", "theta_start_deg = 30.0"), "image.fan", "need -90 <= start < stop"),
             (("theta_stop_deg = 24.0", "theta_stop_deg = 36.0"), "image.fan", "set probe.span = 1.047198"),
-            (("apex = [319.5, -150.0]", "apex = [319.5]"), "image.fan", ""),
+            (("apex = [319.5, -150.0]", "apex = [319.5]"), "image.fan.apex", "expected 2 numbers, got 1"),
+            (("apex = [319.5, -150.0]", ""), "image.fan.apex", "required in [image.fan]"),
             (
                 ("apex = [319.5, -150.0]", "apex = [900.0, -60.0]\nwidth = 640\nheight = 480"),
                 "image.fan",
@@ -972,8 +975,8 @@ mod tests {
                 "image.fan",
                 "both width and height",
             ),
-            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\nlines = 1"), "image.fan.lines", "need 2"),
-            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\ndepth = 1"), "image.fan", "unknown field"),
+            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\nlines = 1"), "image.fan.lines", "2 ..= 256"),
+            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\ndepth = 1"), "image.fan.depth", "unknown key"),
         ] {
             let e = p(&FAN.replace(change.0, change.1)).unwrap_err();
             assert_eq!(e.key, key, "{change:?}: {e}");
@@ -1002,5 +1005,318 @@ mod tests {
         let e = read_points(std::path::Path::new("/dev/zero")).unwrap_err();
         assert_eq!(e.key, "surface.points");
         assert!(e.message.contains("larger than"), "{}", e.message);
+    }
+
+    /// Writes the surface file and a copy of a PLUS fixture a full configuration names.
+    fn scratch() -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("plate.xyz"), "0.5 0 0.1\n0.6 0 0.1\n0.5 0.1 0.1\n0.6 0.1 0.12\n").unwrap();
+        let plus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/fan/g1.xml");
+        std::fs::copy(plus, dir.path().join("g1.xml")).unwrap();
+        dir
+    }
+
+    /// Every section set, each key away from its default.
+    const EVERY_SECTION: &str = r#"
+preset = "contactus"
+[image]
+mu_c = 3100.5
+mu_leave = 2500
+localizer = "Onset"
+[probe]
+radius = 0.06
+span = 0.8377580409572781
+e_c_p = [0.0, 0.001, 0.12]
+[law]
+mode = "baseline"
+stiffness = [1200, 1300, 1400, 90, 80, 70]
+wrench_feedforward = false
+friction_smoothing = [0.5, 0.5, 0.5, 0.5, 5.0, 4.0, 5.0]
+[tare]
+window = 800
+[estimator]
+roll_compensation = false
+[safety]
+tau_max = [80, 80, 80, 80, 10, 10, 10]
+[mount]
+translation = [0.0, 0.0, 0.107]
+rpy = [0.0, 0.0, -0.7853981633974483]
+[surface]
+points = "plate.xyz"
+[limits]
+workspace_min = [0.2, -0.5, 0.05]
+workspace_max = [0.8, 0.5, 0.9]
+max_speed = 0.04
+rest_force_max = 15.0
+[robot]
+auto_recover = true
+cutoff_hz = 500.0
+limit_rate = true
+lower_torque = [21, 21, 19, 19, 17, 15, 13]
+upper_force = [60, 60, 60, 35, 35, 35]
+[robot.load]
+mass = 0.4
+com = [0.0, 0.0, 0.06]
+inertia = [5e-4, 0.0, 0.0, 0.0, 6e-4, 0.0, 0.0, 0.0, 2e-4]
+[telemetry]
+decimation = 5
+on_write_error = "continue"
+frames_every = 3
+[stream]
+timestamps = "message"
+max_rows = 4096
+igtl_hello = false
+[task]
+surface_origin = [0.55, 0.0, 0.52]
+[image.fan]
+apex = [319.5, -150.0]
+spacing_mm = [0.2, 0.3]
+radius_start_mm = 50.0
+radius_stop_mm = 150.0
+theta_start_deg = -24.0
+theta_stop_deg = 24.0
+lines = 64
+samples = 256
+"#;
+
+    /// print -> load gives the same configuration (the structs compared), and print -> load
+    /// -> print the same text.
+    fn assert_round_trip(c: &RunConfig, base: &Path) {
+        let text = config_toml(c);
+        let back = parse(&text, base).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!(&back, c, "{text}");
+        assert_eq!(config_toml(&back), text);
+    }
+
+    #[test]
+    fn every_preset_prints_a_file_that_loads_back_to_the_same_configuration() {
+        for &preset in Preset::ALL {
+            let c = RunConfig::of_preset(preset);
+            assert_eq!(c.params, preset_named(preset.name()).unwrap());
+            assert_round_trip(&c, Path::new("."));
+        }
+        assert_ne!(Params::paper(), Params::contactus(), "two presets to tell apart");
+    }
+
+    #[test]
+    fn a_configuration_with_every_section_set_prints_a_file_that_loads_back_to_it() {
+        let dir = scratch();
+        let c = parse(EVERY_SECTION, dir.path()).unwrap();
+        // GIVEN a configuration whose every section differs from the defaults
+        let d = RunConfig::default();
+        assert_eq!(c.preset, Preset::Contactus);
+        assert_ne!(c.params.image, d.params.image);
+        assert_ne!(c.params.probe, d.params.probe);
+        assert_ne!(c.params.law, Params::contactus().law);
+        assert_ne!(c.params.tare, d.params.tare);
+        assert_ne!(c.params.estimator, Params::contactus().estimator);
+        assert_ne!(c.params.safety, d.params.safety);
+        assert_ne!(c.mount, d.mount);
+        assert_eq!(c.surface.len(), 4);
+        assert_ne!(c.limits, d.limits);
+        assert_ne!(c.robot, d.robot);
+        assert!(c.robot.load.is_some());
+        assert_ne!(c.telemetry, d.telemetry);
+        assert_ne!(c.stream, d.stream);
+        assert_eq!(c.task.surface_origin, Some([0.55, 0.0, 0.52]));
+        assert_eq!(c.fan.map(|f| (f.lines, f.samples)), Some((64, 256)));
+        // WHEN it is printed and loaded again THEN it is the same configuration
+        assert_round_trip(&c, dir.path());
+        // AND every key the file gave is in the printed file (read with a TOML parser).
+        let printed: Table = config_toml(&c).parse().unwrap();
+        let mut given = Vec::new();
+        leaves(&EVERY_SECTION.parse().unwrap(), "", &mut given).unwrap();
+        let mut printed_keys = Vec::new();
+        leaves(&printed, "", &mut printed_keys).unwrap();
+        for (key, _) in &given {
+            assert!(printed_keys.iter().any(|(k, _)| k == key), "{key} not printed");
+        }
+    }
+
+    #[test]
+    fn a_fan_from_a_plus_file_prints_the_file_not_its_geometry_and_loads_back_to_it() {
+        let dir = scratch();
+        let span = crate::plus::read(&dir.path().join("g1.xml")).unwrap().geometry.span();
+        let c = parse(&format!("[probe]\nspan = {span}\n[image.fan]\nplus = \"g1.xml\"\nlines = 96\n"), dir.path())
+            .unwrap();
+        assert!(c.fan.is_some_and(|f| f.width.is_some() && f.lines == 96));
+        let text = config_toml(&c);
+        assert!(text.contains("plus = \"g1.xml\"") && !text.contains("\napex = "), "{text}");
+        assert_round_trip(&c, dir.path());
+    }
+
+    #[test]
+    fn the_printed_file_shows_each_key_with_its_unit_and_bounds_in_a_comment() {
+        let text = defaults_toml();
+        assert!(text.contains("# per-joint torque bound, joints 1 to 7, within the FR3's limits (N m; 0 ..= [87, 87, 87, 87, 12, 12, 12])\ntau_max = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]\n"), "{text}");
+        assert!(text.contains("(\"parabola\", \"edges\", \"onset\" or \"lowest\")\nlocalizer = \"parabola\"\n"), "{text}");
+        assert!(text.contains("# task.surface_origin: "), "an unset optional key is listed: {text}");
+    }
+
+    #[test]
+    fn a_wrist_torque_bound_above_the_fr3_wrist_limit_is_refused_naming_safety_tau_max() {
+        // The FR3's per-joint torque limits (its datasheet), not read from the code.
+        let fr3 = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
+        let toml = |v: &[f64]| format!("[safety]\ntau_max = {v:?}\n");
+        assert_eq!(p(&toml(&fr3)).unwrap().params.safety.tau_max, fr3);
+        for joint in 0..7 {
+            let mut v = fr3;
+            v[joint] += 0.5;
+            let e = p(&toml(&v)).unwrap_err();
+            assert_eq!(e.key, "safety.tau_max");
+            assert!(e.message.contains(&format!("element {} of 7", joint + 1)), "{e}");
+        }
+        let e = p("[safety]\ntau_max = [87, 87, 87, 87, 87, 87, 87]\n").unwrap_err();
+        assert_eq!(e.to_string(), "safety.tau_max: value out of range: element 5 of 7 is 87, allowed 0 ..= 12 N m");
+    }
+
+    #[test]
+    fn per_joint_velocities_and_postures_are_bounded_by_each_joint_of_the_fr3() {
+        // FR3 joint velocity limits, rad/s, and joint 4's and 6's position ranges, rad (the
+        // robot's datasheet).
+        let dq = [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26];
+        let set = |v: [f64; 7]| p(&format!("[law]\nfriction_smoothing = {v:?}\n"));
+        assert!(set(dq).is_ok());
+        let mut too_fast = dq;
+        too_fast[5] = 4.5; // allowed on joints 5 and 7, not on joint 6
+        assert_eq!(set(too_fast).unwrap_err().key, "law.friction_smoothing");
+        too_fast[5] = 4.0;
+        too_fast[4] = 4.5;
+        assert!(set(too_fast).is_ok());
+        let posture = |q4: f64, q6: f64| p(&format!("[law]\nq_nullspace = [0, 0, 0, {q4}, 0, {q6}, 0]\n"));
+        assert!(posture(-1.0, 1.0).is_ok());
+        assert_eq!(posture(0.0, 1.0).unwrap_err().key, "law.q_nullspace", "joint 4 cannot reach 0");
+        assert_eq!(posture(-1.0, 0.0).unwrap_err().key, "law.q_nullspace", "joint 6 cannot reach 0");
+    }
+
+    #[test]
+    fn huge_and_non_finite_numbers_are_refused_naming_the_key() {
+        for (text, key) in [
+            ("[limits]\nworkspace_min = [-1e308, -1e308, -1e308]\n", "limits.workspace_min"),
+            ("[limits]\nworkspace_max = [1e308, 1e308, 1e308]\n", "limits.workspace_max"),
+            ("[task]\nsurface_origin = [0.5, 0.0, 1e308]\n", "task.surface_origin"),
+            ("[image]\nmu_c = 1e308\n", "image.mu_c"),
+            ("[image]\nmu_c = nan\n", "image.mu_c"),
+            ("[law]\nstiffness = [1500, 1500, inf, 100, 100, 100]\n", "law.stiffness"),
+            ("[mount]\nrpy = [0.0, -inf, 0.0]\n", "mount.rpy"),
+            ("[robot]\ncutoff_hz = nan\n", "robot.cutoff_hz"),
+            ("[tare]\ninitial = [0, 0, 0, 0, 0, 1e308]\n", "tare.initial"),
+        ] {
+            let e = p(text).unwrap_err();
+            assert_eq!(e.key, key, "{text}: {e}");
+            assert!(e.message.contains("not finite") || e.message.contains("out of range"), "{text}: {e}");
+        }
+        let inside = p("[limits]\nworkspace_min = [-0.9, -0.9, -0.4]\nworkspace_max = [0.9, 0.9, 1.3]\n");
+        assert!(inside.is_ok(), "the FR3's whole reachable box is allowed");
+        let e = p("[limits]\nworkspace_min = [0.5, 0.0, 0.1]\nworkspace_max = [0.4, 0.6, 1.0]\n").unwrap_err();
+        assert_eq!(e.key, "limits.workspace_max");
+    }
+
+    #[test]
+    fn physically_absurd_geometry_is_refused_naming_the_key() {
+        let fan = |k: &str, v: &str| FAN.replace(&format!("{k} = "), &format!("{k} = {v}\n# was "));
+        for (text, key) in [
+            ("[probe]\nradius = 2.0\n".to_owned(), "probe.radius"),
+            ("[probe]\nradius = 0.001\n".to_owned(), "probe.radius"),
+            ("[probe]\nspan = 3.1\n".to_owned(), "probe.span"),
+            ("[probe]\ne_c_p = [0.0, 0.0, 1.5]\n".to_owned(), "probe.e_c_p"),
+            ("[mount]\ntranslation = [0.0, 0.0, 0.6]\n".to_owned(), "mount.translation"),
+            ("[mount]\nrpy = [0.0, 7.0, 0.0]\n".to_owned(), "mount.rpy"),
+            ("[robot.load]\nmass = 0.4\ncom = [0.0, 0.0, 0.5]\n".to_owned(), "robot.load.com"),
+            (fan("radius_stop_mm", "5000.0"), "image.fan.radius_stop_mm"),
+            (fan("radius_start_mm", "-5.0"), "image.fan.radius_start_mm"),
+            (fan("spacing_mm", "100.0"), "image.fan.spacing_mm"),
+            (fan("theta_start_deg", "-400.0"), "image.fan.theta_start_deg"),
+            (format!("{FAN}width = 0\nheight = 480\n"), "image.fan.width"),
+        ] {
+            let e = p(&text).unwrap_err();
+            assert_eq!(e.key, key, "{text}: {e}");
+            assert!(e.message.contains("out of range"), "{text}: {e}");
+        }
+    }
+
+    /// A TOML file that sets `spec` to `v` (with whatever its section requires beside it).
+    fn setting(name: &str, v: &str) -> String {
+        let (section, key) = name.rsplit_once('.').unwrap_or(("", name));
+        let mut text = if section.is_empty() { format!("{key} = {v}\n") } else { format!("[{section}]\n{key} = {v}\n") };
+        if section == "robot.load" && key != "mass" {
+            text.push_str("mass = 0.4\n");
+        }
+        if section == "image.fan" {
+            let rest: String = FAN.lines().skip(1).filter(|l| !l.starts_with(&format!("{key} ="))).map(|l| format!("{l}\n")).collect();
+            text.push_str(&rest);
+        }
+        text
+    }
+
+    #[test]
+    fn every_declared_number_just_outside_its_bounds_is_refused_naming_its_key() {
+        fn each<T>(specs: &[Param<T>]) {
+            for spec in specs {
+                let n = match spec.kind {
+                    Kind::Number | Kind::Integer => 1,
+                    Kind::Vector(n) | Kind::NumberOrVector(n) => n,
+                    _ => continue,
+                };
+                for i in 0..n {
+                    let (lo, hi) = spec.bounds(i);
+                    for bad in [hi + hi.abs().max(1.0), lo - lo.abs().max(1.0)] {
+                        if spec.kind == Kind::Integer && bad < 0.0 {
+                            continue; // a negative integer is refused as such
+                        }
+                        let v = match spec.kind {
+                            Kind::Integer => format!("{}", bad as u64),
+                            Kind::Number => format!("{bad:?}"),
+                            _ => {
+                                let mut xs: Vec<f64> = (0..n)
+                                    .map(|j| spec.bounds(j))
+                                    .map(|(lo, hi)| (lo + hi) / 2.0)
+                                    .collect();
+                                xs[i] = bad;
+                                format!("{xs:?}")
+                            }
+                        };
+                        let text = setting(spec.name, &v);
+                        let e = p(&text).unwrap_err();
+                        assert_eq!(e.key, spec.name, "{text}: {e}");
+                        assert!(e.message.contains("out of range"), "{text}: {e}");
+                    }
+                }
+            }
+        }
+        each(PARAMS);
+        each(HOST_PARAMS);
+    }
+
+    #[test]
+    fn a_value_of_the_wrong_kind_is_refused_naming_its_key() {
+        for spec in PARAMS.iter().map(|p| p.name).chain(HOST_PARAMS.iter().map(|p| p.name)) {
+            let e = p(&setting(spec, "{ a = 1 }")).unwrap_err();
+            assert_eq!(e.key, spec, "{e}");
+            assert!(e.message.starts_with("expected"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_readme_parameter_table_is_the_one_the_declarations_generate() {
+        // CONTACTUS_UPDATE_README=1 rewrites the table from the declarations.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md");
+        let readme = std::fs::read_to_string(&path).unwrap();
+        let (begin, end) = ("<!-- parameters:begin -->\n", "<!-- parameters:end -->");
+        let start = readme.find(begin).expect("README.md has a parameters:begin marker") + begin.len();
+        let stop = readme.find(end).expect("README.md has a parameters:end marker");
+        let table = parameter_table();
+        if std::env::var_os("CONTACTUS_UPDATE_README").is_some() {
+            std::fs::write(&path, format!("{}{table}{}", &readme[..start], &readme[stop..])).unwrap();
+            return;
+        }
+        assert!(
+            readme[start..stop] == table,
+            "README.md's parameter table differs from the declarations: run \
+             `CONTACTUS_UPDATE_README=1 cargo test -p contactus --lib readme` and commit README.md"
+        );
+        for name in PARAMS.iter().map(|p| p.name).chain(HOST_PARAMS.iter().map(|p| p.name)) {
+            assert!(table.contains(&format!("| `{name}` |")), "{name} has no row");
+        }
     }
 }

@@ -47,8 +47,13 @@ pub(super) fn one_of(names: &[&str]) -> String {
     }
 }
 
+/// A bound, in exponent notation when large.
+fn num(x: f64) -> String {
+    if x.abs() >= 1e6 { format!("{x:e}") } else { x.to_string() }
+}
+
 fn join(xs: impl IntoIterator<Item = f64>) -> String {
-    xs.into_iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+    xs.into_iter().map(num).collect::<Vec<_>>().join(", ")
 }
 
 /// The allowed values of a parameter, in words: `0 ..= 12`, per element when they differ.
@@ -62,7 +67,7 @@ fn allowed<T>(p: &Param<T>) -> String {
             let (lo, hi): (Vec<f64>, Vec<f64>) = (0..n).map(|i| p.bounds(i)).unzip();
             let same = |v: &[f64]| v.windows(2).all(|w| w.first() == w.get(1));
             let side = |v: &[f64]| match v.first() {
-                Some(x) if same(v) => x.to_string(),
+                Some(x) if same(v) => num(*x),
                 _ => format!("[{}]", join(v.iter().copied())),
             };
             let each = if n > 1 && same(&lo) && same(&hi) { " each" } else { "" };
@@ -143,7 +148,17 @@ pub fn config_toml(c: &RunConfig) -> String {
     for p in host {
         put(&mut doc, p, c);
     }
-    format!("{HEADER}{doc}")
+    let unset: Vec<String> = host
+        .iter()
+        .filter(|p| (p.get)(c).is_none())
+        .map(|p| format!("# {}: {}\n", p.name, comment(p)))
+        .collect();
+    let unset = if unset.is_empty() {
+        String::new()
+    } else {
+        format!("\n# Optional keys not set here:\n{}", unset.concat())
+    };
+    format!("{HEADER}\n{doc}{unset}")
 }
 
 /// The default configuration (the paper preset) as a commented TOML file.
