@@ -14,13 +14,12 @@ fn main() {
     let phantom = Phantom::new(PhantomParams::agar(0.5, &mount), mount);
     let mut params = Params::paper();
     params.probe = mount.probe_params();
-    // `-- onset` or `-- lowest`: that localizer instead of the paper's parabola
+    // `-- onset` (or any other localizer name): that localizer instead of the paper's parabola
     use contactus_core::config::Localizer;
-    for a in std::env::args() {
-        match a.as_str() {
-            "onset" => params.image.localizer = Localizer::Onset,
-            "lowest" => params.image.localizer = Localizer::Lowest,
-            _ => {}
+    use contactus_core::param::Named;
+    for a in std::env::args().skip(1) {
+        if let Some(l) = Localizer::from_name(&a) {
+            params.image.localizer = l;
         }
     }
     let mut px = vec![0u8; PIXELS];

@@ -105,8 +105,8 @@ pub struct CalibrateArgs {
     /// The localiser the run will use: with `onset` or `lowest`, a frame without a coupled
     /// region (no line whose echoes start at the face) enters the contact state as a peak of 0,
     /// as in the core, so air frames the gate rejects do not constrain mu_c.
-    #[arg(long, value_enum, default_value = "parabola", value_name = "NAME")]
-    pub localizer: super::frame::LocalizerArg,
+    #[arg(long, default_value = "parabola", value_name = "NAME", value_parser = super::frame::localizer_parser())]
+    pub localizer: contactus_core::config::Localizer,
     /// Run configuration (TOML) to write `image.mu_c` and `image.mu_leave` into; created if
     /// missing.
     #[arg(long, value_name = "FILE")]
@@ -185,11 +185,8 @@ fn effective_peak<P: contactus_core::frame::Pixel>(
 }
 
 /// Whether the chosen localiser gates the contact state by the onset region.
-fn gated(l: super::frame::LocalizerArg) -> bool {
-    matches!(
-        contactus_core::config::Localizer::from(l),
-        contactus_core::config::Localizer::Onset | contactus_core::config::Localizer::Lowest
-    )
+fn gated(l: contactus_core::config::Localizer) -> bool {
+    matches!(l, contactus_core::config::Localizer::Onset | contactus_core::config::Localizer::Lowest)
 }
 
 /// Column-sum peak of one frame file (resampled through `fan` first when given), as the

@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
-use contactus_core::config::ParamId;
+use contactus_core::config::{Localizer, ParamId};
+use contactus_core::param::Named as _;
 use contactus_core::{FrameProcessor, FrameView, Layout, Measurement, Params};
 use serde::Serialize;
 
@@ -83,28 +84,13 @@ impl From<LayoutArg> for Layout {
     }
 }
 
-/// Contact-centre estimator of `contactus frame --localizer`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum LocalizerArg {
-    /// The paper's fixed-width parabola (L1-L4).
-    Parabola,
-    /// The visible edges of the coupled region.
-    Edges,
-    /// The lines whose tissue echoes start at the face.
-    Onset,
-    /// The lowest arc point from the onset region's edges.
-    Lowest,
-}
-
-impl From<LocalizerArg> for contactus_core::config::Localizer {
-    fn from(l: LocalizerArg) -> Self {
-        match l {
-            LocalizerArg::Parabola => Self::Parabola,
-            LocalizerArg::Edges => Self::Edges,
-            LocalizerArg::Onset => Self::Onset,
-            LocalizerArg::Lowest => Self::Lowest,
-        }
-    }
+/// The parser of `--localizer NAME`: the names of the configuration's `image.localizer`
+/// (`Localizer::NAMES`), so the command line, the configuration and its printout agree.
+#[must_use]
+pub fn localizer_parser() -> impl clap::builder::TypedValueParser<Value = Localizer> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(Localizer::NAMES)
+        .map(|s| Localizer::from_name(&s).unwrap_or_default())
 }
 
 /// Arguments of `contactus frame`.
@@ -140,8 +126,8 @@ pub struct FrameArgs {
     /// from the frame alone) or lowest (the lowest arc point from those lines' edges, the
     /// visible edge moved in by the nominal half-width when the image cuts the region)
     /// [default: parabola].
-    #[arg(long, value_enum, value_name = "NAME")]
-    pub localizer: Option<LocalizerArg>,
+    #[arg(long, value_name = "NAME", value_parser = localizer_parser())]
+    pub localizer: Option<Localizer>,
     /// The files are scan-converted fan images: resample each to scan lines first. APEX_X,
     /// APEX_Y: the apex (centre of curvature) in pixels, column and row; SPACING: mm per pixel
     /// (SX:SZ when not square); R_START, R_STOP: radii of the first and last sample from the
@@ -232,7 +218,7 @@ fn params_from(args: &FrameArgs, fan: Option<&FanGeometry>) -> Result<Params, St
         p.image.direction = d;
     }
     if let Some(l) = args.localizer {
-        p.image.localizer = l.into();
+        p.image.localizer = l;
     }
     p.validate().map_err(|e| match e {
         contactus_core::Error::InvalidParameter(id) => describe_invalid(id, args, e),

@@ -40,7 +40,7 @@ pub struct DemoArgs {
     pub trials: usize,
     /// The controller's contact-centre estimator: parabola (the paper's), edges, onset or
     /// lowest.
-    #[arg(long, default_value = "parabola")]
+    #[arg(long, default_value = "parabola", value_parser = clap::builder::PossibleValuesParser::new(<contactus_core::config::Localizer as contactus_core::param::Named>::NAMES))]
     pub localizer: String,
     /// The simulator's B-mode frames: simple (each line from its own element's coupling),
     /// physics (apertures, beam spread, PSF speckle, TGC, log compression; fast mode) or
@@ -86,7 +86,11 @@ fn preset_metrics(outs: &[TrialOut], o: &Options) -> PresetMetrics {
 fn execute(args: &DemoArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let Some(localizer) = parse_localizer(&args.localizer) else {
-        anyhow::bail!("--localizer: unknown estimator {:?} (parabola, edges, onset, lowest)", args.localizer);
+        anyhow::bail!(
+            "--localizer: unknown estimator {:?} ({})",
+            args.localizer,
+            <contactus_core::config::Localizer as contactus_core::param::Named>::NAMES.join(", ")
+        );
     };
     let mut o = Options::paper(args.seed);
     o.localizer = localizer;

@@ -284,36 +284,48 @@ fn execute(args: &ExperimentArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `params` with `KEY=VALUE` applied (a dotted key of the configuration, a JSON value).
-///
-/// An enum takes the run configuration's spelling (`image.localizer=lowest`) as well as
-/// serde's (`Lowest`): the variants are single words, compared without case.
+/// `params` with `KEY=VALUE` applied: a dotted key of the configuration
+/// (`contactus_core::config::PARAMS`) and a JSON value of its kind (an enum's name may be
+/// given bare, in any case: `image.localizer=lowest`).
 ///
 /// # Errors
-/// An unknown key, a value of the wrong type, or a parameter out of its range.
+/// An unknown key, a value of the wrong kind or length, outside its bounds, or breaking a
+/// relation `Params::validate` checks.
 pub fn set_param(params: &contactus_core::Params, kv: &str) -> anyhow::Result<contactus_core::Params> {
+    use contactus_core::param::{Kind, MAX_ELEMENTS, Value};
+    use serde_json::Value as Json;
     let Some((key, value)) = kv.split_once('=') else { anyhow::bail!("--set {kv:?}: expected KEY=VALUE") };
-    let mut v = serde_json::to_value(params)?;
-    let mut slot = &mut v;
-    for part in key.trim().split('.') {
-        slot = slot.get_mut(part).ok_or_else(|| {
-            anyhow::anyhow!("--set {kv:?}: no parameter {key:?} (see `contactus run --print-config`)")
-        })?;
-    }
+    let key = key.trim();
+    let spec = contactus_core::config::PARAMS.iter().find(|p| p.name == key).ok_or_else(|| {
+        anyhow::anyhow!("--set {kv:?}: no parameter {key:?} (see `contactus run --print-config`)")
+    })?;
     let value = value.trim();
-    let given = serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_owned()));
-    *slot = match (&*slot, given) {
-        (serde_json::Value::String(_), serde_json::Value::String(s)) => {
-            let lower = s.to_lowercase();
-            let mut c = lower.chars();
-            serde_json::Value::String(
-                c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default(),
-            )
+    let given = serde_json::from_str(value).unwrap_or_else(|_| Json::String(value.to_owned()));
+    let mut buf = [0.0; MAX_ELEMENTS];
+    let wrong = || anyhow::anyhow!("--set {kv:?}: {key} takes {:?}", spec.kind);
+    let v = match (spec.kind, &given) {
+        (Kind::Number | Kind::NumberOrVector(_), Json::Number(n)) => {
+            Value::Number(n.as_f64().ok_or_else(wrong)?)
         }
-        (_, given) => given,
+        (Kind::Integer, Json::Number(n)) => Value::Integer(n.as_u64().ok_or_else(wrong)?),
+        (Kind::Bool, Json::Bool(b)) => Value::Bool(*b),
+        (Kind::Enum(names), Json::String(s)) => Value::Enum(
+            names
+                .iter()
+                .position(|n| n.eq_ignore_ascii_case(s))
+                .ok_or_else(|| anyhow::anyhow!("--set {kv:?}: {key} is one of {}", names.join(", ")))?,
+        ),
+        (Kind::Vector(n) | Kind::NumberOrVector(n), Json::Array(a)) if a.len() == n => {
+            for (slot, x) in buf.iter_mut().zip(a) {
+                *slot = x.as_f64().ok_or_else(wrong)?;
+            }
+            Value::Vector(buf.get(..n).unwrap_or(&[]))
+        }
+        _ => return Err(wrong()),
     };
-    let p: contactus_core::Params =
-        serde_json::from_value(v).map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
+    spec.check(v).map_err(|e| anyhow::anyhow!("--set {kv:?}: {key}: {e:?}"))?;
+    let mut p = *params;
+    (spec.set)(&mut p, v);
     p.validate().map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
     Ok(p)
 }
@@ -381,7 +393,9 @@ mod tests {
             assert_eq!(q.image.localizer, Localizer::Lowest, "{v}");
         }
         let e = set_param(&p, "image.localizer=lowst").unwrap_err().to_string();
-        assert!(e.contains("image.localizer") && e.contains("Lowest"), "{e}");
+        assert!(e.contains("image.localizer") && e.contains("lowest"), "{e}");
+        let e = set_param(&p, "safety.tau_max=[87, 87, 87, 87, 87, 12, 12]").unwrap_err().to_string();
+        assert!(e.contains("safety.tau_max") && e.contains("element: 4"), "{e}");
         // Numbers and booleans are untouched by the enum rule.
         let q = set_param(&p, "estimator.roll_compensation=true").unwrap();
         assert!(q.estimator.roll_compensation);

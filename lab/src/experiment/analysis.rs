@@ -13,6 +13,7 @@
 
 use contactus_core::config::Localizer;
 use contactus_core::geometry::arc_point_e;
+use contactus_core::param::Named;
 use contactus_core::plan::Phase;
 use contactus_core::types::Vec3;
 use contactus_core::{FrameProcessor, FrameView, Layout};
@@ -61,25 +62,21 @@ fn sd(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
 }
 
-/// Name of an estimator in reports and JSON.
+/// Name of an estimator in reports and JSON: the configuration's name (`Localizer::NAMES`).
 #[must_use]
 pub fn localizer_name(l: Localizer) -> &'static str {
-    match l {
-        Localizer::Parabola => "parabola",
-        Localizer::Edges => "edges",
-        Localizer::Onset => "onset",
-        Localizer::Lowest => "lowest",
-    }
+    l.name()
 }
 
-/// Every estimator the core offers, the paper's first.
+/// Every estimator the core offers, the paper's first (the order of `Localizer::ALL`; a test
+/// checks they agree).
 pub const LOCALIZERS: [Localizer; 4] =
     [Localizer::Parabola, Localizer::Edges, Localizer::Onset, Localizer::Lowest];
 
-/// Parses `parabola` / `edges` / `onset` / `lowest`.
+/// Parses a name of `Localizer::NAMES` (`parabola`, `edges`, `onset`, `lowest`).
 #[must_use]
 pub fn parse_localizer(s: &str) -> Option<Localizer> {
-    LOCALIZERS.iter().copied().find(|l| localizer_name(*l) == s)
+    Localizer::from_name(s)
 }
 
 /// Roll bins of 1 deg from -15 to +15 deg.
@@ -297,5 +294,18 @@ pub fn scan(run: &RunOutput, axis: &Vec3) -> ScanTrial {
         transition_max_mm: max_abs(&trans, |c| c.p_c),
         transition_max_lowest_mm: max_abs(&trans, |c| c.p_low),
         peak_force_n: run.cycles.iter().map(|c| c.plate).fold(f64::NEG_INFINITY, f64::max),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_report_order_lists_every_localizer_once_in_the_cores_order() {
+        assert_eq!(&LOCALIZERS[..], Localizer::ALL);
+        for l in LOCALIZERS {
+            assert_eq!(parse_localizer(localizer_name(l)), Some(l));
+        }
     }
 }
