@@ -63,8 +63,8 @@
 //!   an absurd `width_divisor` (far outside the configuration range `[0.1, 100]`) overflow the
 //!   moments, the result is [`Error::NonFinite`].
 
-use crate::error::{Error, Result};
 use crate::config::ParamId;
+use crate::error::{Error, Result};
 
 /// Fit configuration (L2, L3).
 #[derive(Clone, Copy, Debug, PartialEq)]

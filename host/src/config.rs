@@ -574,7 +574,8 @@ pub fn load(path: Option<&Path>) -> Result<RunConfig, ConfigError> {
 fn declared(name: &str) -> (bool, bool) {
     let names = || PARAMS.iter().map(|p| p.name).chain(HOST_PARAMS.iter().map(|p| p.name));
     let key = names().any(|n| n == name);
-    let table = names().any(|n| n.len() > name.len() && n.starts_with(name) && n[name.len()..].starts_with('.'));
+    let table =
+        names().any(|n| n.len() > name.len() && n.starts_with(name) && n[name.len()..].starts_with('.'));
     (key, table)
 }
 
@@ -587,7 +588,9 @@ fn leaves(table: &Table, prefix: &str, out: &mut Vec<(String, Value)>) -> Result
             ((true, _), _) => out.push((name, v.clone())),
             ((false, true), Value::Table(t)) => leaves(t, &name, out)?,
             ((false, true), _) => return Err(err(name, "expected a table")),
-            ((false, false), Value::Table(_)) => return Err(err(name.clone(), format!("unknown section [{name}]"))),
+            ((false, false), Value::Table(_)) => {
+                return Err(err(name.clone(), format!("unknown section [{name}]")));
+            }
             ((false, false), _) => return Err(err(name, "unknown key")),
         }
     }
@@ -647,12 +650,17 @@ fn convert<'a>(
             return Err(err(key, format!("expected a number or {n} numbers, got {}", type_name(other))));
         }
         (Kind::Bool, Value::Boolean(b)) => ParamValue::Bool(*b),
-        (Kind::Enum(names), Value::String(s)) => match names.iter().position(|n| n.eq_ignore_ascii_case(s.trim())) {
+        (Kind::Enum(names), Value::String(s)) => match names
+            .iter()
+            .position(|n| n.eq_ignore_ascii_case(s.trim()))
+        {
             Some(i) => ParamValue::Enum(i),
             None => return Err(err(key, format!("unknown value {s:?}: expected {}", print::one_of(names)))),
         },
         (Kind::Path, Value::String(s)) => ParamValue::Text(s),
-        (Kind::Bool, other) => return Err(err(key, format!("expected true or false, got {}", type_name(other)))),
+        (Kind::Bool, other) => {
+            return Err(err(key, format!("expected true or false, got {}", type_name(other))));
+        }
         (Kind::Enum(names), other) => {
             return Err(err(key, format!("expected {}, got {}", print::one_of(names), type_name(other))));
         }
@@ -668,7 +676,11 @@ fn violation_message<T>(spec: &Param<T>, v: Violation) -> String {
         }
         Violation::NotFinite { .. } => "value is not finite".into(),
         Violation::OutOfRange { element, value, min, max } => {
-            let unit = if spec.unit.is_empty() || spec.unit == "1" { String::new() } else { format!(" {}", spec.unit) };
+            let unit = if spec.unit.is_empty() || spec.unit == "1" {
+                String::new()
+            } else {
+                format!(" {}", spec.unit)
+            };
             if spec.len() > 1 {
                 format!(
                     "value out of range: element {} of {} is {value}, allowed {min} ..= {max}{unit}",
@@ -976,7 +988,11 @@ mod tests {
                 "both width and height",
             ),
             (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\nlines = 1"), "image.fan.lines", "2 ..= 256"),
-            (("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\ndepth = 1"), "image.fan.depth", "unknown key"),
+            (
+                ("apex = [319.5, -150.0]", "apex = [319.5, -150.0]\ndepth = 1"),
+                "image.fan.depth",
+                "unknown key",
+            ),
         ] {
             let e = p(&FAN.replace(change.0, change.1)).unwrap_err();
             assert_eq!(e.key, key, "{change:?}: {e}");
@@ -1010,7 +1026,8 @@ mod tests {
     /// Writes the surface file and a copy of a PLUS fixture a full configuration names.
     fn scratch() -> tempfile::TempDir {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("plate.xyz"), "0.5 0 0.1\n0.6 0 0.1\n0.5 0.1 0.1\n0.6 0.1 0.12\n").unwrap();
+        std::fs::write(dir.path().join("plate.xyz"), "0.5 0 0.1\n0.6 0 0.1\n0.5 0.1 0.1\n0.6 0.1 0.12\n")
+            .unwrap();
         let plus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/fan/g1.xml");
         std::fs::copy(plus, dir.path().join("g1.xml")).unwrap();
         dir
@@ -1137,8 +1154,11 @@ samples = 256
     fn a_fan_from_a_plus_file_prints_the_file_not_its_geometry_and_loads_back_to_it() {
         let dir = scratch();
         let span = crate::plus::read(&dir.path().join("g1.xml")).unwrap().geometry.span();
-        let c = parse(&format!("[probe]\nspan = {span}\n[image.fan]\nplus = \"g1.xml\"\nlines = 96\n"), dir.path())
-            .unwrap();
+        let c = parse(
+            &format!("[probe]\nspan = {span}\n[image.fan]\nplus = \"g1.xml\"\nlines = 96\n"),
+            dir.path(),
+        )
+        .unwrap();
         assert!(c.fan.is_some_and(|f| f.width.is_some() && f.lines == 96));
         let text = config_toml(&c);
         assert!(text.contains("plus = \"g1.xml\"") && !text.contains("\napex = "), "{text}");
@@ -1149,7 +1169,10 @@ samples = 256
     fn the_printed_file_shows_each_key_with_its_unit_and_bounds_in_a_comment() {
         let text = defaults_toml();
         assert!(text.contains("# per-joint torque bound, joints 1 to 7, within the FR3's limits (N m; 0 ..= [87, 87, 87, 87, 12, 12, 12])\ntau_max = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]\n"), "{text}");
-        assert!(text.contains("(\"parabola\", \"edges\", \"onset\" or \"lowest\")\nlocalizer = \"parabola\"\n"), "{text}");
+        assert!(
+            text.contains("(\"parabola\", \"edges\", \"onset\" or \"lowest\")\nlocalizer = \"parabola\"\n"),
+            "{text}"
+        );
         assert!(text.contains("# task.surface_origin: "), "an unset optional key is listed: {text}");
     }
 
@@ -1167,7 +1190,10 @@ samples = 256
             assert!(e.message.contains(&format!("element {} of 7", joint + 1)), "{e}");
         }
         let e = p("[safety]\ntau_max = [87, 87, 87, 87, 87, 87, 87]\n").unwrap_err();
-        assert_eq!(e.to_string(), "safety.tau_max: value out of range: element 5 of 7 is 87, allowed 0 ..= 12 N m");
+        assert_eq!(
+            e.to_string(),
+            "safety.tau_max: value out of range: element 5 of 7 is 87, allowed 0 ..= 12 N m"
+        );
     }
 
     #[test]
@@ -1208,7 +1234,8 @@ samples = 256
         }
         let inside = p("[limits]\nworkspace_min = [-0.9, -0.9, -0.4]\nworkspace_max = [0.9, 0.9, 1.3]\n");
         assert!(inside.is_ok(), "the FR3's whole reachable box is allowed");
-        let e = p("[limits]\nworkspace_min = [0.5, 0.0, 0.1]\nworkspace_max = [0.4, 0.6, 1.0]\n").unwrap_err();
+        let e =
+            p("[limits]\nworkspace_min = [0.5, 0.0, 0.1]\nworkspace_max = [0.4, 0.6, 1.0]\n").unwrap_err();
         assert_eq!(e.key, "limits.workspace_max");
     }
 
@@ -1238,12 +1265,18 @@ samples = 256
     /// A TOML file that sets `spec` to `v` (with whatever its section requires beside it).
     fn setting(name: &str, v: &str) -> String {
         let (section, key) = name.rsplit_once('.').unwrap_or(("", name));
-        let mut text = if section.is_empty() { format!("{key} = {v}\n") } else { format!("[{section}]\n{key} = {v}\n") };
+        let mut text =
+            if section.is_empty() { format!("{key} = {v}\n") } else { format!("[{section}]\n{key} = {v}\n") };
         if section == "robot.load" && key != "mass" {
             text.push_str("mass = 0.4\n");
         }
         if section == "image.fan" {
-            let rest: String = FAN.lines().skip(1).filter(|l| !l.starts_with(&format!("{key} ="))).map(|l| format!("{l}\n")).collect();
+            let rest: String = FAN
+                .lines()
+                .skip(1)
+                .filter(|l| !l.starts_with(&format!("{key} =")))
+                .map(|l| format!("{l}\n"))
+                .collect();
             text.push_str(&rest);
         }
         text
@@ -1268,10 +1301,8 @@ samples = 256
                             Kind::Integer => format!("{}", bad as u64),
                             Kind::Number => format!("{bad:?}"),
                             _ => {
-                                let mut xs: Vec<f64> = (0..n)
-                                    .map(|j| spec.bounds(j))
-                                    .map(|(lo, hi)| (lo + hi) / 2.0)
-                                    .collect();
+                                let mut xs: Vec<f64> =
+                                    (0..n).map(|j| spec.bounds(j)).map(|(lo, hi)| (lo + hi) / 2.0).collect();
                                 xs[i] = bad;
                                 format!("{xs:?}")
                             }

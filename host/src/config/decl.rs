@@ -100,6 +100,7 @@ impl Field for SpacingValue {
 
 /// The host's declarations, in the order the printed configuration lists them (after the
 /// core's). `preset` comes first: the loader applies it before any other key.
+#[rustfmt::skip]
 pub static HOST_PARAMS: &[Param<RunConfig>] = &[
     field!("preset", preset, "", &[], &[], "the core preset the other keys override: paper (the method as published) or contactus (docs/design.md \"Beyond the paper\")"),
     field!("mount.translation", mount.translation, "m", &[-0.5], &[0.5], "origin of E in the flange frame F (x, y, z)"),

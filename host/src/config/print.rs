@@ -27,7 +27,10 @@ const SECTION_DOCS: &[(&str, &str)] = &[
     ("telemetry", "the MCAP log"),
     ("stream", "probe stream"),
     ("task", "where the experiment protocols run"),
-    ("image.fan", "scan-converted input: fan images resampled to scan lines (contactus frame --detect-fan proposes it)"),
+    (
+        "image.fan",
+        "scan-converted input: fan images resampled to scan lines (contactus frame --detect-fan proposes it)",
+    ),
 ];
 
 const HEADER: &str = "\
