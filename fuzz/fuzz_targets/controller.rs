@@ -138,7 +138,7 @@ fn params(v: &Option<Variant>) -> Params {
     match v.tau % 4 {
         1 => p.safety.tau_max = [0.0; 7],
         2 => p.safety.tau_max = [1.0, 0.0, 87.0, 5.0, 0.5, 12.0, 0.0],
-        3 => p.safety.tau_max = [87.0; 7],
+        3 => p.safety.tau_max = contactus_core::config::FR3_TAU_MAX,
         _ => {}
     }
     match v.gains % 4 {
@@ -148,7 +148,7 @@ fn params(v: &Option<Variant>) -> Params {
             p.law.nullspace_stiffness = 0.0;
         }
         2 => {
-            p.law.stiffness = [1e5; 6];
+            p.law.stiffness = [1e5, 1e5, 1e5, 1e4, 1e4, 1e4];
             p.law.inertia = [1e-6; 6];
             p.law.damping_ratio = 10.0;
             p.law.nullspace_stiffness = 1e3;

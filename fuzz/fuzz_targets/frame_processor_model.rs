@@ -10,7 +10,7 @@
 #![allow(clippy::needless_range_loop, clippy::too_many_arguments)]
 
 use arbitrary::{Result, Unstructured};
-use contactus_core::config::Localizer;
+use contactus_core::config::{Localizer, ParamId};
 use contactus_core::error::Error;
 use contactus_core::frame::{MAX_COLUMNS, Pixel};
 use contactus_core::onset::{OnsetParams, coupled_region};
@@ -37,8 +37,10 @@ fn params(u: &mut Unstructured<'_>) -> Result<Params> {
     i.onset_coherence = f64::from(u.int_in_range(1..=100u8)?) / 100.0;
     i.onset_top = f64::from(u.int_in_range(0..=100u8)?) / 100.0;
     i.onset_run = f64::from(u.int_in_range(0..=100u8)?) / 100.0;
-    p.probe.span = *u.choose(&[p.probe.span, 1e-3, 3.0])?;
-    p.probe.radius = *u.choose(&[p.probe.radius, 1e-3, 1.0])?;
+    // The declared bounds' edges.
+    let (span, radius) = (ParamId::ProbeSpan.spec().bounds(0), ParamId::ProbeRadius.spec().bounds(0));
+    p.probe.span = *u.choose(&[p.probe.span, span.0, span.1])?;
+    p.probe.radius = *u.choose(&[p.probe.radius, radius.0, radius.1])?;
     Ok(if p.validate().is_ok() { p } else { Params::paper() })
 }
 

@@ -567,5 +567,5 @@ fn the_configured_load_is_set_at_connect_and_read_back_from_the_robot() {
     std::thread::sleep(Duration::from_millis(100));
     let out = run.text();
     assert_eq!(status.code(), Some(2), "{out}");
-    assert!(out.contains("robot.load") && out.contains("12.000 kg is outside 0 ..= 3 kg"), "{out}");
+    assert!(out.contains("robot.load.mass") && out.contains("12 is outside 0 ..= 3 kg"), "{out}");
 }

@@ -105,6 +105,47 @@ fn a_truncated_log_exports_what_it_holds_and_says_where_reading_stopped() {
 }
 
 #[test]
+fn a_printed_configuration_with_task_and_load_sections_loads_back_to_the_same_configuration() {
+    // GIVEN a file that sets [task] and [robot.load] (sections an earlier printer dropped or
+    // moved) beside a preset and a core key
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("lab.toml"),
+        "preset = \"contactus\"\n[law]\nforce_target = 12.0\n[task]\nsurface_origin = [0.55, 0.0, 0.52]\n\
+         [robot.load]\nmass = 0.4\ncom = [0.0, 0.0, 0.06]\n",
+    )
+    .unwrap();
+    // WHEN `run --print-config --config` prints it, and the printout is printed in turn
+    let print = |name: &str| {
+        let o = contactus(&["run", "--print-config", "--config", name], dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let text = print("lab.toml");
+    std::fs::write(dir.path().join("printed.toml"), &text).unwrap();
+    // THEN both load to the same configuration, and printing the printout changes nothing
+    let load = |name: &str| contactus::config::load(Some(&dir.path().join(name))).unwrap();
+    let (given, printed) = (load("lab.toml"), load("printed.toml"));
+    assert_eq!(printed, given);
+    assert_eq!(given.task.surface_origin, Some([0.55, 0.0, 0.52]));
+    assert_eq!(given.robot.load.map(|l| l.mass), Some(0.4));
+    assert_eq!(print("printed.toml"), text);
+}
+
+#[test]
+fn a_wrist_torque_bound_of_87_nm_is_a_usage_error_naming_safety_tau_max() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.toml"), "[safety]\ntau_max = [87, 87, 87, 87, 87, 87, 87]\n").unwrap();
+    let o = contactus(&["run", "--print-config", "--config", "c.toml"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("safety.tau_max: value out of range: element 5 of 7 is 87"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
 fn the_printed_default_configuration_is_a_valid_configuration_file() {
     let dir = tempfile::tempdir().unwrap();
     let o = contactus(&["run", "--print-config"], dir.path());
