@@ -1,61 +1,34 @@
-//! Run configuration in TOML: every core parameter (the paper preset is the default), the probe
-//! mount, the surface point file for the potential contact point, limits, robot options and
-//! telemetry.
+//! Run configuration in TOML: every core parameter (a preset, the paper's by default, with the
+//! file's keys over it), the probe mount, the surface point file for the potential contact
+//! point, limits, robot options, telemetry, the probe stream, the task's surface frame and
+//! scan-converted input.
 //!
 //! ```toml
-//! [image]            # core parameters: sections and names as in contactus_core::config::PARAMS
+//! preset = "paper"   # or "contactus"; the core keys below override it
+//! [image]            # core sections: keys as declared in contactus_core::config::PARAMS
 //! mu_c = 2000.0
+//! localizer = "parabola"
 //! [law]
 //! stiffness = [1500, 1500, 1500, 100, 100, 100]
-//! mode = "proposed"  # or "baseline" (the CLI's --mode overrides it)
-//!
-//! [mount]            # pose of E (the probe mount, also K) in the flange frame
-//! translation = [0.0, 0.0, 0.0]   # m
-//! rpy = [0.0, 0.0, 0.0]           # rad, R = Rz(yaw) Ry(pitch) Rx(roll)
-//!
+//! [mount]            # the host's sections: keys as declared in HOST_PARAMS (config/decl.rs)
+//! translation = [0.0, 0.0, 0.107]
 //! [surface]
-//! points = "surface.xyz"          # "x y z" per line, O, m; relative to this file
-//!
-//! [limits]
-//! workspace_min = [0.15, -0.6, 0.02]   # box in O that E and the task targets must stay in, m
-//! workspace_max = [0.85, 0.6, 1.0]
-//! max_speed = 0.05                     # largest task speed, m/s
-//!
-//! [robot]
-//! auto_recover = false
-//! cutoff_hz = 100.0
-//! limit_rate = false
-//! lower_torque = [...]  upper_torque = [...]  lower_force = [...]  upper_force = [...]
-//!
-//! [telemetry]
-//! decimation = 10                 # one cycle record every 10 cycles
-//! on_write_error = "stop"         # or "continue": what a failed log write (disk full) does
-//! frames_every = 1                # log every frame as an image (0: none, k: every k-th)
-//!
-//! [image.fan]        # optional: the probe streams scan-converted fan images (crate::fan)
-//! apex = [319.5, -150.0]           # centre of curvature, pixels [column, row]
-//! spacing_mm = 0.3                # mm per pixel, or [along a row, down a column]; unset: the
-//!                                 # stream's (OpenIGTLink IMAGE header or metadata, if physical)
-//! radius_start_mm = 50.0          # first sample's radius from the apex (the face), mm
-//! radius_stop_mm = 150.0          # last sample's radius, mm
-//! theta_start_deg = -24.0         # scan line 0 (column 0, the fan's left edge), degrees
-//! theta_stop_deg = 24.0           # last scan line; the span must equal probe.span
-//! lines = 128                     # output scan lines N (default 128)
-//! samples = 512                   # output samples per line M (default 512)
-//! width = 640                     # optional: the fan image's size, checked at load and per frame
-//! height = 480
-//! # or, instead of the geometry keys, a PLUS device-set configuration (crate::plus):
-//! # plus = "PlusDeviceSet.xml"    # its ScanConversion element; relative to this file
-//!
-//! [stream]
-//! timestamps = "arrival"          # or "message" (sender clock synchronised with this host)
-//! max_rows = 8192                 # largest frame height a file may declare
-//! igtl_hello = true               # send a v2 STATUS on connect (PLUS then answers in v2)
+//! points = "surface.xyz"          # relative to this file
+//! [robot.load]
+//! mass = 0.4
+//! [task]
+//! surface_origin = [0.55, 0.0, 0.52]
+//! [image.fan]
+//! plus = "PlusDeviceSet.xml"      # or the geometry keys: apex, radius_start_mm, …
 //! ```
 //!
-//! Everything is optional. An unknown section or key, a value of the wrong type or length and
-//! a value outside its range are errors that name the key (`law.stiffness`); core ranges come
-//! from the core's table ([`contactus_core::config::PARAMS`]) through `Params::validate`.
+//! Everything is optional. Each key is read through its declaration (`contactus_core::param`):
+//! an undeclared section or key, a value of the wrong kind or length, a non-finite number and
+//! a value outside its bounds (per element) are errors that name the key (`law.stiffness`);
+//! then the relations between keys are checked (`Params::validate`, the workspace box, the
+//! collision thresholds, the load, the fan). [`config_toml`] prints a configuration that
+//! loads back to itself; [`parameter_table`] is the README's table. Units and frames are in
+//! each declaration: O is the robot base, F the flange, E the probe mount.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
