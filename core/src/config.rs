@@ -522,6 +522,47 @@ mod tests {
     use super::*;
 
     #[test]
+    fn validate_refuses_a_torque_bound_above_each_fr3_joints_limit() {
+        // The FR3's per-joint torque limits, N m (its datasheet), not the table's.
+        let fr3 = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
+        let mut p = Params::paper();
+        p.safety.tau_max = fr3;
+        assert_eq!(p.validate(), Ok(()));
+        for joint in 0..7 {
+            let mut q = p;
+            if let Some(t) = q.safety.tau_max.get_mut(joint) {
+                *t += 0.01;
+            }
+            assert_eq!(
+                q.validate(),
+                Err(crate::Error::InvalidParameter(ParamId::SafetyTauMax)),
+                "joint {joint}"
+            );
+        }
+    }
+
+    #[test]
+    fn validate_refuses_non_finite_values_in_any_numeric_parameter() {
+        for (spec, id) in PARAMS.iter().zip(ParamId::ALL) {
+            if !matches!(spec.kind, crate::param::Kind::Number | crate::param::Kind::Vector(_)) {
+                continue;
+            }
+            let mut p = Params::paper();
+            let n = spec.len();
+            let mut buf = [0.0; crate::param::MAX_ELEMENTS];
+            if let Some(Value::Vector(xs)) = (spec.get)(&p) {
+                buf.iter_mut().zip(xs).for_each(|(b, x)| *b = *x);
+            }
+            if let Some(last) = buf.get_mut(n - 1) {
+                *last = f64::NAN;
+            }
+            let v = if n == 1 { Value::Number(f64::NAN) } else { Value::Vector(&buf[..n]) };
+            (spec.set)(&mut p, v);
+            assert_eq!(p.validate(), Err(crate::Error::InvalidParameter(*id)), "{}", spec.name);
+        }
+    }
+
+    #[test]
     fn the_table_has_one_entry_per_parameter_id_in_declaration_order() {
         assert_eq!(PARAMS.len(), ParamId::ALL.len());
         for (spec, id) in PARAMS.iter().zip(ParamId::ALL) {

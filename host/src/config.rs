@@ -1323,4 +1323,87 @@ samples = 256
             assert!(table.contains(&format!("| `{name}` |")), "{name} has no row");
         }
     }
+
+    #[test]
+    fn each_core_declaration_reads_the_field_its_key_names_and_every_field_is_declared() {
+        // The oracle: serde's own field names and values of `Params` (its derive, not the
+        // declarations), walked as JSON.
+        fn json_leaves(v: &serde_json::Value, at: &str, out: &mut Vec<(String, serde_json::Value)>) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, v) in m {
+                        json_leaves(v, &if at.is_empty() { k.clone() } else { format!("{at}.{k}") }, out);
+                    }
+                }
+                other => out.push((at.to_owned(), other.clone())),
+            }
+        }
+        // A parameter set whose every number is different, so that a declaration reading a
+        // neighbouring field cannot pass by holding the same value.
+        fn distinct(v: &mut serde_json::Value, k: &mut u32) {
+            match v {
+                serde_json::Value::Object(m) => m.values_mut().for_each(|v| distinct(v, k)),
+                serde_json::Value::Array(a) => a.iter_mut().for_each(|v| distinct(v, k)),
+                serde_json::Value::Number(n) => {
+                    *k += 1;
+                    *v = if n.is_f64() {
+                        serde_json::json!(f64::from(*k) + 0.25)
+                    } else {
+                        serde_json::json!(*k)
+                    };
+                }
+                _ => {}
+            }
+        }
+        let mut j = serde_json::to_value(Params::paper()).unwrap();
+        distinct(&mut j, &mut 0);
+        let unique: Params = serde_json::from_value(j).unwrap();
+        for params in [Params::paper(), Params::contactus(), unique] {
+            let mut fields = Vec::new();
+            json_leaves(&serde_json::to_value(params).unwrap(), "", &mut fields);
+            assert_eq!(fields.len(), PARAMS.len(), "one declaration per field of Params");
+            for (name, json) in &fields {
+                let spec =
+                    PARAMS.iter().find(|p| p.name == name).unwrap_or_else(|| panic!("{name} undeclared"));
+                let same = match ((spec.get)(&params).unwrap(), json) {
+                    (ParamValue::Number(x), j) => j.as_f64() == Some(x),
+                    (ParamValue::Integer(i), j) => j.as_u64() == Some(i),
+                    (ParamValue::Bool(b), j) => j.as_bool() == Some(b),
+                    (ParamValue::Vector(xs), j) => {
+                        j.as_array().map(|a| a.iter().map(|x| x.as_f64()).collect::<Vec<_>>())
+                            == Some(xs.iter().map(|x| Some(*x)).collect())
+                    }
+                    (ParamValue::Enum(i), j) => match spec.kind {
+                        Kind::Enum(names) => {
+                            j.as_str().map(str::to_lowercase).as_deref() == names.get(i).copied()
+                        }
+                        _ => false,
+                    },
+                    _ => false,
+                };
+                assert!(same, "{name}: declaration reads {:?}, the field holds {json}", (spec.get)(&params));
+            }
+        }
+    }
+
+    #[test]
+    fn each_declaration_writes_what_it_reads() {
+        // Every key set from the contactus preset onto the paper preset (and back) through its
+        // declaration gives that preset's value, key by key.
+        let (paper, ours) = (Params::paper(), Params::contactus());
+        let mut p = paper;
+        for spec in PARAMS {
+            (spec.set)(&mut p, (spec.get)(&ours).unwrap());
+            assert_eq!((spec.get)(&p), (spec.get)(&ours), "{}", spec.name);
+        }
+        assert_eq!(p, ours);
+        let c = parse(EVERY_SECTION, scratch().path()).unwrap();
+        let mut d = RunConfig::default();
+        for spec in HOST_PARAMS {
+            if let Some(v) = (spec.get)(&c) {
+                (spec.set)(&mut d, v);
+                assert_eq!((spec.get)(&d), Some(v), "{}", spec.name);
+            }
+        }
+    }
 }
