@@ -162,6 +162,12 @@ impl<T> Param<T> {
         Ok(())
     }
 
+    /// `v` in words, for an error message.
+    #[must_use]
+    pub fn explain(&self, violation: Violation) -> Explained<'_, T> {
+        Explained { param: self, violation }
+    }
+
     /// Checks the value `t` holds (an unset optional parameter passes).
     ///
     /// # Errors
@@ -171,6 +177,43 @@ impl<T> Param<T> {
             Some(v) => self.check(v),
             None if self.optional => Ok(()),
             None => Err(Violation::Kind),
+        }
+    }
+}
+
+/// A [`Violation`] of a parameter, in words: `value out of range: element 5 of 7 is 87,
+/// allowed 0 ..= 12 N m` ([`Param::explain`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Explained<'a, T: 'static> {
+    param: &'a Param<T>,
+    violation: Violation,
+}
+
+impl<T> core::fmt::Display for Explained<'_, T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let p = self.param;
+        let n = p.len();
+        match self.violation {
+            Violation::NotFinite { element } if n > 1 => {
+                write!(f, "element {} of {n} is not finite", element + 1)
+            }
+            Violation::NotFinite { .. } => f.write_str("value is not finite"),
+            Violation::OutOfRange { element, value, min, max } => {
+                if n > 1 {
+                    write!(
+                        f,
+                        "value out of range: element {} of {n} is {value}, allowed {min} ..= {max}",
+                        element + 1
+                    )?;
+                } else {
+                    write!(f, "value out of range: {value} is outside {min} ..= {max}")?;
+                }
+                match p.unit {
+                    "" | "1" => Ok(()),
+                    unit => write!(f, " {unit}"),
+                }
+            }
+            Violation::Kind => f.write_str("value of the wrong kind"),
         }
     }
 }

@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 
 use contactus_core::Params;
 use contactus_core::config::{Mode, PARAMS, RELATIONS};
-use contactus_core::param::{Kind, MAX_ELEMENTS, Named, Param, Value as ParamValue, Violation};
+use contactus_core::param::{Kind, MAX_ELEMENTS, Named, Param, Value as ParamValue};
 use contactus_fr3::CollisionThresholds;
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
@@ -641,39 +641,12 @@ fn convert<'a>(
     })
 }
 
-/// Why a value is refused, in words.
-fn violation_message<T>(spec: &Param<T>, v: Violation) -> String {
-    match v {
-        Violation::NotFinite { element } if spec.len() > 1 => {
-            format!("element {} of {} is not finite", element + 1, spec.len())
-        }
-        Violation::NotFinite { .. } => "value is not finite".into(),
-        Violation::OutOfRange { element, value, min, max } => {
-            let unit = if spec.unit.is_empty() || spec.unit == "1" {
-                String::new()
-            } else {
-                format!(" {}", spec.unit)
-            };
-            if spec.len() > 1 {
-                format!(
-                    "value out of range: element {} of {} is {value}, allowed {min} ..= {max}{unit}",
-                    element + 1,
-                    spec.len()
-                )
-            } else {
-                format!("value out of range: {value} is outside {min} ..= {max}{unit}")
-            }
-        }
-        _ => "value of the wrong kind".into(),
-    }
-}
-
 /// Applies the file's value of `spec`, if it gives one, to `target`.
 fn apply<T>(spec: &Param<T>, leaves: &[(String, Value)], target: &mut T) -> Result<(), ConfigError> {
     let Some((key, v)) = leaves.iter().find(|(k, _)| k == spec.name) else { return Ok(()) };
     let mut buf = [0.0; MAX_ELEMENTS];
     let value = convert(key, spec.kind, v, &mut buf)?;
-    spec.check(value).map_err(|e| err(key.as_str(), violation_message(spec, e)))?;
+    spec.check(value).map_err(|e| err(key.as_str(), spec.explain(e).to_string()))?;
     (spec.set)(target, value);
     Ok(())
 }

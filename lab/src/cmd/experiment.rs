@@ -323,7 +323,7 @@ pub fn set_param(params: &contactus_core::Params, kv: &str) -> anyhow::Result<co
         }
         _ => return Err(wrong()),
     };
-    spec.check(v).map_err(|e| anyhow::anyhow!("--set {kv:?}: {key}: {e:?}"))?;
+    spec.check(v).map_err(|e| anyhow::anyhow!("--set {kv:?}: {key}: {}", spec.explain(e)))?;
     let mut p = *params;
     (spec.set)(&mut p, v);
     p.validate().map_err(|e| anyhow::anyhow!("--set {kv:?}: {e}"))?;
@@ -395,7 +395,10 @@ mod tests {
         let e = set_param(&p, "image.localizer=lowst").unwrap_err().to_string();
         assert!(e.contains("image.localizer") && e.contains("lowest"), "{e}");
         let e = set_param(&p, "safety.tau_max=[87, 87, 87, 87, 87, 12, 12]").unwrap_err().to_string();
-        assert!(e.contains("safety.tau_max") && e.contains("element: 4"), "{e}");
+        assert!(
+            e.contains("safety.tau_max") && e.contains("element 5 of 7 is 87, allowed 0 ..= 12 N m"),
+            "{e}"
+        );
         // Numbers and booleans are untouched by the enum rule.
         let q = set_param(&p, "estimator.roll_compensation=true").unwrap();
         assert!(q.estimator.roll_compensation);
