@@ -548,7 +548,7 @@ mod tests {
                 continue;
             }
             let mut p = Params::paper();
-            let n = spec.len();
+            let n = spec.elements();
             let mut buf = [0.0; crate::param::MAX_ELEMENTS];
             if let Some(Value::Vector(xs)) = (spec.get)(&p) {
                 buf.iter_mut().zip(xs).for_each(|(b, x)| *b = *x);

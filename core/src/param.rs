@@ -119,17 +119,11 @@ impl<T> Param<T> {
 
     /// The number of elements of a value of this parameter (1 for a scalar).
     #[must_use]
-    pub const fn len(&self) -> usize {
+    pub const fn elements(&self) -> usize {
         match self.kind {
             Kind::Vector(n) | Kind::NumberOrVector(n) => n,
             _ => 1,
         }
-    }
-
-    /// Always false: a parameter has at least one element.
-    #[must_use]
-    pub const fn is_empty(&self) -> bool {
-        false
     }
 
     /// Checks `v` against the declared kind, length and bounds of every element.
@@ -192,7 +186,7 @@ pub struct Explained<'a, T: 'static> {
 impl<T> core::fmt::Display for Explained<'_, T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         let p = self.param;
-        let n = p.len();
+        let n = p.elements();
         match self.violation {
             Violation::NotFinite { element } if n > 1 => {
                 write!(f, "element {} of {n} is not finite", element + 1)

@@ -66,7 +66,7 @@ fn allowed<T>(p: &Param<T>) -> String {
         Kind::Bool => "true or false".into(),
         Kind::Path => "a file, relative to this file".into(),
         _ => {
-            let n = p.len();
+            let n = p.elements();
             let (lo, hi): (Vec<f64>, Vec<f64>) = (0..n).map(|i| p.bounds(i)).unzip();
             let same = |v: &[f64]| v.windows(2).all(|w| w.first() == w.get(1));
             let side = |v: &[f64]| match v.first() {
