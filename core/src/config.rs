@@ -413,7 +413,7 @@ pub const RELATIONS: &[(ParamId, &str)] = &[
     (ParamId::ImageMuLeave, "must not exceed image.mu_c"),
     (ParamId::ImageDirection, "must be 1 or -1"),
     (ParamId::TareDiscard, "must be below tare.window"),
-    (ParamId::EstimatorOmega, "omega * 10 * safety.period must not exceed 0.5 (the tracker's stability)"),
+    (ParamId::EstimatorOmega, "times 10 * safety.period must not exceed 0.5 (the tracker's stability)"),
 ];
 
 /// One declaration per parameter: identifier, dotted key, field of [`Params`], unit, bounds

@@ -1379,4 +1379,19 @@ samples = 256
             }
         }
     }
+
+    #[test]
+    fn a_broken_relation_between_keys_names_the_key_and_the_relation() {
+        for (text, key, says) in [
+            ("[image]\nmu_c = 1000\nmu_leave = 1500\n", "image.mu_leave", "must not exceed image.mu_c"),
+            ("[image]\ndirection = 0.5\n", "image.direction", "1 or -1"),
+            ("[tare]\nwindow = 100\ndiscard = 100\n", "tare.discard", "below tare.window"),
+            ("[estimator]\nomega = 100\n", "estimator.omega", "safety.period"),
+            ("[robot]\nlower_force = [80, 20, 20, 25, 25, 25]\n", "robot.upper_force", "lower threshold"),
+        ] {
+            let e = p(text).unwrap_err();
+            assert_eq!(e.key, key, "{text}");
+            assert!(e.message.contains(says), "{text}: {e}");
+        }
+    }
 }
