@@ -156,7 +156,7 @@ impl<T> Param<T> {
         Ok(())
     }
 
-    /// `v` in words, for an error message.
+    /// `violation` in words, for an error message.
     #[must_use]
     pub fn explain(&self, violation: Violation) -> Explained<'_, T> {
         Explained { param: self, violation }
