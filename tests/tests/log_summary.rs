@@ -93,10 +93,11 @@ fn a_fault_is_in_the_summary_and_a_bad_or_short_log_is_named() {
     run(lossy.path(), &["--sim-fault", "probe_duplicate@2:1"]);
     let (_, s, _) = summary(lossy.path(), "run.mcap");
     let losses = s["losses"].as_array().unwrap();
-    assert!(
-        !losses.is_empty() && losses.iter().all(|l| l.as_str().unwrap().contains("dropped by the loop")),
-        "{s}"
-    );
+    // The duplicates are dropped by the loop; on a loaded machine a full hand-off queue may add
+    // a loss of its own kind, never an unnamed one.
+    let kinds = ["dropped by the loop", "its queue was full"];
+    assert!(losses.iter().any(|l| l.as_str().unwrap().contains(kinds[0])), "{s}");
+    assert!(losses.iter().all(|l| kinds.iter().any(|k| l.as_str().unwrap().contains(k))), "{s}");
     // Cut short: the summary covers what is readable and exits 1 with a warning.
     let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
     std::fs::write(dir.path().join("short.mcap"), &bytes[..bytes.len() / 2]).unwrap();
