@@ -19,6 +19,9 @@
 //! echoes must start at the face). The paper's parabola, the edge estimator, `lowest` fed the
 //! frame alone (no loop indentation) and the confidence-map peer (`contactus_lab::confidence`,
 //! Karamalis et al. 2012) are scored in the same table; the table says where ours loses.
+//! The peer costs about 0.5 s a frame and none of the targets depends on it, so its column is
+//! computed with `CONTACTUS_PHYSICS_PEER=1` (how `docs/experiments.md`'s table is made) and
+//! printed as `-` otherwise; its own tests are `lab/tests/confidence.rs`.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -317,7 +320,10 @@ fn the_onset_localizer_holds_on_every_setting_of_both_physics_families() {
     }
     let mu = calibrations(&all);
     println!("calibrated mu_c: {mu:?}");
-    let t = score(&all, &mu, &ESTS);
+    let with_peer = std::env::var_os("CONTACTUS_PHYSICS_PEER").is_some_and(|v| v == "1");
+    let ests: &[Est] = if with_peer { &ESTS } else { &ESTS[..ESTS.len() - 1] };
+    assert!(with_peer || !ests.contains(&Est::Confidence));
+    let t = score(&all, &mu, ests);
     print(&t);
     let mut failures = vec![];
     // the known misses: printed above, held to their bound, then left out of the targets
