@@ -1,5 +1,5 @@
 //! The raster both pixel models draw into, and the statistics they share: a frame is
-//! [`LINES`] scan lines of [`ROWS`] axial samples, scan-line-major; [`normal_quantile`] builds
+//! [`LINES`] scan lines of [`ROWS`] axial samples, scan-line-major; `normal_quantile` builds
 //! their speckle and noise tables. A leaf module: [`crate::bmode`] and [`crate::bmode_physics`]
 //! both import it and neither imports the other's internals.
 
