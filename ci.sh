@@ -50,6 +50,15 @@ tools/venv.sh
 export CONTACTUS_REQUIRE_PYIGTL=1
 export CONTACTUS_REQUIRE_FRANKA_SIM=1
 
+step "viewer readers (tools/foxglove/node_modules: @mcap/core, @mcap/support, @foxglove/schemas, protobufjs)"
+# The pinned versions of package-lock.json; the log tests decode every message with them.
+if ! command -v npm >/dev/null; then
+  echo "error: npm is missing: the run-log test against the viewers' readers cannot run (install node 20)" >&2
+  exit 1
+fi
+npm ci --prefix tools/foxglove --no-audit --no-fund --ignore-scripts
+export CONTACTUS_REQUIRE_NODE=1
+
 step "cargo fmt --check"
 cargo fmt --all -- --check
 

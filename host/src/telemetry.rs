@@ -1,5 +1,6 @@
-//! Run logs in MCAP (open them in Foxglove), JSON messages with JSON-schema channels, written
-//! off the real-time thread.
+//! Run logs in MCAP (open them in Foxglove or rerun), protobuf messages with their descriptors
+//! (the Foxglove SDK's schemas and two of our own, `crate::log_schema`), written off the
+//! real-time thread.
 //!
 //! Channels:
 //! - `/contactus/cycle`: one record every `decimation` control cycles (the loop body's
@@ -18,12 +19,17 @@
 //! A `contactus.replay` metadata record holds what the replay needs besides the records: the
 //! parameters, surface points, task, start state and surface-frame origin of the motion.
 //!
-//! `log_time` is wall-clock time (ns since the Unix epoch); the robot time is the `t` field.
+//! Time: `publish_time` is the wall clock (ns since the Unix epoch) when the message was made;
+//! the robot time is the `t` field. `log_time` is the same wall time, except that the writer
+//! never writes a message earlier than one already written: a message from one queue (cycle
+//! records, input records, measurements, frames, events) made before the last message written
+//! from another is logged at that message's time (at most one writer pass, ~5 ms, later), and
+//! counted in an `info` event at the end. Each file is in log-time order.
 //! The file starts with a `contactus.run` metadata record (command line, configuration).
 //!
 //! The real-time side only pushes `Copy` records, in their postcard bytes ([`CycleRecord`]),
 //! into a lock-free single-producer single-consumer queue ([`CycleQueue`]); a full queue drops
-//! the record and counts it. The writer decodes them and writes JSON. The
+//! the record and counts it. The writer decodes them and writes protobuf. The
 //! writer thread ([`run_writer`]) drains the queues, flushes finished chunks every second and
 //! always finishes the file (summary and footer) when it is told to stop, so a run that fails
 //! still leaves a readable log.
@@ -37,7 +43,7 @@ use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use contactus_core::cycle::CYCLE_RECORD_MAX_BYTES;
-use contactus_core::{Measurement, Telemetry};
+use contactus_core::Measurement;
 use serde::Serialize;
 
 /// Capacity of the cycle queue (holds `CYCLE_QUEUE - 1` records, ~4 s at 1 kHz undecimated;
@@ -137,29 +143,6 @@ pub const INPUT_QUEUE: usize = 1024;
 /// The real-time to writer hand-off of the input records.
 pub type InputQueue = heapless::spsc::Queue<InputRecord, INPUT_QUEUE>;
 
-/// The JSON message of a cycle: one flat object (the schema below).
-#[derive(Serialize)]
-struct CycleJson<'a> {
-    cycle: u64,
-    elapsed: f64,
-    success_rate: f64,
-    o_p_d: &'a [f64; 3],
-    #[serde(flatten)]
-    tel: &'a Telemetry,
-}
-
-impl<'a> From<&'a contactus_core::CycleRecord> for CycleJson<'a> {
-    fn from(r: &'a contactus_core::CycleRecord) -> Self {
-        CycleJson {
-            cycle: r.cycle,
-            elapsed: r.elapsed,
-            success_rate: r.success_rate,
-            o_p_d: &r.o_p_d,
-            tel: &r.tel,
-        }
-    }
-}
-
 /// The real-time to writer hand-off.
 pub type CycleQueue = heapless::spsc::Queue<CycleRecord, CYCLE_QUEUE>;
 
@@ -205,46 +188,18 @@ pub struct FrameImage {
 }
 
 impl FrameImage {
-    /// Reads a logged `foxglove.RawImage` message back (the JSON [`LogWriter::frame`] writes).
+    /// Reads a logged `foxglove.RawImage` message back ([`crate::log_schema::decode_frame`]).
     ///
     /// # Errors
-    /// A message naming what is missing or inconsistent: a field, the encoding, the base64,
-    /// or a pixel count that is not `width * height`.
+    /// A message naming what is wrong: not a `RawImage`, the encoding, the step, or a pixel
+    /// count that is not `width * height`.
     pub fn from_raw_image(msg: &[u8]) -> Result<Self, String> {
-        use base64::Engine as _;
-        let v: serde_json::Value = serde_json::from_slice(msg).map_err(|e| format!("not JSON: {e}"))?;
-        let dim = |k: &str| {
-            v.get(k)
-                .and_then(serde_json::Value::as_u64)
-                .and_then(|x| u32::try_from(x).ok())
-                .ok_or_else(|| format!("no `{k}`"))
-        };
-        let (width, height) = (dim("width")?, dim("height")?);
-        let (encoding, bytes_per_pixel) = match v.get("encoding").and_then(serde_json::Value::as_str) {
-            Some("mono8") => ("mono8", 1),
-            Some("16UC1") => ("16UC1", 2),
-            Some("32FC1") => ("32FC1", 4),
-            other => return Err(format!("encoding {other:?} is not mono8, 16UC1 or 32FC1")),
-        };
-        let data = v.get("data").and_then(serde_json::Value::as_str).ok_or("no `data`").and_then(|d| {
-            base64::engine::general_purpose::STANDARD.decode(d).map_err(|_| "`data` is not base64")
-        })?;
-        let expected = u64::from(width) * u64::from(height) * u64::from(bytes_per_pixel);
-        if data.len() as u64 != expected {
-            return Err(format!("{} bytes of data for {width}x{height} {encoding}", data.len()));
-        }
-        Ok(Self { width, height, encoding, bytes_per_pixel, data })
+        crate::log_schema::decode_frame(msg)
     }
 }
 
 /// Topic of the frames.
 pub const TOPIC_FRAME: &str = "/contactus/frame";
-
-/// JSON schema of `foxglove.RawImage` (the fields Foxglove's Image panel reads).
-const RAW_IMAGE_SCHEMA: &str = r#"{"title":"foxglove.RawImage","description":"A raw image","type":"object","properties":{
-"timestamp":{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}},
-"frame_id":{"type":"string"},"width":{"type":"integer","minimum":0},"height":{"type":"integer","minimum":0},
-"encoding":{"type":"string"},"step":{"type":"integer","minimum":0},"data":{"type":"string","contentEncoding":"base64"}}}"#;
 
 /// Wall-clock ns now.
 #[must_use]
@@ -292,31 +247,6 @@ impl Default for WallClock {
     }
 }
 
-const CYCLE_SCHEMA: &str = r#"{"type":"object","title":"contactus.Cycle","properties":{
-"cycle":{"type":"integer"},"success_rate":{"type":"number"},
-"elapsed":{"type":"number","description":"robot time since the first cycle, s"},
-"o_p_d":{"type":"array","items":{"type":"number"},"description":"desired contact point p_d, O, m"},
-"t":{"type":"number","description":"robot time, s"},
-"theta":{"type":"number","description":"theta_C, rad"},"theta_dot":{"type":"number","description":"rad/s"},
-"weight":{"type":"number","description":"image weight 0..1"},
-"contact":{"type":"boolean"},"stale":{"type":"boolean"},
-"o_p_c":{"type":"array","items":{"type":"number"},"description":"contact point p_C, O, m"},
-"x_p":{"type":"array","items":{"type":"number"},"description":"position error, O, m"},
-"x_r":{"type":"array","items":{"type":"number"},"description":"orientation error, O, rad"},
-"o_f_tared":{"type":"array","items":{"type":"number"},"description":"tared filtered wrench at E, O, N and N m"},
-"tau":{"type":"array","items":{"type":"number"},"description":"torque command, N m"},
-"fault":{"type":["string","null"]}}}"#;
-
-const MEASUREMENT_SCHEMA: &str = r#"{"type":"object","title":"contactus.Measurement","properties":{
-"t":{"type":"number","description":"acquisition time on the loop clock, s"},
-"seq":{"type":"integer"},"peak":{"type":"number","description":"column-sum peak A_c"},
-"contact":{"type":"boolean"},"queued":{"type":"boolean","description":"handed to the loop"},
-"loc":{"type":["object","null"],"properties":{"a":{"type":"number"},"b":{"type":"number"},
-"residual":{"type":"number"},"valid":{"type":"integer"},"theta":{"type":"number","description":"rad"}}}}}"#;
-
-const EVENT_SCHEMA: &str = r#"{"type":"object","title":"contactus.Event","properties":{
-"level":{"type":"string"},"message":{"type":"string"}}}"#;
-
 /// Topic of the cycle records.
 pub const TOPIC_CYCLE: &str = "/contactus/cycle";
 /// Topic of the measurements.
@@ -337,6 +267,11 @@ pub struct LogWriter {
     tf: u16,
     scene: u16,
     seq: u32,
+    /// The largest log time written so far, ns: a message stamped earlier is written at this
+    /// time instead (its own time stays its `publish_time`), so the file is in log-time order.
+    last_log_time: u64,
+    /// Messages written later than their own time by that rule.
+    stamped_forward: u64,
 }
 
 impl LogWriter {
@@ -356,18 +291,18 @@ impl LogWriter {
             .profile("")
             .chunk_size(Some(256 * 1024));
         let mut w = opts.create(BufWriter::new(f)).map_err(|e| error_chain(&e))?;
-        let mut chan = |name: &str, schema: &str, topic: &str| -> Result<u16, String> {
-            let s = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(|e| error_chain(&e))?;
-            w.add_channel(s, topic, "json", &BTreeMap::new()).map_err(|e| error_chain(&e))
+        let mut chan = |(name, encoding, data): (String, String, Vec<u8>), topic: &str| -> Result<u16, String> {
+            let s = w.add_schema(&name, &encoding, &data).map_err(|e| error_chain(&e))?;
+            w.add_channel(s, topic, "protobuf", &BTreeMap::new()).map_err(|e| error_chain(&e))
         };
-        let cycle = chan("contactus.Cycle", CYCLE_SCHEMA, TOPIC_CYCLE)?;
-        let measurement = chan("contactus.Measurement", MEASUREMENT_SCHEMA, TOPIC_MEASUREMENT)?;
-        let event = chan("contactus.Event", EVENT_SCHEMA, TOPIC_EVENT)?;
-        let frame = chan("foxglove.RawImage", RAW_IMAGE_SCHEMA, TOPIC_FRAME)?;
-        let tf =
-            chan("foxglove.FrameTransform", &crate::scene::frame_transform_schema(), crate::scene::TOPIC_TF)?;
-        let scene =
-            chan("foxglove.SceneUpdate", &crate::scene::scene_update_schema(), crate::scene::TOPIC_SCENE)?;
+        use crate::log_schema::schema;
+        use foxglove::messages as fg;
+        let cycle = chan(schema::<crate::log_schema::Cycle>()?, TOPIC_CYCLE)?;
+        let measurement = chan(schema::<crate::log_schema::Measurement>()?, TOPIC_MEASUREMENT)?;
+        let event = chan(schema::<fg::Log>()?, TOPIC_EVENT)?;
+        let frame = chan(schema::<fg::RawImage>()?, TOPIC_FRAME)?;
+        let tf = chan(schema::<fg::FrameTransform>()?, crate::scene::TOPIC_TF)?;
+        let scene = chan(schema::<fg::SceneUpdate>()?, crate::scene::TOPIC_SCENE)?;
         // No schema: a fixed binary layout, documented in docs/records.md.
         let input =
             w.add_channel(0, TOPIC_INPUT, INPUT_ENCODING, &BTreeMap::new()).map_err(|e| error_chain(&e))?;
@@ -375,19 +310,36 @@ impl LogWriter {
             .map_err(|e| error_chain(&e))?;
         // On the disk now: a disk that is already full refuses the run before any motion.
         w.flush().map_err(|e| error_chain(&e))?;
-        Ok(Self { w, cycle, measurement, event, input, frame, tf, scene, seq: 0 })
+        Ok(Self { w, cycle, measurement, event, input, frame, tf, scene, seq: 0, last_log_time: 0, stamped_forward: 0 })
     }
 
-    fn put<T: Serialize>(&mut self, channel: u16, log_time: u64, v: &T) -> Result<(), String> {
-        let data = serde_json::to_vec(v).map_err(|e| error_chain(&e))?;
+    /// Messages written later than their own time (see [`LogWriter::write`]).
+    #[must_use]
+    pub fn stamped_forward(&self) -> u64 {
+        self.stamped_forward
+    }
+
+    /// Writes `data` on `channel`, produced at `time` ns: its `publish_time` is `time`, its
+    /// `log_time` `time` or, when a message with a later time was already written, that later
+    /// time (counted in [`LogWriter::stamped_forward`]). Every file is thus in log-time order.
+    fn write(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<(), String> {
+        if time < self.last_log_time {
+            self.stamped_forward += 1;
+        }
+        self.last_log_time = self.last_log_time.max(time);
         self.seq = self.seq.wrapping_add(1);
         let h = mcap::records::MessageHeader {
             channel_id: channel,
             sequence: self.seq,
-            log_time,
-            publish_time: log_time,
+            log_time: self.last_log_time,
+            publish_time: time,
         };
-        self.w.write_to_known_channel(&h, &data).map_err(|e| error_chain(&e))
+        self.w.write_to_known_channel(&h, data).map_err(|e| error_chain(&e))
+    }
+
+    fn put<T: foxglove::Encode>(&mut self, channel: u16, time: u64, msg: &T) -> Result<(), String> {
+        let data = crate::log_schema::encode(msg)?;
+        self.write(channel, time, &data)
     }
 
     /// Writes a cycle record.
@@ -396,7 +348,7 @@ impl LogWriter {
     /// I/O or MCAP errors, as text.
     pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), String> {
         let rec = r.decode()?;
-        self.put(self.cycle, r.wall_ns, &CycleJson::from(&rec))
+        self.put(self.cycle, r.wall_ns, &crate::log_schema::Cycle::from(&rec))
     }
 
     /// Writes a measurement.
@@ -404,31 +356,15 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn measurement(&mut self, wall: u64, m: &Measurement, queued: bool) -> Result<(), String> {
-        #[derive(Serialize)]
-        struct Logged<'a> {
-            #[serde(flatten)]
-            m: &'a Measurement,
-            queued: bool,
-        }
-        self.put(self.measurement, wall, &Logged { m, queued })
+        self.put(self.measurement, wall, &crate::log_schema::Measurement::new(m, queued))
     }
 
-    /// Writes a frame as a `foxglove.RawImage` (JSON, pixels in base64).
+    /// Writes a frame as a `foxglove.RawImage`.
     ///
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn frame(&mut self, wall: u64, f: &FrameImage) -> Result<(), String> {
-        use base64::Engine as _;
-        let msg = serde_json::json!({
-            "timestamp": {"sec": wall / 1_000_000_000, "nsec": wall % 1_000_000_000},
-            "frame_id": "probe",
-            "width": f.width,
-            "height": f.height,
-            "encoding": f.encoding,
-            "step": f.width * f.bytes_per_pixel,
-            "data": base64::engine::general_purpose::STANDARD.encode(&f.data),
-        });
-        self.put(self.frame, wall, &msg)
+        self.put(self.frame, wall, &crate::log_schema::raw_image(f, wall))
     }
 
     /// Writes the 3D scene of a cycle record (`crate::scene`): E and C in O from the robot
@@ -465,14 +401,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn input(&mut self, r: &InputRecord) -> Result<(), String> {
-        self.seq = self.seq.wrapping_add(1);
-        let h = mcap::records::MessageHeader {
-            channel_id: self.input,
-            sequence: self.seq,
-            log_time: r.wall_ns,
-            publish_time: r.wall_ns,
-        };
-        self.w.write_to_known_channel(&h, &r.to_bytes()).map_err(|e| error_chain(&e))
+        self.write(self.input, r.wall_ns, &r.to_bytes())
     }
 
     /// Writes a metadata record.
@@ -490,7 +419,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn event(&mut self, e: &Event) -> Result<(), String> {
-        self.put(self.event, e.wall_ns, e)
+        self.put(self.event, e.wall_ns, &crate::log_schema::log_message(e, e.wall_ns))
     }
 
     /// Ends the current chunk and flushes it to the file.
@@ -706,6 +635,16 @@ pub fn run_writer(
             keep(log.event(&Event { wall_ns: wall_ns(), level: "warn", message: format!("{n} {what}") }));
         }
     }
+    let forward = log.stamped_forward();
+    if forward > 0 {
+        keep(log.event(&Event {
+            wall_ns: wall_ns(),
+            level: "info",
+            message: format!(
+                "{forward} messages logged after a later one from another queue: their log time is that later one's, their publish time their own"
+            ),
+        }));
+    }
     keep(log.finish());
     first_err.map_or(Ok(()), Err)
 }
@@ -714,7 +653,8 @@ pub fn run_writer(
 /// records that could not be read (a truncated file reads up to its last complete chunk).
 #[derive(Debug, Default)]
 pub struct LogContents {
-    /// Topic -> (log time ns, message) in file order.
+    /// Topic -> (publish time ns: the wall clock when the message was made, message as JSON,
+    /// [`crate::log_schema::decode`]; `null` when it does not decode) in file order.
     pub topics: BTreeMap<String, Vec<(u64, serde_json::Value)>>,
     /// `contactus.run` metadata.
     pub metadata: BTreeMap<String, String>,
@@ -747,13 +687,15 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
         match m {
             // Images are not parsed here (a long session holds gigabytes of them): counted.
             Ok(m) if m.channel.topic == TOPIC_FRAME => out.frames += 1,
-            Ok(m) if m.channel.topic == TOPIC_INPUT => match InputRecord::from_bytes(m.log_time, &m.data) {
-                Some(r) => out.inputs.push(r),
-                None => out.bad_inputs += 1,
-            },
+            Ok(m) if m.channel.topic == TOPIC_INPUT => {
+                match crate::log_schema::decode_input(m.publish_time, &m.data) {
+                    Some(r) => out.inputs.push(r),
+                    None => out.bad_inputs += 1,
+                }
+            }
             Ok(m) => {
-                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
-                out.topics.entry(m.channel.topic.clone()).or_default().push((m.log_time, v));
+                let v = crate::log_schema::decode(&m.channel.topic, &m.data).unwrap_or(serde_json::Value::Null);
+                out.topics.entry(m.channel.topic.clone()).or_default().push((m.publish_time, v));
             }
             Err(e) => {
                 out.error = Some(e.to_string());
@@ -778,6 +720,7 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use contactus_core::Telemetry;
 
     fn tel(t: f64) -> Telemetry {
         Telemetry {
@@ -797,7 +740,7 @@ mod tests {
     }
 
     #[test]
-    fn a_logged_frame_reads_back_as_the_image_it_was_and_bad_messages_are_named() {
+    fn a_logged_frame_reads_back_as_the_image_it_was() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("frames.mcap");
         let mut log = LogWriter::create(&path, BTreeMap::new()).unwrap();
@@ -812,15 +755,8 @@ mod tests {
             .find(|m| m.channel.topic == TOPIC_FRAME);
         let back = FrameImage::from_raw_image(&msg.unwrap().data).unwrap();
         assert_eq!(back, img);
-        let bad = |json: &str| FrameImage::from_raw_image(json.as_bytes()).unwrap_err();
-        assert!(
-            bad(r#"{"width":2,"height":1,"encoding":"mono8","data":"AA=="}"#)
-                .contains("1 bytes of data for 2x1")
-        );
-        assert!(bad(r#"{"width":1,"height":1,"encoding":"rgb8","data":"AA=="}"#).contains("rgb8"));
-        assert!(bad(r#"{"width":1,"height":1,"encoding":"mono8","data":"!"}"#).contains("base64"));
-        assert!(bad(r#"{"height":1}"#).contains("width"));
-        assert!(bad("not json").contains("JSON"));
+        // Not an image: named, not a panic (the other failures: `log_schema`).
+        assert!(FrameImage::from_raw_image(b"not protobuf").is_err());
     }
 
     #[test]

@@ -206,22 +206,22 @@ fn approach_log() -> &'static Path {
 /// (robot time, value) in file order.
 type Series = Vec<(f64, f64)>;
 
-/// (robot time of acquisition, peak) of every logged frame (its measurement has the same log
-/// time) and (robot time, |F_tared|) of every cycle record, read here with the mcap crate and
-/// summed here from the images.
+/// (robot time of acquisition, peak) of every logged frame (its measurement has the same
+/// publish time) and (robot time, |F_tared|) of every cycle record, read here with the mcap
+/// crate and the log's decoders and summed here from the images.
 fn frames_and_forces(log: &Path) -> (Series, Series) {
     use base64::Engine as _;
     let buf = std::fs::read(log).unwrap();
     let (mut frames, mut forces, mut acquired) = (Vec::new(), Vec::new(), std::collections::HashMap::new());
     for m in mcap::MessageStream::new(&buf).unwrap().map(Result::unwrap) {
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or_default();
+        let v = contactus::log_schema::decode(&m.channel.topic, &m.data).unwrap_or_default();
         if m.channel.topic == "/contactus/frame" {
             assert_eq!(v["encoding"], "mono8");
             let (w, h) = (v["width"].as_u64().unwrap() as usize, v["height"].as_u64().unwrap() as usize);
             let px = base64::engine::general_purpose::STANDARD.decode(v["data"].as_str().unwrap()).unwrap();
-            frames.push((m.log_time, peak(&px, w, h)));
+            frames.push((m.publish_time, peak(&px, w, h)));
         } else if m.channel.topic == "/contactus/measurement" {
-            acquired.insert(m.log_time, v["t"].as_f64().unwrap());
+            acquired.insert(m.publish_time, v["t"].as_f64().unwrap());
         } else if m.channel.topic == "/contactus/cycle" {
             let f: f64 = (0..3).map(|i| v["o_f_tared"][i].as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
             forces.push((v["t"].as_f64().unwrap(), f));

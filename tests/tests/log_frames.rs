@@ -1,5 +1,6 @@
 //! The probe frames in the run log as `foxglove.RawImage` (what Foxglove's Image panel shows),
-//! read back with the mcap crate directly: the schema is Foxglove's, and a decoded image is the
+//! read back with the mcap crate and the log's decoders (`contactus::log_schema::decode`, the
+//! JSON view of the protobuf message): the schema is Foxglove's, and a decoded image is the
 //! frame that was sent (a replayed PGM byte for byte; the simulator's scan-line-major frame
 //! transposed so that its column sums give the measurement's peak).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
@@ -20,7 +21,7 @@ fn messages(path: &Path, topic: &str) -> Vec<(String, String, serde_json::Value)
         .filter(|m| m.channel.topic == topic)
         .map(|m| {
             let s = m.channel.schema.as_ref().expect("a schema");
-            (s.name.clone(), s.encoding.clone(), serde_json::from_slice(&m.data).unwrap())
+            (s.name.clone(), s.encoding.clone(), contactus::log_schema::decode(topic, &m.data).unwrap())
         })
         .collect()
 }
@@ -59,7 +60,7 @@ fn a_replayed_frame_is_logged_as_a_foxglove_raw_image_byte_for_byte() {
     let got = messages(&dir.path().join("run.mcap"), "/contactus/frame");
     assert!(!got.is_empty(), "frames are logged by default");
     let (name, encoding, first) = &got[0];
-    assert_eq!((name.as_str(), encoding.as_str()), ("foxglove.RawImage", "jsonschema"));
+    assert_eq!((name.as_str(), encoding.as_str()), ("foxglove.RawImage", "protobuf"));
     for key in ["timestamp", "frame_id", "width", "height", "encoding", "step", "data"] {
         assert!(first.get(key).is_some(), "foxglove.RawImage field {key}: {first}");
     }
@@ -136,8 +137,8 @@ fn the_scene_and_transforms_are_foxgloves_and_agree_with_the_records() {
     let scene = messages(&log, "/contactus/scene");
     assert!(scene.len() > 90, "~30 Hz over 4 s: {}", scene.len());
     assert_eq!(tf.len(), 2 * scene.len(), "E and C per scene");
-    assert!(tf.iter().all(|(n, e, _)| n == "foxglove.FrameTransform" && e == "jsonschema"));
-    assert!(scene.iter().all(|(n, e, _)| n == "foxglove.SceneUpdate" && e == "jsonschema"));
+    assert!(tf.iter().all(|(n, e, _)| n == "foxglove.FrameTransform" && e == "protobuf"));
+    assert!(scene.iter().all(|(n, e, _)| n == "foxglove.SceneUpdate" && e == "protobuf"));
     // The probe of the run, from the log's own metadata (the paper's: r = 50 mm, span 48 deg).
     let md = contactus::telemetry::read_log(&log).unwrap().metadata;
     let params: serde_json::Value = serde_json::from_str(&md["params"]).unwrap();

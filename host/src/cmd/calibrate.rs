@@ -283,27 +283,27 @@ pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, Stri
                 peaks.len()
             )
         })?;
+        // Frames and their measurements are matched on the time they were made (the publish
+        // time; the log time may be a later message's, `crate::telemetry`).
         if m.channel.topic == TOPIC_FRAME {
             let k = peaks.len();
-            let peak = FrameImage::from_raw_image(&m.data)
+            let peak = crate::log_schema::decode_frame(&m.data)
                 .and_then(|f| image_peak(&f, rule.gate))
                 .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
-            peaks.push((m.log_time, peak));
+            peaks.push((m.publish_time, peak));
         } else if m.channel.topic == crate::telemetry::TOPIC_MEASUREMENT {
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
-            if let Some(t) = v.get("t").and_then(serde_json::Value::as_f64).filter(|t| t.is_finite()) {
-                acquired.entry(m.log_time).or_insert(t);
+            if let Ok(meas) = crate::log_schema::decode_measurement(&m.data)
+                && meas.t.is_finite()
+            {
+                acquired.entry(m.publish_time).or_insert(meas.t);
             }
-        } else if m.channel.topic == TOPIC_CYCLE {
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
-            let f = v.get("o_f_tared").and_then(serde_json::Value::as_array).map(|a| {
-                a.iter().take(3).map(|x| x.as_f64().unwrap_or(f64::NAN)).map(|x| x * x).sum::<f64>().sqrt()
-            });
-            let contact = v.get("contact").and_then(serde_json::Value::as_bool);
-            let t = v.get("t").and_then(serde_json::Value::as_f64).filter(|t| t.is_finite());
-            if let (Some(t), Some(f), Some(c)) = (t, f, contact) {
-                cycles.push((t, f, c));
-            }
+        } else if m.channel.topic == TOPIC_CYCLE
+            && let Ok(c) = crate::log_schema::decode_cycle(&m.data)
+            && c.t.is_finite()
+            && c.o_f_tared.len() == 6
+        {
+            let f = c.o_f_tared.iter().take(3).map(|x| x * x).sum::<f64>().sqrt();
+            cycles.push((c.t, f, c.contact));
         }
     }
     cycles.sort_by(|a, b| a.0.total_cmp(&b.0));

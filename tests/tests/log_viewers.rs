@@ -1,0 +1,56 @@
+//! A run log as the viewers read it: `tools/foxglove/check-log.mjs` opens it with
+//! `@mcap/core` (indexed and stream readers, every CRC checked), `@mcap/support` and protobufjs
+//! on the descriptors in the file, checks the `foxglove.*` schemas against `@foxglove/schemas`,
+//! decodes every message of every channel, requires log times that never go back, and resolves
+//! every plot path of the shipped layout to a number. Its counts are then compared with the
+//! host's own reader (`contactus::telemetry::read_log`).
+//!
+//! Needs `tools/foxglove/node_modules` (`npm ci --prefix tools/foxglove`, which `ci.sh` runs);
+//! without it the test fails and says so.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
+
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
+
+#[test]
+fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order() {
+    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/foxglove");
+    assert!(
+        tools.join("node_modules/@mcap/core").is_dir(),
+        "the viewers' readers are not installed: run `npm ci --prefix tools/foxglove` (ci.sh does)"
+    );
+    // GIVEN a short approach, touching down and pressing, logged with its frames and scene
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(BIN)
+        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = dir.path().join("run.mcap");
+    // WHEN the viewers' libraries read every message
+    let o = Command::new("node")
+        .arg(tools.join("check-log.mjs"))
+        .arg(&log)
+        .arg(tools.join("contactus-layout.json"))
+        .env("INPUT_RECORD_BYTES", contactus::telemetry::INPUT_RECORD_BYTES.to_string())
+        .output()
+        .expect("node runs (node 20 is needed for the viewer-reader test)");
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|_| panic!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)));
+    // THEN nothing failed, and they found what the host's reader finds
+    assert!(o.status.success() && report["failures"] == serde_json::json!([]), "{report}");
+    let ours = contactus::telemetry::read_log(&log).unwrap();
+    let count = |topic: &str| report["topics"][topic]["messages"].as_u64().unwrap_or(0) as usize;
+    for topic in ["/contactus/cycle", "/contactus/measurement", "/contactus/event", "/contactus/tf", "/contactus/scene"] {
+        let n = ours.topics.get(topic).map_or(0, Vec::len);
+        assert!(n > 0, "{topic} has messages");
+        assert_eq!(count(topic), n, "{topic}");
+        assert!(ours.topics[topic].iter().all(|(_, v)| !v.is_null()), "{topic}: every message decodes here too");
+    }
+    assert_eq!(count("/contactus/frame"), ours.frames);
+    assert_eq!(count("/contactus/input"), ours.inputs.len());
+    assert!(report["paths"].as_u64().unwrap() >= 9, "the layout's plot paths were checked: {report}");
+}
