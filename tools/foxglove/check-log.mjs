@@ -13,7 +13,7 @@
 import { readFile } from "node:fs/promises";
 import { McapIndexedReader, McapStreamReader } from "@mcap/core";
 import { loadDecompressHandlers } from "@mcap/support";
-import { foxgloveMessageSchemas } from "@foxglove/schemas/internal/index.js";
+import { foxgloveMessageSchemas } from "@foxglove/schemas/internal.js";
 import protobufjs from "protobufjs";
 import descriptor from "protobufjs/ext/descriptor/index.js";
 
