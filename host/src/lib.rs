@@ -15,6 +15,7 @@ pub mod config;
 pub mod error;
 pub mod fan;
 pub mod image_io;
+pub mod log_clock;
 pub mod log_schema;
 pub mod plus;
 pub mod scene;

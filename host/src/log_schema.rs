@@ -185,7 +185,13 @@ impl Measurement {
             }),
             None => None,
         };
-        Some(contactus_core::Measurement { t: self.t, seq: self.seq, peak: self.peak, contact: self.contact, loc })
+        Some(contactus_core::Measurement {
+            t: self.t,
+            seq: self.seq,
+            peak: self.peak,
+            contact: self.contact,
+            loc,
+        })
     }
 }
 
@@ -274,7 +280,8 @@ pub fn decode_measurement(data: &[u8]) -> Result<Measurement, String> {
 /// # Errors
 /// The bytes are not a `foxglove.Log`.
 pub fn decode_event(data: &[u8]) -> Result<(&'static str, String), String> {
-    let log = <foxglove::messages::Log as prost::Message>::decode(data).map_err(|e| bad(crate::telemetry::TOPIC_EVENT, e))?;
+    let log = <foxglove::messages::Log as prost::Message>::decode(data)
+        .map_err(|e| bad(crate::telemetry::TOPIC_EVENT, e))?;
     let level = match Level::try_from(log.level) {
         Ok(Level::Error | Level::Fatal) => "error",
         Ok(Level::Warning) => "warn",
@@ -290,7 +297,8 @@ pub fn decode_event(data: &[u8]) -> Result<(&'static str, String), String> {
 /// A message naming what is wrong: not a `RawImage`, another encoding, a step or a pixel count
 /// that does not match the size.
 pub fn decode_frame(data: &[u8]) -> Result<FrameImage, String> {
-    let img = <RawImage as prost::Message>::decode(data).map_err(|e| bad(crate::telemetry::TOPIC_FRAME, e))?;
+    let img =
+        <RawImage as prost::Message>::decode(data).map_err(|e| bad(crate::telemetry::TOPIC_FRAME, e))?;
     let (encoding, bytes_per_pixel) = match img.encoding.as_str() {
         "mono8" => ("mono8", 1u32),
         "16UC1" => ("16UC1", 2),
@@ -333,11 +341,12 @@ pub fn decode(topic: &str, data: &[u8]) -> Result<Value, String> {
             let (level, message) = decode_event(data)?;
             Ok(json!({"level": level, "message": message}))
         }
-        crate::telemetry::TOPIC_FRAME => {
-            to_json(serde_json::to_value(<RawImage as prost::Message>::decode(data).map_err(|e| bad(topic, e))?))
-        }
+        crate::telemetry::TOPIC_FRAME => to_json(serde_json::to_value(
+            <RawImage as prost::Message>::decode(data).map_err(|e| bad(topic, e))?,
+        )),
         crate::scene::TOPIC_TF => to_json(serde_json::to_value(
-            <foxglove::messages::FrameTransform as prost::Message>::decode(data).map_err(|e| bad(topic, e))?,
+            <foxglove::messages::FrameTransform as prost::Message>::decode(data)
+                .map_err(|e| bad(topic, e))?,
         )),
         crate::scene::TOPIC_SCENE => to_json(serde_json::to_value(
             <foxglove::messages::SceneUpdate as prost::Message>::decode(data).map_err(|e| bad(topic, e))?,
@@ -400,7 +409,9 @@ mod tests {
                 theta: -0.05,
             }),
         };
-        for (m, queued) in [(m, true), (contactus_core::Measurement { loc: None, contact: false, ..m }, false)] {
+        for (m, queued) in
+            [(m, true), (contactus_core::Measurement { loc: None, contact: false, ..m }, false)]
+        {
             let bytes = encode(&Measurement::new(&m, queued)).unwrap();
             let back = decode_measurement(&bytes).unwrap();
             assert_eq!((back.measurement(), back.queued), (Some(m), queued));
@@ -411,7 +422,8 @@ mod tests {
     fn the_schemas_are_protobuf_descriptors_named_as_the_viewers_expect() {
         let (name, encoding, data) = schema::<Cycle>().unwrap();
         assert_eq!((name.as_str(), encoding.as_str()), ("cycle.Cycle", "protobuf"));
-        let set = <foxglove::prost_types::FileDescriptorSet as prost::Message>::decode(data.as_slice()).unwrap();
+        let set =
+            <foxglove::prost_types::FileDescriptorSet as prost::Message>::decode(data.as_slice()).unwrap();
         let fields: Vec<(String, i32)> = set
             .file
             .iter()

@@ -19,12 +19,12 @@
 //! A `contactus.replay` metadata record holds what the replay needs besides the records: the
 //! parameters, surface points, task, start state and surface-frame origin of the motion.
 //!
-//! Time: `publish_time` is the wall clock (ns since the Unix epoch) when the message was made;
-//! the robot time is the `t` field. `log_time` is the same wall time, except that the writer
-//! never writes a message earlier than one already written: a message from one queue (cycle
-//! records, input records, measurements, frames, events) made before the last message written
-//! from another is logged at that message's time (at most one writer pass, ~5 ms, later), and
-//! counted in an `info` event at the end. Each file is in log-time order.
+//! Time: `log_time` is the robot's clock (ns; `RobotInput::t` of the input and cycle records,
+//! the wall time + the robot − wall offset for the others), `publish_time` the wall clock
+//! (ns since the Unix epoch) when the message was made. The writer merges its queues through a
+//! bounded reorder buffer, so each file is in log-time order; the rule, and what happens to a
+//! message later than the buffer holds, is `crate::log_clock`'s. Messages held in the buffer
+//! (its last 200 ms) are written when the file is finished, not after a failed write.
 //! The file starts with a `contactus.run` metadata record (command line, configuration).
 //!
 //! The real-time side only pushes `Copy` records, in their postcard bytes ([`CycleRecord`]),
@@ -42,8 +42,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use contactus_core::cycle::CYCLE_RECORD_MAX_BYTES;
 use contactus_core::Measurement;
+use contactus_core::cycle::CYCLE_RECORD_MAX_BYTES;
 use serde::Serialize;
 
 /// Capacity of the cycle queue (holds `CYCLE_QUEUE - 1` records, ~4 s at 1 kHz undecimated;
@@ -267,11 +267,8 @@ pub struct LogWriter {
     tf: u16,
     scene: u16,
     seq: u32,
-    /// The largest log time written so far, ns: a message stamped earlier is written at this
-    /// time instead (its own time stays its `publish_time`), so the file is in log-time order.
-    last_log_time: u64,
-    /// Messages written later than their own time by that rule.
-    stamped_forward: u64,
+    /// The robot's clock and the reorder buffer (`crate::log_clock`).
+    clock: crate::log_clock::LogClock,
 }
 
 impl LogWriter {
@@ -291,10 +288,11 @@ impl LogWriter {
             .profile("")
             .chunk_size(Some(256 * 1024));
         let mut w = opts.create(BufWriter::new(f)).map_err(|e| error_chain(&e))?;
-        let mut chan = |(name, encoding, data): (String, String, Vec<u8>), topic: &str| -> Result<u16, String> {
-            let s = w.add_schema(&name, &encoding, &data).map_err(|e| error_chain(&e))?;
-            w.add_channel(s, topic, "protobuf", &BTreeMap::new()).map_err(|e| error_chain(&e))
-        };
+        let mut chan =
+            |(name, encoding, data): (String, String, Vec<u8>), topic: &str| -> Result<u16, String> {
+                let s = w.add_schema(&name, &encoding, &data).map_err(|e| error_chain(&e))?;
+                w.add_channel(s, topic, "protobuf", &BTreeMap::new()).map_err(|e| error_chain(&e))
+            };
         use crate::log_schema::schema;
         use foxglove::messages as fg;
         let cycle = chan(schema::<crate::log_schema::Cycle>()?, TOPIC_CYCLE)?;
@@ -310,36 +308,56 @@ impl LogWriter {
             .map_err(|e| error_chain(&e))?;
         // On the disk now: a disk that is already full refuses the run before any motion.
         w.flush().map_err(|e| error_chain(&e))?;
-        Ok(Self { w, cycle, measurement, event, input, frame, tf, scene, seq: 0, last_log_time: 0, stamped_forward: 0 })
+        Ok(Self {
+            w,
+            cycle,
+            measurement,
+            event,
+            input,
+            frame,
+            tf,
+            scene,
+            seq: 0,
+            clock: crate::log_clock::LogClock::new(),
+        })
     }
 
-    /// Messages written later than their own time (see [`LogWriter::write`]).
+    /// Messages written later than their own log time (`crate::log_clock`, rule 3).
     #[must_use]
     pub fn stamped_forward(&self) -> u64 {
-        self.stamped_forward
+        self.clock.stamped_forward()
     }
 
-    /// Writes `data` on `channel`, produced at `time` ns: its `publish_time` is `time`, its
-    /// `log_time` `time` or, when a message with a later time was already written, that later
-    /// time (counted in [`LogWriter::stamped_forward`]). Every file is thus in log-time order.
-    fn write(&mut self, channel: u16, time: u64, data: &[u8]) -> Result<(), String> {
-        if time < self.last_log_time {
-            self.stamped_forward += 1;
+    /// Hands `data` on `channel`, made at `wall` ns (robot time `robot_s` s when known), to the
+    /// reorder buffer, and writes what is due (`crate::log_clock`).
+    fn write(&mut self, channel: u16, wall: u64, robot_s: Option<f64>, data: Vec<u8>) -> Result<(), String> {
+        self.clock.push(channel, wall, robot_s, data);
+        while let Some(m) = self.clock.pop_ready() {
+            self.write_now(&m)?;
         }
-        self.last_log_time = self.last_log_time.max(time);
+        Ok(())
+    }
+
+    fn write_now(&mut self, m: &crate::log_clock::Stamped) -> Result<(), String> {
         self.seq = self.seq.wrapping_add(1);
         let h = mcap::records::MessageHeader {
-            channel_id: channel,
+            channel_id: m.channel,
             sequence: self.seq,
-            log_time: self.last_log_time,
-            publish_time: time,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
         };
-        self.w.write_to_known_channel(&h, data).map_err(|e| error_chain(&e))
+        self.w.write_to_known_channel(&h, &m.data).map_err(|e| error_chain(&e))
     }
 
-    fn put<T: foxglove::Encode>(&mut self, channel: u16, time: u64, msg: &T) -> Result<(), String> {
+    fn put<T: foxglove::Encode>(
+        &mut self,
+        channel: u16,
+        wall: u64,
+        robot_s: Option<f64>,
+        msg: &T,
+    ) -> Result<(), String> {
         let data = crate::log_schema::encode(msg)?;
-        self.write(channel, time, &data)
+        self.write(channel, wall, robot_s, data)
     }
 
     /// Writes a cycle record.
@@ -348,7 +366,7 @@ impl LogWriter {
     /// I/O or MCAP errors, as text.
     pub fn cycle(&mut self, r: &CycleRecord) -> Result<(), String> {
         let rec = r.decode()?;
-        self.put(self.cycle, r.wall_ns, &crate::log_schema::Cycle::from(&rec))
+        self.put(self.cycle, r.wall_ns, Some(rec.tel.t), &crate::log_schema::Cycle::from(&rec))
     }
 
     /// Writes a measurement.
@@ -356,7 +374,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn measurement(&mut self, wall: u64, m: &Measurement, queued: bool) -> Result<(), String> {
-        self.put(self.measurement, wall, &crate::log_schema::Measurement::new(m, queued))
+        self.put(self.measurement, wall, None, &crate::log_schema::Measurement::new(m, queued))
     }
 
     /// Writes a frame as a `foxglove.RawImage`.
@@ -364,7 +382,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn frame(&mut self, wall: u64, f: &FrameImage) -> Result<(), String> {
-        self.put(self.frame, wall, &crate::log_schema::raw_image(f, wall))
+        self.put(self.frame, wall, None, &crate::log_schema::raw_image(f, wall))
     }
 
     /// Writes the 3D scene of a cycle record (`crate::scene`): E and C in O from the robot
@@ -382,8 +400,9 @@ impl LogWriter {
     ) -> Result<(), String> {
         use contactus_core::types::Vec3;
         let (p_c, r_c) = crate::scene::contact_frame(probe, o_p_e, o_r_e, rec.tel.theta);
-        self.put(self.tf, wall, &crate::scene::frame_transform(wall, "O", "E", o_p_e, o_r_e))?;
-        self.put(self.tf, wall, &crate::scene::frame_transform(wall, "O", "C", &p_c, &r_c))?;
+        let t = Some(rec.tel.t);
+        self.put(self.tf, wall, t, &crate::scene::frame_transform(wall, "O", "E", o_p_e, o_r_e))?;
+        self.put(self.tf, wall, t, &crate::scene::frame_transform(wall, "O", "C", &p_c, &r_c))?;
         let f = &rec.tel.o_f_tared;
         let update = crate::scene::scene_update(
             wall,
@@ -393,7 +412,7 @@ impl LogWriter {
             &Vec3::new(f[0], f[1], f[2]),
             rec.tel.contact,
         );
-        self.put(self.scene, wall, &update)
+        self.put(self.scene, wall, t, &update)
     }
 
     /// Writes an input record.
@@ -401,7 +420,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn input(&mut self, r: &InputRecord) -> Result<(), String> {
-        self.write(self.input, r.wall_ns, &r.to_bytes())
+        self.write(self.input, r.wall_ns, Some(r.input.t), r.to_bytes().to_vec())
     }
 
     /// Writes a metadata record.
@@ -419,7 +438,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn event(&mut self, e: &Event) -> Result<(), String> {
-        self.put(self.event, e.wall_ns, &crate::log_schema::log_message(e, e.wall_ns))
+        self.put(self.event, e.wall_ns, None, &crate::log_schema::log_message(e, e.wall_ns))
     }
 
     /// Ends the current chunk and flushes it to the file.
@@ -443,6 +462,9 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn finish(mut self) -> Result<(), String> {
+        while let Some(m) = self.clock.pop_any() {
+            self.write_now(&m)?;
+        }
         self.w.finish().map_err(|e| error_chain(&e))?;
         let mut inner = self.w.into_inner();
         inner.flush().map_err(|e| error_chain(&e))
@@ -641,7 +663,7 @@ pub fn run_writer(
             wall_ns: wall_ns(),
             level: "info",
             message: format!(
-                "{forward} messages logged after a later one from another queue: their log time is that later one's, their publish time their own"
+                "{forward} messages arrived after the reorder window: logged at the log time of the one before them, their publish time their own"
             ),
         }));
     }
@@ -694,7 +716,8 @@ pub fn read_log(path: &Path) -> Result<LogContents, String> {
                 }
             }
             Ok(m) => {
-                let v = crate::log_schema::decode(&m.channel.topic, &m.data).unwrap_or(serde_json::Value::Null);
+                let v =
+                    crate::log_schema::decode(&m.channel.topic, &m.data).unwrap_or(serde_json::Value::Null);
                 out.topics.entry(m.channel.topic.clone()).or_default().push((m.publish_time, v));
             }
             Err(e) => {

@@ -38,19 +38,42 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
         .env("INPUT_RECORD_BYTES", contactus::telemetry::INPUT_RECORD_BYTES.to_string())
         .output()
         .expect("node runs (node 20 is needed for the viewer-reader test)");
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout)
-        .unwrap_or_else(|_| panic!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|_| {
+        panic!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    });
     // THEN nothing failed, and they found what the host's reader finds
     assert!(o.status.success() && report["failures"] == serde_json::json!([]), "{report}");
     let ours = contactus::telemetry::read_log(&log).unwrap();
     let count = |topic: &str| report["topics"][topic]["messages"].as_u64().unwrap_or(0) as usize;
-    for topic in ["/contactus/cycle", "/contactus/measurement", "/contactus/event", "/contactus/tf", "/contactus/scene"] {
+    for topic in [
+        "/contactus/cycle",
+        "/contactus/measurement",
+        "/contactus/event",
+        "/contactus/tf",
+        "/contactus/scene",
+    ] {
         let n = ours.topics.get(topic).map_or(0, Vec::len);
         assert!(n > 0, "{topic} has messages");
         assert_eq!(count(topic), n, "{topic}");
-        assert!(ours.topics[topic].iter().all(|(_, v)| !v.is_null()), "{topic}: every message decodes here too");
+        assert!(
+            ours.topics[topic].iter().all(|(_, v)| !v.is_null()),
+            "{topic}: every message decodes here too"
+        );
     }
     assert_eq!(count("/contactus/frame"), ours.frames);
     assert_eq!(count("/contactus/input"), ours.inputs.len());
     assert!(report["paths"].as_u64().unwrap() >= 9, "the layout's plot paths were checked: {report}");
+    // AND the log time of a cycle record is its robot time (ns), publish time the wall clock
+    let buf = std::fs::read(&log).unwrap();
+    let mut cycles = 0;
+    for m in mcap::MessageStream::new(&buf).unwrap().map(Result::unwrap) {
+        if m.channel.topic == "/contactus/cycle" {
+            let v = contactus::log_schema::decode(&m.channel.topic, &m.data).unwrap();
+            let t_ns = (v["t"].as_f64().unwrap() * 1e9).round() as u64;
+            assert!(m.log_time.abs_diff(t_ns) <= 1, "log time {} for robot time {t_ns} ns", m.log_time);
+            assert!(m.publish_time > 1_600_000_000_000_000_000, "wall clock: {}", m.publish_time);
+            cycles += 1;
+        }
+    }
+    assert!(cycles > 0);
 }
