@@ -5,8 +5,11 @@
 //! every plot path of the shipped layout to a number. Its counts are then compared with the
 //! host's own reader (`contactus::telemetry::read_log`).
 //!
-//! Needs `tools/foxglove/node_modules` (`npm ci --prefix tools/foxglove`, which `ci.sh` runs);
-//! without it the test fails and says so.
+//! A second reader, PyPI `mcap` with `mcap-protobuf-support` (`tools/foxglove/check_log.py`),
+//! decodes every message again.
+//!
+//! Needs `tools/foxglove/node_modules` (`npm ci --prefix tools/foxglove`, which `ci.sh` runs)
+//! and `./.venv` (`tools/venv.sh`); without them the tests fail and say so.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
 
 use std::path::Path;
@@ -14,26 +17,41 @@ use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
 
+/// A short approach, touching down and pressing, logged with its frames and scene; run once
+/// for the tests of this file.
+fn approach_log() -> &'static Path {
+    static LOG: std::sync::OnceLock<(tempfile::TempDir, std::path::PathBuf)> = std::sync::OnceLock::new();
+    let (_, path) = LOG.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let o = Command::new(BIN)
+            .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let path = dir.path().join("run.mcap");
+        (dir, path)
+    });
+    path
+}
+
+fn tools() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/foxglove")
+}
+
 #[test]
 fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order() {
-    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/foxglove");
+    let tools = tools();
     assert!(
         tools.join("node_modules/@mcap/core").is_dir(),
         "the viewers' readers are not installed: run `npm ci --prefix tools/foxglove` (ci.sh does)"
     );
     // GIVEN a short approach, touching down and pressing, logged with its frames and scene
-    let dir = tempfile::tempdir().unwrap();
-    let o = Command::new(BIN)
-        .args(["run", "--robot", "sim:2", "--task", "approach", "--speed", "max", "--log", "run.mcap"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let log = dir.path().join("run.mcap");
+    let log = approach_log();
     // WHEN the viewers' libraries read every message
     let o = Command::new("node")
         .arg(tools.join("check-log.mjs"))
-        .arg(&log)
+        .arg(log)
         .arg(tools.join("contactus-layout.json"))
         .env("INPUT_RECORD_BYTES", contactus::telemetry::INPUT_RECORD_BYTES.to_string())
         .output()
@@ -43,7 +61,7 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
     });
     // THEN nothing failed, and they found what the host's reader finds
     assert!(o.status.success() && report["failures"] == serde_json::json!([]), "{report}");
-    let ours = contactus::telemetry::read_log(&log).unwrap();
+    let ours = contactus::telemetry::read_log(log).unwrap();
     let count = |topic: &str| report["topics"][topic]["messages"].as_u64().unwrap_or(0) as usize;
     for topic in [
         "/contactus/cycle",
@@ -64,7 +82,7 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
     assert_eq!(count("/contactus/input"), ours.inputs.len());
     assert!(report["paths"].as_u64().unwrap() >= 9, "the layout's plot paths were checked: {report}");
     // AND the log time of a cycle record is its robot time (ns), publish time the wall clock
-    let buf = std::fs::read(&log).unwrap();
+    let buf = std::fs::read(log).unwrap();
     let mut cycles = 0;
     for m in mcap::MessageStream::new(&buf).unwrap().map(Result::unwrap) {
         if m.channel.topic == "/contactus/cycle" {
@@ -76,4 +94,27 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
         }
     }
     assert!(cycles > 0);
+}
+
+#[test]
+fn every_message_of_a_run_log_decodes_with_pypi_mcap_and_its_protobuf_support() {
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    assert!(python.exists(), "{} is missing: run tools/venv.sh", python.display());
+    let log = approach_log();
+    let o = Command::new(&python).arg(tools().join("check_log.py")).arg(log).output().unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|_| {
+        panic!(
+            "{}{} (tools/venv.sh installs mcap and mcap-protobuf-support)",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )
+    });
+    assert!(o.status.success() && report["failures"] == serde_json::json!([]), "{report}");
+    let ours = contactus::telemetry::read_log(log).unwrap();
+    for (topic, rows) in &ours.topics {
+        assert_eq!(report["topics"][topic].as_u64(), Some(rows.len() as u64), "{topic}");
+    }
+    assert_eq!(report["topics"]["/contactus/frame"].as_u64(), Some(ours.frames as u64));
+    let len = contactus::telemetry::INPUT_RECORD_BYTES.to_string();
+    assert_eq!(report["inputs"][&len].as_u64(), Some(ours.inputs.len() as u64), "{report}");
 }
