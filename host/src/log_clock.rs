@@ -6,8 +6,9 @@
 //! wall clock (ns since the Unix epoch; kept as the message's `publish_time`), the records of
 //! the callback also with the robot's time (`RobotInput::t`, s). The rule:
 //!
-//! 1. The first message that carries the robot's time fixes the offset robot − wall; from then
-//!    on a message with a robot time is logged at it, any other at its wall time + the offset.
+//! 1. A message that carries the robot's time is logged at it, and sets the offset robot − wall
+//!    to its own; any other message is logged at its wall time + the latest offset (the latest,
+//!    so a simulator paced faster than real time keeps its messages near their records).
 //!    Messages before that (the start events) wait, at most [`PENDING_MAX`] of them; a log whose
 //!    first robot time never comes (or comes later than that) is on the wall clock throughout.
 //! 2. A message is written once a message [`WINDOW_NS`] later (in log time) has arrived, or
@@ -20,11 +21,13 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-/// How long a message is held for later-arriving earlier ones, ns of log time (200 ms: the
-/// writer drains every 5 ms; a frame reaches it after its processing, tens of ms).
-pub const WINDOW_NS: u64 = 200_000_000;
-/// Messages held at most (about 1.5 s of records at 1 kHz with every cycle logged).
-pub const HELD_MAX: usize = 4096;
+/// How long a message is held for later-arriving earlier ones, ns of log time (1 s: the writer
+/// drains every 5 ms, but takes all the input records of a pass before the cycle records, and
+/// a simulator paced at 10x puts 10 ms of robot time in each ms of wall time).
+pub const WINDOW_NS: u64 = 1_000_000_000;
+/// Messages held at most (about 1.5 s of input and cycle records at 1 kHz, undecimated:
+/// ~12 MB).
+pub const HELD_MAX: usize = 16384;
 /// Messages that may wait for the first robot time.
 pub const PENDING_MAX: usize = 4096;
 
@@ -133,7 +136,10 @@ impl LogClock {
             }
         }
         let t = match (self.clock, robot) {
-            (Clock::Robot(_), Some(r)) => r,
+            (Clock::Robot(_), Some(r)) => {
+                self.clock = Clock::Robot(i128::from(r) - i128::from(wall));
+                r
+            }
             _ => self.on_wall(wall),
         };
         self.hold(t, channel, wall, data);
@@ -208,17 +214,38 @@ mod tests {
     fn a_message_later_than_the_window_is_stamped_forward_and_counted() {
         let mut c = LogClock::new();
         let wall0 = 5_000_000_000u64;
-        for k in 0..600u64 {
+        for k in 0..2000u64 {
             c.push(1, wall0 + k * 1_000_000, Some(1.0 + k as f64 * 1e-3), vec![]);
         }
+        // The first second is written; a message made at the first record arrives now.
         let mut out = drain(&mut c, false);
-        // 500 ms late: beyond the window, already behind what was written.
+        assert_eq!(out.len(), 1000, "the records of 1.000 s to 1.999 s");
         c.push(2, wall0, None, vec![]);
         out.extend(drain(&mut c, true));
         assert!(out.windows(2).all(|w| w[0].0 <= w[1].0));
         assert_eq!(c.stamped_forward(), 1);
         let late = out.iter().find(|m| m.1 == 2).unwrap();
         assert!(late.0 > 1_000_000_000 && late.2 == wall0, "{late:?}");
+    }
+
+    #[test]
+    fn a_robot_clock_faster_than_the_wall_keeps_the_other_messages_beside_their_records() {
+        // GIVEN a simulator at 10x: 1 ms of robot time per 0.1 ms of wall time
+        let mut c = LogClock::new();
+        for k in 0..3000u64 {
+            c.push(1, 1_000_000_000 + k * 100_000, Some(k as f64 * 1e-3), vec![]);
+            if k % 100 == 99 {
+                // A frame made 5 ms of wall time before it arrives (50 ms of robot time).
+                c.push(2, 1_000_000_000 + (k - 50) * 100_000, None, vec![]);
+            }
+        }
+        let mut out = drain(&mut c, false);
+        out.extend(drain(&mut c, true));
+        assert!(out.windows(2).all(|w| w[0].0 <= w[1].0));
+        assert_eq!(c.stamped_forward(), 0);
+        // The last frame: 5 ms of wall before the cycle it came with, on the latest offset.
+        let last = out.iter().rfind(|m| m.1 == 2).unwrap();
+        assert_eq!(last.0, 2_999_000_000 - 5_000_000);
     }
 
     #[test]

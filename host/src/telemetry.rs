@@ -20,11 +20,11 @@
 //! parameters, surface points, task, start state and surface-frame origin of the motion.
 //!
 //! Time: `log_time` is the robot's clock (ns; `RobotInput::t` of the input and cycle records,
-//! the wall time + the robot − wall offset for the others), `publish_time` the wall clock
+//! the wall time + the latest robot − wall offset for the others), `publish_time` the wall clock
 //! (ns since the Unix epoch) when the message was made. The writer merges its queues through a
 //! bounded reorder buffer, so each file is in log-time order; the rule, and what happens to a
 //! message later than the buffer holds, is `crate::log_clock`'s. Messages held in the buffer
-//! (its last 200 ms) are written when the file is finished, not after a failed write.
+//! (its last second) are written when the file is finished, not after a failed write.
 //! The file starts with a `contactus.run` metadata record (command line, configuration).
 //!
 //! The real-time side only pushes `Copy` records, in their postcard bytes ([`CycleRecord`]),
