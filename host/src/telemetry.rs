@@ -577,7 +577,7 @@ fn pose_of(
 /// finishes the file. At the first write error it sets `shared.failed`, prints the error at
 /// once, and from then on only drains (the producers never block) without touching the file:
 /// after a partial write the file ends in a truncated chunk, and readers read up to the last
-/// complete one (`read_log`). Returns that first error.
+/// complete one ([`read_log`]). Returns that first error.
 pub fn run_writer(
     mut log: LogWriter,
     mut cycles: heapless::spsc::Consumer<'_, CycleRecord>,
@@ -710,8 +710,8 @@ pub fn run_writer(
     first_err.map_or(Ok(()), Err)
 }
 
-/// Messages of one topic of a log, as JSON values, with the metadata and the number of
-/// records that could not be read (a truncated file reads up to its last complete chunk).
+/// Messages of one topic of a log, as JSON values, with the metadata and what did not read
+/// (damage, with its byte offset; a truncated file reads up to its last complete chunk).
 #[derive(Debug, Default)]
 pub struct LogContents {
     /// Topic -> (log time ns, message) in file order.
@@ -727,8 +727,31 @@ pub struct LogContents {
     pub bad_inputs: usize,
     /// Frame images (`/contactus/frame`) in the log; not read into `topics`.
     pub frames: usize,
-    /// Read error that ended the scan early, if any.
-    pub error: Option<String>,
+    /// The parts of the file that did not read, in file order ([`crate::log_read`]); the
+    /// rest was read. Values outside the chunks (metadata) are only checked by the
+    /// data-section CRC: believe them only when this is empty.
+    pub damage: Vec<crate::log_read::Damage>,
+}
+
+impl LogContents {
+    /// The damage as one line: the first report and how many more (`None`: undamaged).
+    #[must_use]
+    pub fn damage_line(&self) -> Option<String> {
+        let first = self.damage.first()?;
+        Some(match self.damage.len() {
+            1 => first.to_string(),
+            n => format!("{first} (and {} more damage reports)", n - 1),
+        })
+    }
+}
+
+/// Opens a log for a bounded walk over its records ([`crate::log_read::LogWalker`]).
+///
+/// # Errors
+/// The file cannot be opened, or it is not MCAP at all.
+pub fn walk_log(path: &Path) -> Result<crate::log_read::LogWalker<File>, String> {
+    let f = File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    crate::log_read::LogWalker::new(f).map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))
 }
 
 /// Reads every message of a log.
@@ -736,43 +759,41 @@ pub struct LogContents {
 /// # Errors
 /// The file cannot be read or is not MCAP at all.
 pub fn read_log(path: &Path) -> Result<LogContents, String> {
-    let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    Ok(collect(walk_log(path)?))
+}
+
+/// Reads every message of a log held in `src` (a `std::io::Cursor` over bytes, for one).
+///
+/// # Errors
+/// `src` cannot be read or is not MCAP at all.
+pub fn read_log_from<R: std::io::Read + std::io::Seek>(src: R) -> Result<LogContents, String> {
+    Ok(collect(crate::log_read::LogWalker::new(src).map_err(|e| format!("not a readable MCAP file: {e}"))?))
+}
+
+fn collect<R: std::io::Read + std::io::Seek>(walker: crate::log_read::LogWalker<R>) -> LogContents {
+    use crate::log_decode::{Decoded, decode};
+    use crate::log_read::Item;
     let mut out = LogContents::default();
-    if !buf.starts_with(b"\x89MCAP0\r\n") {
-        return Err(format!("{}: not a readable MCAP file: no MCAP magic", path.display()));
-    }
-    let stream = mcap::MessageStream::new(&buf)
-        .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))?;
-    for m in stream {
-        match m {
-            // Images are not parsed here (a long session holds gigabytes of them): counted.
-            Ok(m) if m.channel.topic == TOPIC_FRAME => out.frames += 1,
-            Ok(m) if m.channel.topic == TOPIC_INPUT => match InputRecord::from_bytes(m.log_time, &m.data) {
-                Some(r) => out.inputs.push(r),
-                None => out.bad_inputs += 1,
-            },
-            Ok(m) => {
-                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
-                out.topics.entry(m.channel.topic.clone()).or_default().push((m.log_time, v));
-            }
-            Err(e) => {
-                out.error = Some(e.to_string());
-                break;
-            }
-        }
-    }
-    if let Ok(records) = mcap::read::LinearReader::new(&buf) {
-        for r in records.map_while(Result::ok) {
-            if let mcap::records::Record::Metadata(md) = r {
-                match md.name.as_str() {
-                    "contactus.run" => out.metadata = md.metadata,
-                    "contactus.replay" => out.replay = md.metadata,
-                    _ => {}
+    for item in walker {
+        match item {
+            Item::Message(m) => match decode(&m) {
+                Decoded::Frame => out.frames += 1,
+                Decoded::Input(r) => out.inputs.push(r),
+                Decoded::Undecodable(_) if &*m.topic == TOPIC_INPUT => out.bad_inputs += 1,
+                Decoded::Json(v) => out.topics.entry(m.topic.to_string()).or_default().push((m.log_time, v)),
+                Decoded::Undecodable(_) => {
+                    out.topics.entry(m.topic.to_string()).or_default().push((m.log_time, serde_json::Value::Null));
                 }
-            }
+            },
+            Item::Metadata(_, name, md) => match name.as_str() {
+                "contactus.run" => out.metadata = md,
+                "contactus.replay" => out.replay = md,
+                _ => {}
+            },
+            Item::Damage(d) => out.damage.push(d),
         }
     }
-    Ok(out)
+    out
 }
 
 #[cfg(test)]
@@ -865,7 +886,7 @@ mod tests {
         ip.enqueue(input).unwrap();
         run_writer(log, c, ic, &rx, &shared, None).unwrap();
         let got = read_log(&path).unwrap();
-        assert_eq!(got.error, None);
+        assert_eq!(got.damage, []);
         assert_eq!(got.topics[TOPIC_CYCLE].len(), 100);
         assert_eq!(got.topics[TOPIC_CYCLE][42].1["cycle"], 42);
         assert_eq!(got.topics[TOPIC_CYCLE][42].1["o_f_tared"][2], -15.0);

@@ -61,9 +61,9 @@ pub fn run(args: &LogArgs) -> ExitCode {
                 } else {
                     print!("{}", s.table());
                 }
-                if let Some(e) = &log.error {
+                if let Some(e) = log.damage_line() {
                     eprintln!(
-                        "warning: {}: reading stopped early: {e} (the summary covers what was read)",
+                        "warning: {}: the log is damaged, reading stopped early or skipped a part: {e} (the summary covers what was read)",
                         file.display()
                     );
                     ExitCode::from(super::EXIT_FAILURE)
@@ -82,7 +82,10 @@ pub fn run(args: &LogArgs) -> ExitCode {
                     println!("{line}");
                 }
                 if let Some(e) = report.error {
-                    eprintln!("warning: {}: reading stopped early: {e}", file.display());
+                    eprintln!(
+                        "warning: {}: the log is damaged, reading stopped early or skipped a part: {e}",
+                        file.display()
+                    );
                     ExitCode::from(super::EXIT_FAILURE)
                 } else {
                     ExitCode::SUCCESS
@@ -311,7 +314,7 @@ impl Summary {
 pub struct ExportReport {
     /// One line per file written.
     pub lines: Vec<String>,
-    /// Read error that ended the scan early.
+    /// The damage the read found (the first report and how many more), if any.
     pub error: Option<String>,
 }
 
@@ -322,7 +325,7 @@ pub struct ExportReport {
 pub fn export(file: &Path, dir: &Path) -> Result<ExportReport, String> {
     let log = read_log(file)?;
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut report = ExportReport { error: log.error, ..ExportReport::default() };
+    let mut report = ExportReport { error: log.damage_line(), ..ExportReport::default() };
     for (topic, rows) in &log.topics {
         if topic == crate::scene::TOPIC_SCENE {
             // Nested primitives do not flatten into a table; Foxglove shows them.

@@ -95,6 +95,33 @@ pub struct ReplayReport {
     pub max_dtau: (f64, u64),
     /// Why the replay stopped before the end of the records, if it did.
     pub stopped: Option<String>,
+    /// The log's damage ([`LogContents::damage_line`]): when set, a difference from the
+    /// recorded torques may be the damage and is not blamed on the controller.
+    pub damage: Option<String>,
+}
+
+/// What a replay shows, in one word.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Every replayed command is the recorded one, bit for bit, in an undamaged log.
+    Reproduced,
+    /// An undamaged log whose commands the controller does not reproduce.
+    Diverged,
+    /// The log is damaged: whatever the torques did, the log is not evidence about the
+    /// controller.
+    Damaged,
+}
+
+impl ReplayReport {
+    /// The verdict: damage first (it explains any difference), then divergence.
+    #[must_use]
+    pub fn verdict(&self) -> Verdict {
+        match (&self.damage, &self.first) {
+            (Some(_), _) => Verdict::Damaged,
+            (None, Some(_)) => Verdict::Diverged,
+            (None, None) => Verdict::Reproduced,
+        }
+    }
 }
 
 /// Replays `log`; `params` overrides the recorded core parameters.
@@ -148,13 +175,17 @@ pub fn replay_collect(
         .collect::<Result<_, _>>()?;
     let mut q: Box<MeasurementQueue> = Box::new(heapless::spsc::Queue::new());
     let (mut tx, mut rx) = q.split();
-    let mut report = ReplayReport::default();
+    let mut report = ReplayReport { damage: log.damage_line(), ..ReplayReport::default() };
     let mut next = queued.iter();
     for (expected_cycle, rec) in (1u64..).zip(log.inputs.iter()) {
         if rec.cycle != expected_cycle {
-            report.stopped = Some(format!(
-                "cycle {expected_cycle} is missing (input records dropped while recording); replay stops there"
-            ));
+            report.stopped = Some(if report.damage.is_some() {
+                format!("cycle {expected_cycle} is missing (lost with the damaged part of the log); replay stops there")
+            } else {
+                format!(
+                    "cycle {expected_cycle} is missing (input records dropped while recording); replay stops there"
+                )
+            });
             break;
         }
         for _ in 0..rec.drained {
@@ -248,6 +279,9 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {}: {e}", args.file.display());
+            if let Some(d) = log.damage_line() {
+                eprintln!("error: {}: the log is damaged: {d}", args.file.display());
+            }
             return failure;
         }
     };
@@ -280,6 +314,17 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
                 report.max_dtau.1
             ),
         }
+    } else if let Some(damage) = &report.damage {
+        ok = false;
+        let torques = match &report.first {
+            None => "every replayed command is the recorded one".to_string(),
+            Some(d) => format!(
+                "a command differs at cycle {} ({}), which the damage may explain: not a finding about the controller",
+                d.cycle,
+                d.fields.join(", ")
+            ),
+        };
+        println!("replay: the log is damaged ({damage}); {} cycles replayed; {torques}", report.cycles);
     } else {
         match &report.first {
             None => println!(
@@ -307,9 +352,9 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
         eprintln!("warning: {why}");
         ok = false;
     }
-    if let Some(e) = &log.error {
+    if let Some(e) = log.damage_line() {
         eprintln!(
-            "warning: {}: reading stopped early: {e} (replayed the {} cycles before it)",
+            "warning: {}: the log is damaged, reading stopped early or skipped a part: {e} (replayed {} cycles)",
             args.file.display(),
             report.cycles
         );

@@ -1,0 +1,39 @@
+//! Per-topic decoding of a run log's message payloads: the one place that knows how each
+//! channel's bytes are encoded (today JSON for every channel but `/contactus/input`, whose
+//! fixed little-endian layout is `docs/records.md`).
+//!
+//! The payloads come from [`crate::log_read`], which has already checked their chunk's CRC;
+//! a payload that still does not decode is a writer fault or a foreign log, and is reported
+//! as [`Decoded::Undecodable`] rather than guessed at.
+
+use crate::log_read::Message;
+use crate::telemetry::{InputRecord, TOPIC_FRAME, TOPIC_INPUT};
+
+/// A message payload, decoded by its topic.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Decoded {
+    /// `/contactus/input`: an input record, stamped with the message's log time.
+    Input(InputRecord),
+    /// `/contactus/frame`: a probe image (not decoded here: a long run holds gigabytes).
+    Frame,
+    /// Any JSON channel (cycle, measurement, event, tf, scene): the message as a JSON value.
+    Json(serde_json::Value),
+    /// A payload that is not what its topic carries: what is wrong.
+    Undecodable(String),
+}
+
+/// Decodes `m` by its topic.
+#[must_use]
+pub fn decode(m: &Message) -> Decoded {
+    match &*m.topic {
+        TOPIC_FRAME => Decoded::Frame,
+        TOPIC_INPUT => InputRecord::from_bytes(m.log_time, &m.data).map_or_else(
+            || Decoded::Undecodable(format!("an input record of {} bytes", m.data.len())),
+            Decoded::Input,
+        ),
+        _ => match serde_json::from_slice(&m.data) {
+            Ok(v) => Decoded::Json(v),
+            Err(e) => Decoded::Undecodable(format!("not JSON: {e}")),
+        },
+    }
+}

@@ -1,0 +1,675 @@
+//! A bounded, CRC-checking walk over the records of an MCAP run log: every message with its
+//! channel, log time and byte offset, every metadata record, and a [`Damage`] report for each
+//! part of the file that does not read.
+//!
+//! Our own walker rather than the `mcap` crate's readers: those read the whole file into
+//! memory (or buffer it), stop at the first error, and report neither the byte offset nor the
+//! channels of the damage; a run log is read after a crash, a full disk or a flipped bit, and
+//! the readable rest must still be read. The walker reads one record at a time from a
+//! `Read + Seek` source, so its memory is one record (and one decompressed chunk), each at most
+//! [`RECORD_MAX`] bytes.
+//!
+//! What it trusts (MCAP spec, <https://mcap.dev/spec>):
+//! - No length: every record length is bounded by the bytes left in the file and by
+//!   [`RECORD_MAX`], every string, map and chunk inside a record by the record's own bytes, a
+//!   chunk's uncompressed size by [`RECORD_MAX`].
+//! - A chunk's messages only after its `uncompressed_crc` (CRC-32/ISO-HDLC over the
+//!   decompressed records) matches; a chunk without a CRC (0) is refused, since our writer
+//!   always writes one.
+//! - Records outside chunks (metadata, channel definitions) have no CRC of their own: the
+//!   `DataEnd` record's data-section CRC (every byte from the magic up to `DataEnd`) checks
+//!   them, so a mismatch there is reported at the end of the walk, after they were yielded.
+//!   A consumer decides what to believe once the walk is over ([`LogWalker::damaged`]).
+//!
+//! After damage (a record whose length is impossible or whose fields do not fit it, a chunk
+//! whose CRC fails) the walker does not believe the damaged record's length: it scans forward
+//! byte by byte for the next chunk whose CRC checks (or a metadata record that parses
+//! exactly, or the `DataEnd` record) and goes on from there. The skipped bytes are one damage
+//! report, naming the channels of any messages it could still see in them.
+//!
+//! The summary section (after `DataEnd`) is not read: everything a reader needs is in the
+//! data section.
+
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::io::{Read, Seek, SeekFrom};
+use std::sync::Arc;
+
+/// Largest record the walker reads, and largest uncompressed chunk, bytes. The writer's
+/// chunks are 256 KiB uncompressed; the largest message is a frame image (a few MiB).
+pub const RECORD_MAX: u64 = 64 << 20;
+
+/// Most channels a log may define (the writer defines seven).
+pub const CHANNELS_MAX: usize = 256;
+
+/// The MCAP magic, at the start (and end) of the file.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Bytes scanned per read while looking for the next readable record after damage.
+const SCAN_WINDOW: usize = 64 * 1024;
+
+static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+mod op {
+    pub const HEADER: u8 = 0x01;
+    pub const FOOTER: u8 = 0x02;
+    pub const SCHEMA: u8 = 0x03;
+    pub const CHANNEL: u8 = 0x04;
+    pub const MESSAGE: u8 = 0x05;
+    pub const CHUNK: u8 = 0x06;
+    pub const MESSAGE_INDEX: u8 = 0x07;
+    pub const METADATA: u8 = 0x0C;
+    pub const DATA_END: u8 = 0x0F;
+}
+
+/// A message as the file holds it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Message {
+    /// The channel's topic.
+    pub topic: Arc<str>,
+    /// The channel's message encoding (`json`, or the input records' own).
+    pub encoding: Arc<str>,
+    /// `log_time`, ns.
+    pub log_time: u64,
+    /// Byte offset of the record that holds the message in the file: its chunk, or the
+    /// message record itself outside a chunk.
+    pub offset: u64,
+    /// The payload.
+    pub data: Vec<u8>,
+}
+
+/// A part of the file that did not read.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Damage {
+    /// First byte of the damage in the file.
+    pub offset: u64,
+    /// One past its last byte (the end of the file for a file cut short).
+    pub end: u64,
+    /// Topics of the messages the damaged bytes held, where the walker could still tell.
+    pub channels: Vec<String>,
+    /// What is wrong.
+    pub what: String,
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "bytes {}..{}", self.offset, self.end)?;
+        if !self.channels.is_empty() {
+            write!(f, " ({})", self.channels.join(", "))?;
+        }
+        write!(f, ": {}", self.what)
+    }
+}
+
+/// One step of the walk.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Item {
+    /// A message (from a chunk whose CRC checked, or outside any chunk).
+    Message(Message),
+    /// A metadata record: its offset, name and entries.
+    Metadata(u64, String, BTreeMap<String, String>),
+    /// Damage: the walk goes on after it.
+    Damage(Damage),
+}
+
+#[derive(Clone, Debug)]
+struct Channel {
+    topic: Arc<str>,
+    encoding: Arc<str>,
+}
+
+/// The walk over a log's records (an iterator of [`Item`]s).
+pub struct LogWalker<R> {
+    src: R,
+    len: u64,
+    pos: u64,
+    /// Running data-section CRC; `None` once bytes were skipped (already damaged).
+    crc: Option<crc::Digest<'static, u32>>,
+    channels: BTreeMap<u16, Channel>,
+    pending: VecDeque<Item>,
+    /// Damage reports so far.
+    damage: usize,
+    /// Where a scan for the next readable record starts (after damage), if one is due.
+    resync_from: Option<(u64, &'static str)>,
+    done: bool,
+}
+
+/// Why one record did not read.
+enum Bad {
+    /// The record's fields do not fit its bytes, or its length is impossible: its length is
+    /// not believed.
+    Structure(String),
+    /// The record is well formed but its content is damaged (CRC): its length is believed.
+    Content(String, Vec<String>),
+}
+
+impl<R: Read + Seek> LogWalker<R> {
+    /// Starts a walk over `src` (a file or a `Cursor` over bytes).
+    ///
+    /// # Errors
+    /// The source cannot be read, or it is not MCAP at all (neither the magic nor, after a
+    /// damaged magic, a header record).
+    pub fn new(mut src: R) -> Result<Self, String> {
+        let len = src.seek(SeekFrom::End(0)).map_err(|e| format!("cannot read: {e}"))?;
+        let mut w = Self {
+            src,
+            len,
+            pos: 0,
+            crc: Some(CRC32.digest()),
+            channels: BTreeMap::new(),
+            pending: VecDeque::new(),
+            damage: 0,
+            resync_from: None,
+            done: false,
+        };
+        let head = w.read_at(0, 9.min(len)).map_err(|e| format!("cannot read: {e}"))?;
+        let magic = head.get(..8);
+        if magic == Some(MAGIC.as_slice()) {
+            w.consume(MAGIC);
+            w.pos = 8;
+        } else if head.len() == 9 && head.get(8) == Some(&op::HEADER) {
+            // A damaged magic before a header record: the rest may read.
+            w.push_damage(0, 8, Vec::new(), "the MCAP magic is damaged".into());
+            w.crc = None;
+            w.pos = 8;
+        } else {
+            return Err("not an MCAP file (no MCAP magic)".into());
+        }
+        Ok(w)
+    }
+
+    /// Damage reports so far (all of them, once the walk is over).
+    #[must_use]
+    pub fn damaged(&self) -> usize {
+        self.damage
+    }
+
+    fn push_damage(&mut self, offset: u64, end: u64, channels: Vec<String>, what: String) {
+        self.damage += 1;
+        self.pending.push_back(Item::Damage(Damage { offset, end, channels, what }));
+    }
+
+    fn queue(&mut self, items: Vec<Item>) {
+        self.damage += items.iter().filter(|i| matches!(i, Item::Damage(_))).count();
+        self.pending.extend(items);
+    }
+
+    fn consume(&mut self, bytes: &[u8]) {
+        if let Some(d) = &mut self.crc {
+            d.update(bytes);
+        }
+    }
+
+    /// `n` bytes at `at` (fewer at the end of the file); `n` is bounded by the caller.
+    fn read_at(&mut self, at: u64, n: u64) -> std::io::Result<Vec<u8>> {
+        let n = n.min(self.len.saturating_sub(at));
+        self.src.seek(SeekFrom::Start(at))?;
+        let mut buf = Vec::new();
+        (&mut self.src).take(n).read_to_end(&mut buf)?;
+        Ok(buf)
+    }
+
+    /// Reads the record at `self.pos`, queueing what it yields; `false` at the end.
+    fn step(&mut self) -> bool {
+        if let Some((from, why)) = self.resync_from.take() {
+            return self.resync(from, why);
+        }
+        let at = self.pos;
+        if at >= self.len {
+            self.push_damage(at, at, Vec::new(), "the file ends before its data section does (a run cut short?)".into());
+            return false;
+        }
+        let head = match self.read_at(at, 9) {
+            Ok(h) => h,
+            Err(e) => {
+                self.push_damage(at, self.len, Vec::new(), format!("cannot read: {e}"));
+                return false;
+            }
+        };
+        let Some((opcode, len)) = record_head(&head) else {
+            self.push_damage(at, self.len, Vec::new(), "the file ends inside a record header (a run cut short?)".into());
+            return false;
+        };
+        let left = self.len - at - 9;
+        if len > left {
+            let what = format!("record 0x{opcode:02x} claims {len} bytes, {left} are left in the file");
+            return self.damaged_structure(at, what);
+        }
+        if len > RECORD_MAX {
+            let what = format!("record 0x{opcode:02x} claims {len} bytes, more than the {RECORD_MAX} allowed");
+            return self.damaged_structure(at, what);
+        }
+        let body = match self.read_at(at + 9, len) {
+            Ok(b) if b.len() as u64 == len => b,
+            Ok(_) | Err(_) => {
+                self.push_damage(at, self.len, Vec::new(), "cannot read the record's bytes".into());
+                return false;
+            }
+        };
+        if opcode == op::DATA_END {
+            self.data_end(at, &body);
+            return false;
+        }
+        if opcode == op::FOOTER {
+            self.push_damage(at, self.len, Vec::new(), "a footer without a data-end record".into());
+            return false;
+        }
+        match self.record(at, opcode, &body) {
+            Ok(()) => {
+                self.consume(&head);
+                self.consume(&body);
+                self.pos = at + 9 + len;
+                true
+            }
+            Err(Bad::Structure(what)) => self.damaged_structure(at, what),
+            Err(Bad::Content(what, channels)) => {
+                let end = at + 9 + len;
+                self.push_damage(at, end, channels, what);
+                self.crc = None;
+                self.pos = end;
+                self.resync_from = Some((end, "after a damaged chunk"));
+                true
+            }
+        }
+    }
+
+    fn damaged_structure(&mut self, at: u64, what: String) -> bool {
+        self.push_damage(at, at + 1, Vec::new(), what);
+        self.crc = None;
+        self.resync_from = Some((at + 1, "after damage"));
+        true
+    }
+
+    fn data_end(&mut self, at: u64, body: &[u8]) {
+        let Some(stored) = le_u32(body, 0).filter(|_| body.len() == 4) else {
+            self.push_damage(at, at + 9 + body.len() as u64, Vec::new(), "the data-end record is damaged".into());
+            return;
+        };
+        if let Some(d) = self.crc.take()
+            && stored != 0
+        {
+            let computed = d.finalize();
+            if computed != stored {
+                self.push_damage(
+                    0,
+                    at,
+                    Vec::new(),
+                    format!(
+                        "data-section CRC {computed:08x} is not the recorded {stored:08x}: a record outside the chunks (metadata, a channel, a record header) is damaged"
+                    ),
+                );
+            }
+        }
+    }
+
+    /// Scans from `from` for the next record that proves itself (a chunk whose CRC checks, a
+    /// metadata record that parses exactly, the data-end record) and reports the skipped bytes.
+    fn resync(&mut self, from: u64, why: &'static str) -> bool {
+        let mut at = from;
+        let mut seen: BTreeSet<String> = BTreeSet::new();
+        while at + 9 <= self.len {
+            let Ok(window) = self.read_at(at, SCAN_WINDOW as u64) else { break };
+            let mut found = None;
+            for (i, b) in window.iter().enumerate() {
+                if matches!(*b, op::CHUNK | op::METADATA | op::DATA_END) {
+                    let cand = at + i as u64;
+                    match self.proves_itself(cand) {
+                        Proof::Yes => {
+                            found = Some(cand);
+                            break;
+                        }
+                        Proof::No => {}
+                        Proof::DamagedChunk(topics) => seen.extend(topics),
+                    }
+                }
+            }
+            if let Some(cand) = found {
+                if cand > from {
+                    self.push_damage(from, cand, seen.into_iter().collect(), format!("{} bytes skipped {why}", cand - from));
+                }
+                self.pos = cand;
+                return true;
+            }
+            at += window.len().max(1) as u64;
+        }
+        self.push_damage(
+            from,
+            self.len,
+            seen.into_iter().collect(),
+            format!("no readable record {why} up to the end of the file"),
+        );
+        false
+    }
+
+    fn proves_itself(&mut self, at: u64) -> Proof {
+        let Ok(head) = self.read_at(at, 9) else { return Proof::No };
+        let Some((opcode, len)) = record_head(&head) else { return Proof::No };
+        if len > self.len - at - 9 || len > RECORD_MAX {
+            return Proof::No;
+        }
+        match opcode {
+            op::DATA_END => {
+                // Four bytes of CRC, then the footer.
+                let next = self.read_at(at + 13, 9).ok();
+                if len == 4 && next.as_deref().and_then(record_head) == Some((op::FOOTER, 20)) {
+                    Proof::Yes
+                } else {
+                    Proof::No
+                }
+            }
+            op::METADATA => {
+                let Ok(body) = self.read_at(at + 9, len) else { return Proof::No };
+                if parse_metadata(&body).is_some() { Proof::Yes } else { Proof::No }
+            }
+            op::CHUNK => {
+                // Cheap checks first: the chunk header must fit the record exactly.
+                let Ok(start) = self.read_at(at + 9, 40.min(len)) else { return Proof::No };
+                if chunk_header_fits(&start, len).is_none() {
+                    return Proof::No;
+                }
+                let Ok(body) = self.read_at(at + 9, len) else { return Proof::No };
+                match open_chunk(&body) {
+                    Ok(records) => {
+                        // Channels defined in the chunk count for it, as in a normal read.
+                        if walk_records(&records, |_, _| Ok(())).is_ok() { Proof::Yes } else { Proof::No }
+                    }
+                    Err(ChunkError::Crc(records)) => Proof::DamagedChunk(self.topics_in(&records)),
+                    Err(ChunkError::Other(_)) => Proof::No,
+                }
+            }
+            _ => Proof::No,
+        }
+    }
+
+    /// Topics of the messages in (untrusted) decompressed chunk records, as far as they parse.
+    fn topics_in(&self, records: &[u8]) -> Vec<String> {
+        let mut topics = BTreeSet::new();
+        let _ = walk_records(records, |opcode, body| {
+            if opcode == op::MESSAGE
+                && let Some(id) = le_u16(body, 0)
+                && let Some(c) = self.channels.get(&id)
+            {
+                topics.insert(c.topic.to_string());
+            }
+            if opcode == op::CHANNEL
+                && let Some((_, topic, _)) = parse_channel(body)
+            {
+                topics.insert(topic);
+            }
+            Ok(())
+        });
+        topics.into_iter().collect()
+    }
+
+    fn record(&mut self, at: u64, opcode: u8, body: &[u8]) -> Result<(), Bad> {
+        match opcode {
+            op::HEADER => {
+                let mut c = Cursor::new(body);
+                c.string().and_then(|_| c.string()).filter(|_| c.rest().is_empty()).map(|_| ()).ok_or_else(
+                    || Bad::Structure("the header record is damaged".into()),
+                )
+            }
+            op::CHUNK => {
+                let records = match open_chunk(body) {
+                    Ok(r) => r,
+                    Err(ChunkError::Crc(records)) => {
+                        let topics = self.topics_in(&records);
+                        return Err(Bad::Content("chunk CRC mismatch: its messages are not read".into(), topics));
+                    }
+                    Err(ChunkError::Other(what)) => return Err(Bad::Structure(what)),
+                };
+                // The chunk's CRC checked: a record inside that does not parse is a writer
+                // fault, reported like damage.
+                let mut out = Vec::new();
+                let mut channels = self.channels.clone();
+                let walked = walk_records(&records, |opcode, body| {
+                    Self::inner(&mut channels, &mut out, at, opcode, body).map_err(|e| match e {
+                        Bad::Structure(w) | Bad::Content(w, _) => w,
+                    })
+                });
+                if let Err(what) = walked {
+                    return Err(Bad::Content(format!("a record inside the chunk does not read: {what}"), Vec::new()));
+                }
+                self.channels = channels;
+                self.queue(out);
+                Ok(())
+            }
+            op::METADATA => {
+                let (name, entries) =
+                    parse_metadata(body).ok_or_else(|| Bad::Structure("a metadata record is damaged".into()))?;
+                self.pending.push_back(Item::Metadata(at, name, entries));
+                Ok(())
+            }
+            _ => {
+                let mut out = Vec::new();
+                let mut channels = self.channels.clone();
+                Self::inner(&mut channels, &mut out, at, opcode, body)?;
+                self.channels = channels;
+                self.queue(out);
+                Ok(())
+            }
+        }
+    }
+
+    /// A record that may sit inside a chunk (or outside one): channel, schema, message, index.
+    fn inner(
+        channels: &mut BTreeMap<u16, Channel>,
+        out: &mut Vec<Item>,
+        at: u64,
+        opcode: u8,
+        body: &[u8],
+    ) -> Result<(), Bad> {
+        match opcode {
+            op::CHANNEL => {
+                let (id, topic, encoding) =
+                    parse_channel(body).ok_or_else(|| Bad::Structure("a channel record is damaged".into()))?;
+                if !channels.contains_key(&id) && channels.len() >= CHANNELS_MAX {
+                    return Err(Bad::Structure(format!("more than {CHANNELS_MAX} channels")));
+                }
+                channels.insert(id, Channel { topic: topic.into(), encoding: encoding.into() });
+                Ok(())
+            }
+            op::MESSAGE => {
+                let mut c = Cursor::new(body);
+                let (Some(id), Some(_seq), Some(log_time), Some(_publish)) = (c.u16(), c.u32(), c.u64(), c.u64())
+                else {
+                    return Err(Bad::Structure("a message record is damaged".into()));
+                };
+                let Some(ch) = channels.get(&id) else {
+                    // Its channel was defined in a part of the file that did not read.
+                    out.push(Item::Damage(Damage {
+                        offset: at,
+                        end: at,
+                        channels: vec![format!("channel {id}")],
+                        what: "a message on a channel that is not defined (lost with earlier damage?)".into(),
+                    }));
+                    return Ok(());
+                };
+                out.push(Item::Message(Message {
+                    topic: ch.topic.clone(),
+                    encoding: ch.encoding.clone(),
+                    log_time,
+                    offset: at,
+                    data: c.rest().to_vec(),
+                }));
+                Ok(())
+            }
+            op::SCHEMA | op::MESSAGE_INDEX => Ok(()),
+            // Chunk indexes, attachments, statistics and the like belong to the summary or are
+            // not written by our writer: anything else in the data section is damage.
+            other => Err(Bad::Structure(format!("unexpected record 0x{other:02x} in the data section"))),
+        }
+    }
+}
+
+enum Proof {
+    Yes,
+    No,
+    DamagedChunk(Vec<String>),
+}
+
+impl<R: Read + Seek> Iterator for LogWalker<R> {
+    type Item = Item;
+
+    fn next(&mut self) -> Option<Item> {
+        loop {
+            if let Some(item) = self.pending.pop_front() {
+                return Some(item);
+            }
+            if self.done {
+                return None;
+            }
+            if !self.step() {
+                self.done = true;
+            }
+        }
+    }
+}
+
+/// Opcode and length of a record header (9 bytes).
+fn record_head(b: &[u8]) -> Option<(u8, u64)> {
+    Some((*b.first()?, le_u64(b, 1)?))
+}
+
+fn le_u16(b: &[u8], at: usize) -> Option<u16> {
+    Some(u16::from_le_bytes(b.get(at..at.checked_add(2)?)?.try_into().ok()?))
+}
+
+fn le_u32(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(at..at.checked_add(4)?)?.try_into().ok()?))
+}
+
+fn le_u64(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at.checked_add(8)?)?.try_into().ok()?))
+}
+
+/// Reads the fields of a record's bytes; every length is checked against what is left.
+struct Cursor<'a> {
+    b: &'a [u8],
+}
+
+impl<'a> Cursor<'a> {
+    fn new(b: &'a [u8]) -> Self {
+        Self { b }
+    }
+    fn take(&mut self, n: u64) -> Option<&'a [u8]> {
+        let n = usize::try_from(n).ok()?;
+        if n > self.b.len() {
+            return None;
+        }
+        let (head, rest) = self.b.split_at(n);
+        self.b = rest;
+        Some(head)
+    }
+    fn u16(&mut self) -> Option<u16> {
+        le_u16(self.take(2)?, 0)
+    }
+    fn u32(&mut self) -> Option<u32> {
+        le_u32(self.take(4)?, 0)
+    }
+    fn u64(&mut self) -> Option<u64> {
+        le_u64(self.take(8)?, 0)
+    }
+    fn string(&mut self) -> Option<String> {
+        let n = self.u32()?;
+        String::from_utf8(self.take(u64::from(n))?.to_vec()).ok()
+    }
+    fn map(&mut self) -> Option<BTreeMap<String, String>> {
+        let n = self.u32()?;
+        let mut inner = Cursor::new(self.take(u64::from(n))?);
+        let mut m = BTreeMap::new();
+        while !inner.b.is_empty() {
+            let k = inner.string()?;
+            let v = inner.string()?;
+            m.insert(k, v);
+        }
+        Some(m)
+    }
+    fn rest(&self) -> &'a [u8] {
+        self.b
+    }
+}
+
+fn parse_metadata(body: &[u8]) -> Option<(String, BTreeMap<String, String>)> {
+    let mut c = Cursor::new(body);
+    let name = c.string()?;
+    let entries = c.map()?;
+    c.rest().is_empty().then_some((name, entries))
+}
+
+fn parse_channel(body: &[u8]) -> Option<(u16, String, String)> {
+    let mut c = Cursor::new(body);
+    let id = c.u16()?;
+    let _schema = c.u16()?;
+    let topic = c.string()?;
+    let encoding = c.string()?;
+    let _md = c.map()?;
+    c.rest().is_empty().then_some((id, topic, encoding))
+}
+
+enum ChunkError {
+    /// Decompressed, and the CRC does not match (the untrusted records).
+    Crc(Vec<u8>),
+    /// Anything else.
+    Other(String),
+}
+
+/// Checks that a chunk's header fields fit its record length `len` (from the first 40 or so
+/// bytes of the body); the compression name's length.
+fn chunk_header_fits(start: &[u8], len: u64) -> Option<()> {
+    let clen = u64::from(le_u32(start, 28)?);
+    if clen > 8 {
+        return None;
+    }
+    let records_at = usize::try_from(32 + clen).ok()?;
+    let records_len = le_u64(start, records_at).or_else(|| None)?;
+    (32 + clen + 8).checked_add(records_len).filter(|&n| n == len).map(|_| ())
+}
+
+/// The decompressed records of a chunk, once its CRC matches.
+fn open_chunk(body: &[u8]) -> Result<Vec<u8>, ChunkError> {
+    let bad = |w: &str| ChunkError::Other(format!("chunk: {w}"));
+    let mut c = Cursor::new(body);
+    let (Some(_start), Some(_end), Some(size), Some(crc)) = (c.u64(), c.u64(), c.u64(), c.u32()) else {
+        return Err(bad("header cut short"));
+    };
+    let compression = c.string().ok_or_else(|| bad("compression name damaged"))?;
+    let n = c.u64().ok_or_else(|| bad("records length damaged"))?;
+    let data = c.take(n).ok_or_else(|| bad("records length beyond the record"))?;
+    if !c.rest().is_empty() {
+        return Err(bad("bytes after the records"));
+    }
+    if size > RECORD_MAX {
+        return Err(bad(&format!("uncompressed size {size} is more than the {RECORD_MAX} allowed")));
+    }
+    let size = usize::try_from(size).map_err(|_| bad("uncompressed size"))?;
+    let records = match compression.as_str() {
+        "" => data.to_vec(),
+        // At most `size` bytes out: a lying size fails instead of allocating.
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| bad(&format!("zstd: {e}")))?,
+        other => return Err(bad(&format!("compression {other:?} is not read"))),
+    };
+    if records.len() != size {
+        return Err(bad(&format!("{} bytes decompressed, the header says {size}", records.len())));
+    }
+    if crc == 0 {
+        return Err(bad("no CRC (the writer always writes one)"));
+    }
+    if CRC32.checksum(&records) != crc {
+        return Err(ChunkError::Crc(records));
+    }
+    Ok(records)
+}
+
+/// Calls `f(opcode, body)` for each record of decompressed chunk bytes; stops at the first
+/// record that does not fit or that `f` refuses.
+fn walk_records(records: &[u8], mut f: impl FnMut(u8, &[u8]) -> Result<(), String>) -> Result<(), String> {
+    let mut c = Cursor::new(records);
+    while !c.rest().is_empty() {
+        let (Some(opcode), Some(len)) = (c.take(1).and_then(|b| b.first().copied()), c.u64()) else {
+            return Err("a record header is cut short".into());
+        };
+        let body = c.take(len).ok_or_else(|| format!("record 0x{opcode:02x} of {len} bytes runs past the chunk"))?;
+        f(opcode, body)?;
+    }
+    Ok(())
+}
