@@ -125,6 +125,9 @@ pub struct LogWalker<R> {
     /// Running data-section CRC; `None` once bytes were skipped (already damaged).
     crc: Option<crc::Digest<'static, u32>>,
     channels: BTreeMap<u16, Channel>,
+    /// The summary section's channels (when its CRC checks): for messages whose channel was
+    /// defined in a part of the data section that did not read.
+    summary_channels: BTreeMap<u16, Channel>,
     pending: VecDeque<Item>,
     /// Damage reports so far.
     damage: usize,
@@ -156,6 +159,7 @@ impl<R: Read + Seek> LogWalker<R> {
             pos: 0,
             crc: Some(CRC32.digest()),
             channels: BTreeMap::new(),
+            summary_channels: BTreeMap::new(),
             pending: VecDeque::new(),
             damage: 0,
             resync_from: None,
@@ -174,7 +178,42 @@ impl<R: Read + Seek> LogWalker<R> {
         } else {
             return Err("not an MCAP file (no MCAP magic)".into());
         }
+        w.summary_channels = w.read_summary_channels().unwrap_or_default();
         Ok(w)
+    }
+
+    /// The channels of the summary section, if the footer and the summary's CRC check.
+    fn read_summary_channels(&mut self) -> Option<BTreeMap<u16, Channel>> {
+        const FOOTER: u64 = 9 + 20;
+        let footer_at = self.len.checked_sub(8 + FOOTER)?;
+        let tail = self.read_at(footer_at, FOOTER + 8).ok()?;
+        if tail.get(FOOTER as usize..) != Some(MAGIC.as_slice()) || record_head(&tail) != Some((op::FOOTER, 20)) {
+            return None;
+        }
+        let start = le_u64(&tail, 9)?;
+        let crc = le_u32(&tail, 25)?;
+        if start == 0 || start >= footer_at || footer_at - start > RECORD_MAX || crc == 0 {
+            return None;
+        }
+        let summary = self.read_at(start, footer_at - start).ok()?;
+        let mut d = CRC32.digest();
+        d.update(&summary);
+        d.update(tail.get(..25)?);
+        if d.finalize() != crc {
+            return None;
+        }
+        let mut channels = BTreeMap::new();
+        walk_records(&summary, |opcode, body| {
+            if opcode == op::CHANNEL
+                && channels.len() < CHANNELS_MAX
+                && let Some((id, topic, encoding)) = parse_channel(body)
+            {
+                channels.insert(id, Channel { topic: topic.into(), encoding: encoding.into() });
+            }
+            Ok(())
+        })
+        .ok()?;
+        Some(channels)
     }
 
     /// Damage reports so far (all of them, once the walk is over).
@@ -261,12 +300,15 @@ impl<R: Read + Seek> LogWalker<R> {
                 true
             }
             Err(Bad::Structure(what)) => self.damaged_structure(at, what),
-            Err(Bad::Content(what, channels)) => {
+            Err(Bad::Content(what, mut channels)) => {
+                // The record's fields fit its length: the next record starts after it.
                 let end = at + 9 + len;
+                if channels.is_empty() {
+                    channels = self.indexed_topics(end);
+                }
                 self.push_damage(at, end, channels, what);
                 self.crc = None;
                 self.pos = end;
-                self.resync_from = Some((end, "after a damaged chunk"));
                 true
             }
         }
@@ -362,7 +404,7 @@ impl<R: Read + Seek> LogWalker<R> {
             }
             op::CHUNK => {
                 // Cheap checks first: the chunk header must fit the record exactly.
-                let Ok(start) = self.read_at(at + 9, 40.min(len)) else { return Proof::No };
+                let Ok(start) = self.read_at(at + 9, 48.min(len)) else { return Proof::No };
                 if chunk_header_fits(&start, len).is_none() {
                     return Proof::No;
                 }
@@ -373,11 +415,28 @@ impl<R: Read + Seek> LogWalker<R> {
                         if walk_records(&records, |_, _| Ok(())).is_ok() { Proof::Yes } else { Proof::No }
                     }
                     Err(ChunkError::Crc(records)) => Proof::DamagedChunk(self.topics_in(&records)),
-                    Err(ChunkError::Other(_)) => Proof::No,
+                    Err(ChunkError::Structure(_) | ChunkError::Content(_)) => Proof::No,
                 }
             }
             _ => Proof::No,
         }
+    }
+
+    /// Topics named by the message-index records at `at` (the writer puts one per channel
+    /// after each chunk): what a chunk that does not decompress held.
+    fn indexed_topics(&mut self, mut at: u64) -> Vec<String> {
+        let mut topics = BTreeSet::new();
+        while let Ok(head) = self.read_at(at, 11) {
+            let Some((op::MESSAGE_INDEX, len)) = record_head(&head) else { break };
+            if len > self.len.saturating_sub(at + 9) || len > RECORD_MAX {
+                break;
+            }
+            if let Some(c) = le_u16(&head, 9).and_then(|id| self.channels.get(&id).or_else(|| self.summary_channels.get(&id))) {
+                topics.insert(c.topic.to_string());
+            }
+            at += 9 + len;
+        }
+        topics.into_iter().collect()
     }
 
     /// Topics of the messages in (untrusted) decompressed chunk records, as far as they parse.
@@ -415,14 +474,16 @@ impl<R: Read + Seek> LogWalker<R> {
                         let topics = self.topics_in(&records);
                         return Err(Bad::Content("chunk CRC mismatch: its messages are not read".into(), topics));
                     }
-                    Err(ChunkError::Other(what)) => return Err(Bad::Structure(what)),
+                    Err(ChunkError::Structure(what)) => return Err(Bad::Structure(what)),
+                    Err(ChunkError::Content(what)) => return Err(Bad::Content(what, Vec::new())),
                 };
                 // The chunk's CRC checked: a record inside that does not parse is a writer
                 // fault, reported like damage.
                 let mut out = Vec::new();
                 let mut channels = self.channels.clone();
+                let fallback = &self.summary_channels;
                 let walked = walk_records(&records, |opcode, body| {
-                    Self::inner(&mut channels, &mut out, at, opcode, body).map_err(|e| match e {
+                    Self::inner(&mut channels, fallback, &mut out, at, opcode, body).map_err(|e| match e {
                         Bad::Structure(w) | Bad::Content(w, _) => w,
                     })
                 });
@@ -430,6 +491,27 @@ impl<R: Read + Seek> LogWalker<R> {
                     return Err(Bad::Content(format!("a record inside the chunk does not read: {what}"), Vec::new()));
                 }
                 self.channels = channels;
+                // Messages on undefined channels: one report for the chunk.
+                let mut lost: BTreeSet<String> = BTreeSet::new();
+                let mut count = 0usize;
+                out.retain(|i| match i {
+                    Item::Damage(d) => {
+                        lost.extend(d.channels.iter().cloned());
+                        count += 1;
+                        false
+                    }
+                    _ => true,
+                });
+                if count > 0 {
+                    out.push(Item::Damage(Damage {
+                        offset: at,
+                        end: at + 9 + body.len() as u64,
+                        channels: lost.into_iter().collect(),
+                        what: format!(
+                            "{count} messages on channels that are not defined (their definition was lost with earlier damage)"
+                        ),
+                    }));
+                }
                 self.queue(out);
                 Ok(())
             }
@@ -442,7 +524,7 @@ impl<R: Read + Seek> LogWalker<R> {
             _ => {
                 let mut out = Vec::new();
                 let mut channels = self.channels.clone();
-                Self::inner(&mut channels, &mut out, at, opcode, body)?;
+                Self::inner(&mut channels, &self.summary_channels, &mut out, at, opcode, body)?;
                 self.channels = channels;
                 self.queue(out);
                 Ok(())
@@ -453,6 +535,7 @@ impl<R: Read + Seek> LogWalker<R> {
     /// A record that may sit inside a chunk (or outside one): channel, schema, message, index.
     fn inner(
         channels: &mut BTreeMap<u16, Channel>,
+        fallback: &BTreeMap<u16, Channel>,
         out: &mut Vec<Item>,
         at: u64,
         opcode: u8,
@@ -474,11 +557,11 @@ impl<R: Read + Seek> LogWalker<R> {
                 else {
                     return Err(Bad::Structure("a message record is damaged".into()));
                 };
-                let Some(ch) = channels.get(&id) else {
+                let Some(ch) = channels.get(&id).or_else(|| fallback.get(&id)) else {
                     // Its channel was defined in a part of the file that did not read.
                     out.push(Item::Damage(Damage {
                         offset: at,
-                        end: at,
+                        end: at + 1,
                         channels: vec![format!("channel {id}")],
                         what: "a message on a channel that is not defined (lost with earlier damage?)".into(),
                     }));
@@ -609,8 +692,10 @@ fn parse_channel(body: &[u8]) -> Option<(u16, String, String)> {
 enum ChunkError {
     /// Decompressed, and the CRC does not match (the untrusted records).
     Crc(Vec<u8>),
-    /// Anything else.
-    Other(String),
+    /// The chunk's fields do not fit its record: its length is not believed.
+    Structure(String),
+    /// The fields fit, but the compressed data or the sizes are damaged.
+    Content(String),
 }
 
 /// Checks that a chunk's header fields fit its record length `len` (from the first 40 or so
@@ -621,13 +706,14 @@ fn chunk_header_fits(start: &[u8], len: u64) -> Option<()> {
         return None;
     }
     let records_at = usize::try_from(32 + clen).ok()?;
-    let records_len = le_u64(start, records_at).or_else(|| None)?;
+    let records_len = le_u64(start, records_at)?;
     (32 + clen + 8).checked_add(records_len).filter(|&n| n == len).map(|_| ())
 }
 
 /// The decompressed records of a chunk, once its CRC matches.
 fn open_chunk(body: &[u8]) -> Result<Vec<u8>, ChunkError> {
-    let bad = |w: &str| ChunkError::Other(format!("chunk: {w}"));
+    let bad = |w: &str| ChunkError::Structure(format!("chunk: {w}"));
+    let damaged = |w: &str| ChunkError::Content(format!("chunk: {w}"));
     let mut c = Cursor::new(body);
     let (Some(_start), Some(_end), Some(size), Some(crc)) = (c.u64(), c.u64(), c.u64(), c.u32()) else {
         return Err(bad("header cut short"));
@@ -639,20 +725,20 @@ fn open_chunk(body: &[u8]) -> Result<Vec<u8>, ChunkError> {
         return Err(bad("bytes after the records"));
     }
     if size > RECORD_MAX {
-        return Err(bad(&format!("uncompressed size {size} is more than the {RECORD_MAX} allowed")));
+        return Err(damaged(&format!("uncompressed size {size} is more than the {RECORD_MAX} allowed")));
     }
-    let size = usize::try_from(size).map_err(|_| bad("uncompressed size"))?;
+    let size = usize::try_from(size).map_err(|_| damaged("uncompressed size"))?;
     let records = match compression.as_str() {
         "" => data.to_vec(),
         // At most `size` bytes out: a lying size fails instead of allocating.
-        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| bad(&format!("zstd: {e}")))?,
-        other => return Err(bad(&format!("compression {other:?} is not read"))),
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| damaged(&format!("zstd: {e}")))?,
+        other => return Err(damaged(&format!("compression {other:?} is not read"))),
     };
     if records.len() != size {
-        return Err(bad(&format!("{} bytes decompressed, the header says {size}", records.len())));
+        return Err(damaged(&format!("{} bytes decompressed, the header says {size}", records.len())));
     }
     if crc == 0 {
-        return Err(bad("no CRC (the writer always writes one)"));
+        return Err(damaged("no CRC (the writer always writes one)"));
     }
     if CRC32.checksum(&records) != crc {
         return Err(ChunkError::Crc(records));
