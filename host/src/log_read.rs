@@ -88,6 +88,9 @@ pub struct Damage {
     pub channels: Vec<String>,
     /// What is wrong.
     pub what: String,
+    /// The file ends inside the damaged part and nothing after it reads: a file cut short
+    /// (a run that ended without finishing its log) rather than bytes changed in place.
+    pub cut_short: bool,
 }
 
 impl std::fmt::Display for Damage {
@@ -224,7 +227,13 @@ impl<R: Read + Seek> LogWalker<R> {
 
     fn push_damage(&mut self, offset: u64, end: u64, channels: Vec<String>, what: String) {
         self.damage += 1;
-        self.pending.push_back(Item::Damage(Damage { offset, end, channels, what }));
+        self.pending.push_back(Item::Damage(Damage { offset, end, channels, what, cut_short: false }));
+    }
+
+    fn push_cut_short(&mut self, offset: u64, what: String) {
+        self.damage += 1;
+        let end = self.len;
+        self.pending.push_back(Item::Damage(Damage { offset, end, channels: Vec::new(), what, cut_short: true }));
     }
 
     fn queue(&mut self, items: Vec<Item>) {
@@ -254,7 +263,7 @@ impl<R: Read + Seek> LogWalker<R> {
         }
         let at = self.pos;
         if at >= self.len {
-            self.push_damage(at, at, Vec::new(), "the file ends before its data section does (a run cut short?)".into());
+            self.push_cut_short(at, "the file ends before its data section does (cut short)".into());
             return false;
         }
         let head = match self.read_at(at, 9) {
@@ -265,12 +274,16 @@ impl<R: Read + Seek> LogWalker<R> {
             }
         };
         let Some((opcode, len)) = record_head(&head) else {
-            self.push_damage(at, self.len, Vec::new(), "the file ends inside a record header (a run cut short?)".into());
+            self.push_cut_short(at, "the file ends inside a record header (cut short)".into());
             return false;
         };
         let left = self.len - at - 9;
         if len > left {
             let what = format!("record 0x{opcode:02x} claims {len} bytes, {left} are left in the file");
+            if self.find_next(at + 1).0.is_none() {
+                self.push_cut_short(at, format!("the file ends inside a record (cut short): {what}"));
+                return false;
+            }
             return self.damaged_structure(at, what);
         }
         if len > RECORD_MAX {
@@ -346,6 +359,26 @@ impl<R: Read + Seek> LogWalker<R> {
     /// Scans from `from` for the next record that proves itself (a chunk whose CRC checks, a
     /// metadata record that parses exactly, the data-end record) and reports the skipped bytes.
     fn resync(&mut self, from: u64, why: &'static str) -> bool {
+        let (found, seen) = self.find_next(from);
+        if let Some(cand) = found {
+            if cand > from {
+                self.push_damage(from, cand, seen.into_iter().collect(), format!("{} bytes skipped {why}", cand - from));
+            }
+            self.pos = cand;
+            return true;
+        }
+        self.push_damage(
+            from,
+            self.len,
+            seen.into_iter().collect(),
+            format!("no readable record {why} up to the end of the file"),
+        );
+        false
+    }
+
+    /// The offset of the next record from `from` on that proves itself, and the topics of
+    /// the damaged chunks passed on the way.
+    fn find_next(&mut self, from: u64) -> (Option<u64>, BTreeSet<String>) {
         let mut at = from;
         let mut seen: BTreeSet<String> = BTreeSet::new();
         while at + 9 <= self.len {
@@ -364,22 +397,12 @@ impl<R: Read + Seek> LogWalker<R> {
                     }
                 }
             }
-            if let Some(cand) = found {
-                if cand > from {
-                    self.push_damage(from, cand, seen.into_iter().collect(), format!("{} bytes skipped {why}", cand - from));
-                }
-                self.pos = cand;
-                return true;
+            if found.is_some() {
+                return (found, seen);
             }
             at += window.len().max(1) as u64;
         }
-        self.push_damage(
-            from,
-            self.len,
-            seen.into_iter().collect(),
-            format!("no readable record {why} up to the end of the file"),
-        );
-        false
+        (None, seen)
     }
 
     fn proves_itself(&mut self, at: u64) -> Proof {
@@ -510,6 +533,7 @@ impl<R: Read + Seek> LogWalker<R> {
                         what: format!(
                             "{count} messages on channels that are not defined (their definition was lost with earlier damage)"
                         ),
+                        cut_short: false,
                     }));
                 }
                 self.queue(out);
@@ -564,6 +588,7 @@ impl<R: Read + Seek> LogWalker<R> {
                         end: at + 1,
                         channels: vec![format!("channel {id}")],
                         what: "a message on a channel that is not defined (lost with earlier damage?)".into(),
+                        cut_short: false,
                     }));
                     return Ok(());
                 };

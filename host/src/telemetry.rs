@@ -737,12 +737,18 @@ impl LogContents {
     /// The damage as one line: the first report and how many more (`None`: undamaged).
     #[must_use]
     pub fn damage_line(&self) -> Option<String> {
-        let first = self.damage.first()?;
-        Some(match self.damage.len() {
-            1 => first.to_string(),
-            n => format!("{first} (and {} more damage reports)", n - 1),
-        })
+        damage_line(&self.damage)
     }
+}
+
+/// Damage reports as one line: the first and how many more (`None`: undamaged).
+#[must_use]
+pub fn damage_line(damage: &[crate::log_read::Damage]) -> Option<String> {
+    let first = damage.first()?;
+    Some(match damage.len() {
+        1 => first.to_string(),
+        n => format!("{first} (and {} more damage reports)", n - 1),
+    })
 }
 
 /// Opens a log for a bounded walk over its records ([`crate::log_read::LogWalker`]).

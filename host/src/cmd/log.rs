@@ -14,7 +14,6 @@ use std::process::ExitCode;
 use clap::{Args, Subcommand};
 use serde_json::Value;
 
-use crate::telemetry::read_log;
 
 /// Long help of `contactus log`.
 pub const LONG_ABOUT: &str = "Run logs (MCAP, written by `contactus run --log`).\n\n\
@@ -53,17 +52,16 @@ enum LogCommand {
 /// Runs `contactus log`.
 pub fn run(args: &LogArgs) -> ExitCode {
     match &args.command {
-        LogCommand::Summary { file, json } => match read_log(file) {
-            Ok(log) => {
-                let s = summarize(&log);
+        LogCommand::Summary { file, json } => match summarize_file(file) {
+            Ok((s, damage)) => {
                 if *json {
                     println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
                 } else {
                     print!("{}", s.table());
                 }
-                if let Some(e) = log.damage_line() {
+                if let Some(e) = crate::telemetry::damage_line(&damage) {
                     eprintln!(
-                        "warning: {}: the log is damaged, reading stopped early or skipped a part: {e} (the summary covers what was read)",
+                        "warning: {}: reading stopped early or skipped a damaged part: {e} (the summary covers what was read)",
                         file.display()
                     );
                     ExitCode::from(super::EXIT_FAILURE)
@@ -83,7 +81,7 @@ pub fn run(args: &LogArgs) -> ExitCode {
                 }
                 if let Some(e) = report.error {
                     eprintln!(
-                        "warning: {}: the log is damaged, reading stopped early or skipped a part: {e}",
+                        "warning: {}: reading stopped early or skipped a damaged part: {e}",
                         file.display()
                     );
                     ExitCode::from(super::EXIT_FAILURE)
@@ -170,95 +168,185 @@ pub(crate) fn sorted(mut v: Vec<f64>) -> Vec<f64> {
 /// Summarises a read log.
 #[must_use]
 pub fn summarize(log: &crate::telemetry::LogContents) -> Summary {
-    let empty = Vec::new();
-    let cycles = log.topics.get(crate::telemetry::TOPIC_CYCLE).unwrap_or(&empty);
-    let meas = log.topics.get(crate::telemetry::TOPIC_MEASUREMENT).unwrap_or(&empty);
-    let events = log.topics.get(crate::telemetry::TOPIC_EVENT).unwrap_or(&empty);
-    let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64);
-    let flag = |v: &Value, k: &str| v.get(k).and_then(Value::as_bool).unwrap_or(false);
-    let mut s = Summary {
-        records: cycles.len(),
-        measurements: meas.len(),
-        frames: log.frames,
-        input_records: log.inputs.len(),
-        ..Summary::default()
-    };
-    let t: Vec<f64> = cycles.iter().filter_map(|(_, v)| num(v, "t")).collect();
-    if let (Some(a), Some(b)) = (t.first(), t.last()) {
-        s.duration_s = Some(b - a);
+    let mut b = SummaryBuilder::default();
+    for (topic, rows) in &log.topics {
+        for (w, v) in rows {
+            b.message(topic, *w, v);
+        }
     }
-    if let (Some((w0, v0)), Some((w1, v1))) = (cycles.first(), cycles.last()) {
-        let (c0, c1) = (num(v0, "cycle"), num(v1, "cycle"));
-        let wall = (*w1 as f64 - *w0 as f64) * 1e-9;
-        if let (Some(c0), Some(c1)) = (c0, c1)
-            && wall > 0.0
+    b.frames = log.frames;
+    b.inputs = log.inputs.len();
+    b.finish()
+}
+
+/// Summarises the log at `path` in one bounded pass (the messages are not kept: only the
+/// numbers the summary sorts, a few per cycle record); the damage the read found comes back
+/// with it.
+///
+/// # Errors
+/// The file cannot be read or is not MCAP at all.
+pub fn summarize_file(path: &Path) -> Result<(Summary, Vec<crate::log_read::Damage>), String> {
+    use crate::log_decode::{Decoded, decode};
+    use crate::log_read::Item;
+    let mut b = SummaryBuilder::default();
+    let mut damage = Vec::new();
+    for item in crate::telemetry::walk_log(path)? {
+        match item {
+            Item::Message(m) => match decode(&m) {
+                Decoded::Frame => b.frames += 1,
+                Decoded::Input(_) => b.inputs += 1,
+                Decoded::Json(v) => b.message(&m.topic, m.log_time, &v),
+                Decoded::Undecodable(_) => {}
+            },
+            Item::Metadata(..) => {}
+            Item::Damage(d) => damage.push(d),
+        }
+    }
+    Ok((b.finish(), damage))
+}
+
+/// What the summary keeps of each message: a few numbers per cycle record and measurement.
+#[derive(Default)]
+struct SummaryBuilder {
+    records: usize,
+    /// (log time, cycle counter) of the first and last cycle records.
+    first: Option<(u64, Option<f64>)>,
+    last: Option<(u64, Option<f64>)>,
+    t_first: Option<f64>,
+    t_last: Option<f64>,
+    success: Vec<f64>,
+    faults: Vec<String>,
+    contact: usize,
+    stale: usize,
+    force: Vec<f64>,
+    /// Robot time minus wall seconds, per cycle record.
+    offset: Vec<f64>,
+    /// (wall seconds of the hand-off, acquisition time) per measurement.
+    meas: Vec<(f64, f64)>,
+    measurements: usize,
+    frames: usize,
+    inputs: usize,
+    events: [usize; 3],
+    outcome: Option<String>,
+    losses: Vec<String>,
+}
+
+/// Most loss events a summary lists (a flood of them is counted, not listed).
+const LOSSES_MAX: usize = 100;
+
+impl SummaryBuilder {
+    fn message(&mut self, topic: &str, w: u64, v: &Value) {
+        let num = |k: &str| v.get(k).and_then(Value::as_f64);
+        let flag = |k: &str| v.get(k).and_then(Value::as_bool).unwrap_or(false);
+        match topic {
+            crate::telemetry::TOPIC_CYCLE => {
+                self.records += 1;
+                let c = num("cycle");
+                if self.first.is_none() {
+                    self.first = Some((w, c));
+                }
+                self.last = Some((w, c));
+                if let Some(t) = num("t") {
+                    self.t_first.get_or_insert(t);
+                    self.t_last = Some(t);
+                    self.offset.push(t - w as f64 * 1e-9);
+                }
+                if let Some(x) = num("success_rate") {
+                    self.success.push(x);
+                }
+                if let Some(f) = v.get("fault").and_then(Value::as_str)
+                    && !self.faults.iter().any(|x| x == f)
+                {
+                    self.faults.push(f.to_string());
+                }
+                self.contact += usize::from(flag("contact"));
+                self.stale += usize::from(flag("stale"));
+                if let Some(f) = v.get("o_f_tared").and_then(Value::as_array) {
+                    let c: Vec<f64> = f.iter().take(3).filter_map(Value::as_f64).collect();
+                    if c.len() == 3 {
+                        self.force.push(c.iter().map(|x| x * x).sum::<f64>().sqrt());
+                    }
+                }
+            }
+            crate::telemetry::TOPIC_MEASUREMENT => {
+                self.measurements += 1;
+                if let Some(t) = num("t") {
+                    self.meas.push((w as f64 * 1e-9, t));
+                }
+            }
+            crate::telemetry::TOPIC_EVENT => {
+                let msg = v.get("message").and_then(Value::as_str).unwrap_or("");
+                match v.get("level").and_then(Value::as_str) {
+                    Some("error") => self.events[2] += 1,
+                    Some("warn") => self.events[1] += 1,
+                    _ => self.events[0] += 1,
+                }
+                if msg.starts_with("run ended") || msg.starts_with("run failed") {
+                    self.outcome = Some(msg.to_string());
+                }
+                let loss = [
+                    "measurement(s) dropped by the loop",
+                    "not handed to the loop",
+                    "frames of the new size are refused",
+                    "records dropped (writer behind)",
+                    "frame images not logged",
+                ];
+                if loss.iter().any(|k| msg.contains(k)) && self.losses.len() < LOSSES_MAX {
+                    self.losses.push(msg.to_string());
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn finish(self) -> Summary {
+        let mut s = Summary {
+            records: self.records,
+            measurements: self.measurements,
+            frames: self.frames,
+            input_records: self.inputs,
+            faults: self.faults,
+            outcome: self.outcome,
+            losses: self.losses,
+            events_info: self.events[0],
+            events_warn: self.events[1],
+            events_error: self.events[2],
+            ..Summary::default()
+        };
+        if let (Some(a), Some(b)) = (self.t_first, self.t_last) {
+            s.duration_s = Some(b - a);
+        }
+        if let (Some((w0, Some(c0))), Some((w1, Some(c1)))) = (self.first, self.last) {
+            let wall = (w1 as f64 - w0 as f64) * 1e-9;
+            if wall > 0.0 {
+                s.loop_rate_hz = Some((c1 - c0) / wall);
+            }
+        }
+        let success = sorted(self.success);
+        s.success_rate_min = success.first().copied();
+        s.success_rate_median = percentile(&success, 0.5);
+        if self.records > 0 {
+            let n = self.records as f64;
+            s.contact_share = Some(self.contact as f64 / n);
+            s.stale_share = Some(self.stale as f64 / n);
+        }
+        let force = sorted(self.force);
+        s.force_median_n = percentile(&force, 0.5);
+        s.force_p99_n = percentile(&force, 0.99);
+        s.force_max_n = force.last().copied();
+        if let (Some(d), true) = (s.duration_s, self.measurements > 0)
+            && d > 0.0
         {
-            s.loop_rate_hz = Some((c1 - c0) / wall);
+            s.stream_rate_hz = Some(self.measurements as f64 / d);
         }
-    }
-    let success = sorted(cycles.iter().filter_map(|(_, v)| num(v, "success_rate")).collect());
-    s.success_rate_min = success.first().copied();
-    s.success_rate_median = percentile(&success, 0.5);
-    for (_, v) in cycles {
-        if let Some(f) = v.get("fault").and_then(Value::as_str)
-            && !s.faults.iter().any(|x| x == f)
-        {
-            s.faults.push(f.to_string());
+        // Robot time = wall seconds + offset, the offset the median over the cycle records.
+        if let Some(off) = percentile(&sorted(self.offset), 0.5) {
+            let lat = sorted(self.meas.iter().map(|(w, t)| w + off - t).collect());
+            s.latency_median_s = percentile(&lat, 0.5);
+            s.latency_p99_s = percentile(&lat, 0.99);
         }
+        s
     }
-    if !cycles.is_empty() {
-        let n = cycles.len() as f64;
-        s.contact_share = Some(cycles.iter().filter(|(_, v)| flag(v, "contact")).count() as f64 / n);
-        s.stale_share = Some(cycles.iter().filter(|(_, v)| flag(v, "stale")).count() as f64 / n);
-    }
-    let force = sorted(
-        cycles
-            .iter()
-            .filter_map(|(_, v)| {
-                let f = v.get("o_f_tared")?.as_array()?;
-                let c: Vec<f64> = f.iter().take(3).filter_map(Value::as_f64).collect();
-                (c.len() == 3).then(|| c.iter().map(|x| x * x).sum::<f64>().sqrt())
-            })
-            .collect(),
-    );
-    s.force_median_n = percentile(&force, 0.5);
-    s.force_p99_n = percentile(&force, 0.99);
-    s.force_max_n = force.last().copied();
-    if let (Some(d), false) = (s.duration_s, meas.is_empty())
-        && d > 0.0
-    {
-        s.stream_rate_hz = Some(meas.len() as f64 / d);
-    }
-    // Robot time = wall seconds + offset, the offset the median over the cycle records.
-    let offset = sorted(cycles.iter().filter_map(|(w, v)| Some(num(v, "t")? - *w as f64 * 1e-9)).collect());
-    if let Some(off) = percentile(&offset, 0.5) {
-        let lat =
-            sorted(meas.iter().filter_map(|(w, v)| Some(*w as f64 * 1e-9 + off - num(v, "t")?)).collect());
-        s.latency_median_s = percentile(&lat, 0.5);
-        s.latency_p99_s = percentile(&lat, 0.99);
-    }
-    for (_, v) in events {
-        let msg = v.get("message").and_then(Value::as_str).unwrap_or("");
-        match v.get("level").and_then(Value::as_str) {
-            Some("error") => s.events_error += 1,
-            Some("warn") => s.events_warn += 1,
-            _ => s.events_info += 1,
-        }
-        if msg.starts_with("run ended") || msg.starts_with("run failed") {
-            s.outcome = Some(msg.to_string());
-        }
-        let loss = [
-            "measurement(s) dropped by the loop",
-            "not handed to the loop",
-            "frames of the new size are refused",
-            "records dropped (writer behind)",
-            "frame images not logged",
-        ];
-        if loss.iter().any(|k| msg.contains(k)) {
-            s.losses.push(msg.to_string());
-        }
-    }
-    s
 }
 
 impl Summary {
@@ -318,29 +406,119 @@ pub struct ExportReport {
     pub error: Option<String>,
 }
 
-/// Exports `file` into CSV files in `dir`.
+/// Exports `file` into CSV files in `dir`, in two bounded passes over the file (the columns
+/// of each topic, then the rows, written as they are read): time and memory linear in the
+/// log and independent of it, respectively.
 ///
 /// # Errors
 /// The log cannot be read, or a CSV file cannot be written.
 pub fn export(file: &Path, dir: &Path) -> Result<ExportReport, String> {
-    let log = read_log(file)?;
+    use crate::log_decode::{Decoded, decode};
+    use crate::log_read::Item;
+    // Pass 1: every topic's columns, in the order `to_csv` gives them, and its row count.
+    let mut tables: BTreeMap<String, (Columns, usize)> = BTreeMap::new();
+    let mut damage = Vec::new();
+    for item in crate::telemetry::walk_log(file)? {
+        match item {
+            Item::Message(m) => {
+                if let Decoded::Json(v) = decode(&m) {
+                    let (cols, n) = tables.entry(m.topic.to_string()).or_default();
+                    let mut flat = BTreeMap::new();
+                    flatten("", &v, &mut flat);
+                    cols.add(flat.keys());
+                    *n += 1;
+                }
+            }
+            Item::Metadata(..) => {}
+            Item::Damage(d) => damage.push(d),
+        }
+    }
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut report = ExportReport { error: log.damage_line(), ..ExportReport::default() };
-    for (topic, rows) in &log.topics {
+    let mut report = ExportReport { error: crate::telemetry::damage_line(&damage), ..ExportReport::default() };
+    // One file per topic, named by the topic's last part unless another topic shares it.
+    let names = file_names(tables.keys().map(String::as_str));
+    let csv_err = |e: csv::Error| format!("csv: {e}");
+    let mut writers: BTreeMap<String, (csv::Writer<std::io::BufWriter<std::fs::File>>, Vec<String>)> =
+        BTreeMap::new();
+    for (topic, (cols, n)) in &tables {
         if topic == crate::scene::TOPIC_SCENE {
             // Nested primitives do not flatten into a table; Foxglove shows them.
-            report
-                .lines
-                .push(format!("{topic}: {} messages (3D scene: open the MCAP in Foxglove)", rows.len()));
+            report.lines.push(format!("{topic}: {n} messages (3D scene: open the MCAP in Foxglove)"));
             continue;
         }
-        let name = topic.rsplit('/').next().unwrap_or("topic");
-        let path = dir.join(format!("{name}.csv"));
-        let text = to_csv(rows)?;
-        std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        report.lines.push(format!("{}: {} rows ({topic})", path.display(), rows.len()));
+        let path = dir.join(format!("{}.csv", names.get(topic.as_str()).map_or("topic", String::as_str)));
+        let f = std::fs::File::create(&path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
+        let cols = cols.ordered();
+        w.write_record(std::iter::once("log_time_ns").chain(cols.iter().map(String::as_str))).map_err(csv_err)?;
+        report.lines.push(format!("{}: {n} rows ({topic})", path.display()));
+        writers.insert(topic.clone(), (w, cols));
+    }
+    // Pass 2: the rows.
+    for item in crate::telemetry::walk_log(file)? {
+        if let Item::Message(m) = item
+            && let Some((w, cols)) = writers.get_mut(&*m.topic)
+            && let Decoded::Json(v) = decode(&m)
+        {
+            let mut flat = BTreeMap::new();
+            flatten("", &v, &mut flat);
+            let t = m.log_time.to_string();
+            let fields = cols.iter().map(|c| flat.get(c).map_or("", String::as_str));
+            w.write_record(std::iter::once(t.as_str()).chain(fields)).map_err(csv_err)?;
+        }
+    }
+    for (_, (mut w, _)) in writers {
+        w.flush().map_err(|e| format!("csv: {e}"))?;
     }
     Ok(report)
+}
+
+/// A topic's CSV file name: its last part (`/contactus/cycle` -> `cycle`), or, when two topics
+/// share a last part, the whole topic with `/` as `_` (`contactus_cycle`), so that no two
+/// topics share a file or a column.
+fn file_names<'a>(topics: impl Iterator<Item = &'a str> + Clone) -> BTreeMap<&'a str, String> {
+    let last = |t: &'a str| t.rsplit('/').next().filter(|s| !s.is_empty()).unwrap_or("topic");
+    let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+    for t in topics.clone() {
+        *count.entry(last(t)).or_default() += 1;
+    }
+    let clean = |s: &str| -> String {
+        s.trim_matches('/').chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
+    };
+    topics
+        .map(|t| {
+            let name = if count.get(last(t)) == Some(&1) { clean(last(t)) } else { clean(t) };
+            (t, if name.is_empty() { "topic".to_string() } else { name })
+        })
+        .collect()
+}
+
+/// The union of flattened columns over rows, in first-seen order (a set beside it, so adding
+/// is linear in the keys).
+#[derive(Default)]
+struct Columns {
+    order: Vec<String>,
+    seen: std::collections::HashSet<String>,
+}
+
+impl Columns {
+    fn add<'a>(&mut self, keys: impl Iterator<Item = &'a String>) {
+        for k in keys {
+            if !self.seen.contains(k) {
+                self.seen.insert(k.clone());
+                self.order.push(k.clone());
+            }
+        }
+    }
+
+    /// Leading columns in a fixed order, then the rest as first seen (sorted by key within a
+    /// row).
+    fn ordered(&self) -> Vec<String> {
+        let lead = ["cycle", "t", "seq"];
+        let mut cols = self.order.clone();
+        cols.sort_by_key(|c| lead.iter().position(|l| l == c).unwrap_or(lead.len()));
+        cols
+    }
 }
 
 /// Rows of JSON objects as CSV text with the union of their flattened columns (the csv crate:
@@ -357,17 +535,11 @@ pub fn to_csv(rows: &[(u64, Value)]) -> Result<String, String> {
             m
         })
         .collect();
-    let mut cols: Vec<String> = Vec::new();
+    let mut columns = Columns::default();
     for m in &flat {
-        for k in m.keys() {
-            if !cols.contains(k) {
-                cols.push(k.clone());
-            }
-        }
+        columns.add(m.keys());
     }
-    // Leading columns in a fixed order, then the rest as first seen (sorted by key within a row).
-    let lead = ["cycle", "t", "seq"];
-    cols.sort_by_key(|c| lead.iter().position(|l| l == c).unwrap_or(lead.len()));
+    let cols = columns.ordered();
     let mut w = csv::Writer::from_writer(Vec::new());
     let csv_err = |e: csv::Error| format!("csv: {e}");
     w.write_record(std::iter::once("log_time_ns").chain(cols.iter().map(String::as_str))).map_err(csv_err)?;

@@ -20,7 +20,7 @@ use contactus_core::controller::{Controller, MeasurementQueue, ROBOT_INPUT_LEN, 
 use contactus_core::{ArmState, Command, LoopBody, Measurement};
 
 use crate::config::{self, SURFACE_CAPACITY};
-use crate::telemetry::{LogContents, TOPIC_MEASUREMENT, read_log};
+use crate::telemetry::{LogContents, TOPIC_MEASUREMENT};
 
 use crate::session::plan::ReplaySetup;
 
@@ -124,6 +124,96 @@ impl ReplayReport {
     }
 }
 
+/// What a replay needs besides the input records, all of it small (read in a first pass
+/// over the file by [`ReplayContext::from_file`], or taken from a read log).
+#[derive(Debug, Clone, Default)]
+pub struct ReplayContext {
+    /// The `contactus.replay` metadata.
+    pub replay: std::collections::BTreeMap<String, String>,
+    /// The measurements handed to the loop, in file order.
+    pub queued: Vec<Measurement>,
+    /// The first event saying input records were dropped while recording.
+    pub inputs_dropped: Option<String>,
+    /// The run failed (a `run failed` event).
+    pub run_failed: bool,
+    /// The log's damage reports.
+    pub damage: Vec<crate::log_read::Damage>,
+    /// Input messages that did not parse.
+    pub bad_inputs: usize,
+}
+
+impl ReplayContext {
+    fn note(&mut self, topic: &str, v: &serde_json::Value) -> Result<(), String> {
+        if topic == TOPIC_MEASUREMENT && v.get("queued").and_then(serde_json::Value::as_bool) == Some(true) {
+            let m = serde_json::from_value::<Measurement>(v.clone()).map_err(|e| format!("measurement: {e}"))?;
+            self.queued.push(m);
+        }
+        if topic == crate::telemetry::TOPIC_EVENT
+            && let Some(m) = v.get("message").and_then(serde_json::Value::as_str)
+        {
+            if m.contains("input records dropped") && self.inputs_dropped.is_none() {
+                self.inputs_dropped = Some(m.to_string());
+            }
+            self.run_failed |= m.starts_with("run failed");
+        }
+        Ok(())
+    }
+
+    /// The context of a read log.
+    ///
+    /// # Errors
+    /// A queued measurement does not parse.
+    pub fn from_log(log: &LogContents) -> Result<Self, String> {
+        let mut c = Self { replay: log.replay.clone(), damage: log.damage.clone(), bad_inputs: log.bad_inputs, ..Self::default() };
+        for (topic, rows) in &log.topics {
+            for (_, v) in rows {
+                c.note(topic, v)?;
+            }
+        }
+        Ok(c)
+    }
+
+    /// The context of the log at `path`, in one bounded pass (the input records are not kept).
+    ///
+    /// # Errors
+    /// The file cannot be read or is not MCAP; a queued measurement does not parse.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, String> {
+        use crate::log_decode::{Decoded, decode};
+        use crate::log_read::Item;
+        let mut c = Self::default();
+        for item in crate::telemetry::walk_log(path)? {
+            match item {
+                Item::Message(m) => match decode(&m) {
+                    Decoded::Json(v) => c.note(&m.topic, &v)?,
+                    Decoded::Undecodable(_) if &*m.topic == crate::telemetry::TOPIC_INPUT => c.bad_inputs += 1,
+                    _ => {}
+                },
+                Item::Metadata(_, name, md) if name == "contactus.replay" => c.replay = md,
+                Item::Metadata(..) => {}
+                Item::Damage(d) => c.damage.push(d),
+            }
+        }
+        Ok(c)
+    }
+}
+
+/// The input records of the log at `path`, streamed (a second pass; damage is in the
+/// context's first pass).
+///
+/// # Errors
+/// The file cannot be read or is not MCAP.
+pub fn inputs_of(path: &std::path::Path) -> Result<impl Iterator<Item = crate::telemetry::InputRecord>, String> {
+    use crate::log_decode::{Decoded, decode};
+    use crate::log_read::Item;
+    Ok(crate::telemetry::walk_log(path)?.filter_map(|item| match item {
+        Item::Message(m) => match decode(&m) {
+            Decoded::Input(r) => Some(r),
+            _ => None,
+        },
+        _ => None,
+    }))
+}
+
 /// Replays `log`; `params` overrides the recorded core parameters.
 ///
 /// # Errors
@@ -140,15 +230,32 @@ pub fn replay(log: &LogContents, params: Option<contactus_core::Params>) -> Resu
 pub fn replay_collect(
     log: &LogContents,
     params: Option<contactus_core::Params>,
+    samples: Option<&mut Vec<Sample>>,
+) -> Result<ReplayReport, String> {
+    let ctx = ReplayContext::from_log(log)?;
+    replay_stream(&ctx, log.inputs.iter().copied(), params, samples)
+}
+
+/// Replays the input records `inputs` (in file order) with `ctx`, collecting one [`Sample`]
+/// per cycle into `samples` when given. Memory does not grow with the number of records
+/// (but for `samples`).
+///
+/// # Errors
+/// As [`replay`].
+pub fn replay_stream(
+    ctx: &ReplayContext,
+    inputs: impl IntoIterator<Item = crate::telemetry::InputRecord>,
+    params: Option<contactus_core::Params>,
     mut samples: Option<&mut Vec<Sample>>,
 ) -> Result<ReplayReport, String> {
-    if log.replay.is_empty() {
+    if ctx.replay.is_empty() {
         return Err("the log has no `contactus.replay` record (a log of another version, or a run that never started its motion)".into());
     }
-    if log.inputs.is_empty() {
+    let mut inputs = inputs.into_iter().peekable();
+    if inputs.peek().is_none() {
         return Err("the log has no input records: nothing to replay".into());
     }
-    let setup = ReplaySetup::from_metadata(&log.replay)?;
+    let setup = ReplaySetup::from_metadata(&ctx.replay)?;
     let params = params.unwrap_or(setup.params);
     let mut ctrl = Controller::<SURFACE_CAPACITY>::new(&params).map_err(|e| format!("parameters: {e:?}"))?;
     for p in &setup.surface {
@@ -162,22 +269,17 @@ pub fn replay_collect(
     let start = RobotInput::from_array(&start);
     let plan = contactus_core::Plan::for_task(setup.task.into(), &params.probe, &start, setup.origin.into());
     let mut body = Box::new(LoopBody::new(ctrl, plan, setup.duration, setup.decimation));
-    let empty = Vec::new();
-    let queued: Vec<Measurement> = log
-        .topics
-        .get(TOPIC_MEASUREMENT)
-        .unwrap_or(&empty)
-        .iter()
-        .filter(|(_, v)| v.get("queued").and_then(serde_json::Value::as_bool) == Some(true))
-        .map(|(_, v)| {
-            serde_json::from_value::<Measurement>(v.clone()).map_err(|e| format!("measurement: {e}"))
-        })
-        .collect::<Result<_, _>>()?;
+    let queued = &ctx.queued;
     let mut q: Box<MeasurementQueue> = Box::new(heapless::spsc::Queue::new());
     let (mut tx, mut rx) = q.split();
-    let mut report = ReplayReport { damage: log.damage_line(), ..ReplayReport::default() };
+    // A file cut short is not damage: what it holds replays, and the replay says where the
+    // records end.
+    let changed: Vec<_> = ctx.damage.iter().filter(|d| !d.cut_short).cloned().collect();
+    let mut report = ReplayReport { damage: crate::telemetry::damage_line(&changed), ..ReplayReport::default() };
     let mut next = queued.iter();
-    for (expected_cycle, rec) in (1u64..).zip(log.inputs.iter()) {
+    let mut last_finish = None;
+    for (expected_cycle, rec) in (1u64..).zip(inputs) {
+        last_finish = Some(rec.finish);
         if rec.cycle != expected_cycle {
             report.stopped = Some(if report.damage.is_some() {
                 format!("cycle {expected_cycle} is missing (lost with the damaged part of the log); replay stops there")
@@ -238,17 +340,10 @@ pub fn replay_collect(
     }
     // Where the records end: the motion's own end (`Finish`), a robot error (the run failed
     // without a Finish), or a log that stops early.
-    let events: Vec<&str> = log
-        .topics
-        .get(crate::telemetry::TOPIC_EVENT)
-        .map(|e| e.iter().filter_map(|(_, v)| v.get("message").and_then(serde_json::Value::as_str)).collect())
-        .unwrap_or_default();
     if report.stopped.is_none() {
-        if let Some(e) = events.iter().find(|m| m.contains("input records dropped")) {
+        if let Some(e) = &ctx.inputs_dropped {
             report.stopped = Some(format!("the log says: {e}"));
-        } else if log.inputs.last().is_some_and(|r| !r.finish)
-            && !events.iter().any(|m| m.starts_with("run failed"))
-        {
+        } else if last_finish == Some(false) && !ctx.run_failed {
             report.stopped = Some("the records end before the motion did (the log was cut short)".into());
         }
     }
@@ -258,13 +353,15 @@ pub fn replay_collect(
 /// Runs `contactus replay`.
 pub fn run(args: &ReplayArgs) -> ExitCode {
     let failure = ExitCode::from(super::EXIT_FAILURE);
-    let log = match read_log(&args.file) {
-        Ok(l) => l,
+    // Two bounded passes: the context (setup, measurements, damage), then the input records.
+    let ctx = match ReplayContext::from_file(&args.file) {
+        Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
             return failure;
         }
     };
+    let damage_line = crate::telemetry::damage_line(&ctx.damage);
     let params = match &args.config {
         None => None,
         Some(path) => match config::load(Some(path)) {
@@ -275,11 +372,11 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
             }
         },
     };
-    let report = match replay(&log, params) {
+    let report = match inputs_of(&args.file).and_then(|inputs| replay_stream(&ctx, inputs, params, None)) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {}: {e}", args.file.display());
-            if let Some(d) = log.damage_line() {
+            if let Some(d) = &damage_line {
                 eprintln!("error: {}: the log is damaged: {d}", args.file.display());
             }
             return failure;
@@ -287,7 +384,7 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
     };
     let mut ok = true;
     if let (Some(out), Some(_)) = (&args.out, &args.config) {
-        match write_report(&log, params, out) {
+        match write_report(&ctx, &args.file, params, out) {
             Ok(lines) => {
                 for l in lines {
                     println!("{l}");
@@ -344,17 +441,17 @@ pub fn run(args: &ReplayArgs) -> ExitCode {
             }
         }
     }
-    if log.bad_inputs > 0 {
-        eprintln!("warning: {} input records did not parse", log.bad_inputs);
+    if ctx.bad_inputs > 0 {
+        eprintln!("warning: {} input records did not parse", ctx.bad_inputs);
         ok = false;
     }
     if let Some(why) = &report.stopped {
         eprintln!("warning: {why}");
         ok = false;
     }
-    if let Some(e) = log.damage_line() {
+    if let Some(e) = &damage_line {
         eprintln!(
-            "warning: {}: the log is damaged, reading stopped early or skipped a part: {e} (replayed {} cycles)",
+            "warning: {}: reading stopped early or skipped a damaged part: {e} (replayed {} cycles)",
             args.file.display(),
             report.cycles
         );
@@ -387,15 +484,16 @@ pub fn metrics(samples: &[Sample]) -> Vec<(&'static str, f64)> {
 /// `--out DIR`: the recorded session replayed with its own parameters and with `params`,
 /// side by side: `metrics.csv`, `report.md` and (lab build) `replay.png`.
 fn write_report(
-    log: &LogContents,
+    ctx: &ReplayContext,
+    file: &std::path::Path,
     params: Option<contactus_core::Params>,
     dir: &std::path::Path,
 ) -> Result<Vec<String>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let mut recorded = Vec::new();
-    let base = replay_collect(log, None, Some(&mut recorded))?;
+    let base = replay_stream(ctx, inputs_of(file)?, None, Some(&mut recorded))?;
     let mut other = Vec::new();
-    let what_if = replay_collect(log, params, Some(&mut other))?;
+    let what_if = replay_stream(ctx, inputs_of(file)?, params, Some(&mut other))?;
     let (a, b) = (metrics(&recorded), metrics(&other));
     let mut csv = csv::Writer::from_writer(Vec::new());
     let e = |e: csv::Error| format!("csv: {e}");
