@@ -9,7 +9,9 @@
 use crate::log_read::Message;
 use crate::telemetry::{InputRecord, TOPIC_FRAME, TOPIC_INPUT};
 
-/// A message payload, decoded by its topic.
+/// A message payload, decoded by its topic. (An input record is large and decoded once per
+/// cycle of the log; it is moved, not boxed, as the value is short-lived.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Decoded {
     /// `/contactus/input`: an input record, stamped with the message's log time.

@@ -190,7 +190,9 @@ impl<R: Read + Seek> LogWalker<R> {
         const FOOTER: u64 = 9 + 20;
         let footer_at = self.len.checked_sub(8 + FOOTER)?;
         let tail = self.read_at(footer_at, FOOTER + 8).ok()?;
-        if tail.get(FOOTER as usize..) != Some(MAGIC.as_slice()) || record_head(&tail) != Some((op::FOOTER, 20)) {
+        if tail.get(FOOTER as usize..) != Some(MAGIC.as_slice())
+            || record_head(&tail) != Some((op::FOOTER, 20))
+        {
             return None;
         }
         let start = le_u64(&tail, 9)?;
@@ -233,7 +235,13 @@ impl<R: Read + Seek> LogWalker<R> {
     fn push_cut_short(&mut self, offset: u64, what: String) {
         self.damage += 1;
         let end = self.len;
-        self.pending.push_back(Item::Damage(Damage { offset, end, channels: Vec::new(), what, cut_short: true }));
+        self.pending.push_back(Item::Damage(Damage {
+            offset,
+            end,
+            channels: Vec::new(),
+            what,
+            cut_short: true,
+        }));
     }
 
     fn queue(&mut self, items: Vec<Item>) {
@@ -287,7 +295,8 @@ impl<R: Read + Seek> LogWalker<R> {
             return self.damaged_structure(at, what);
         }
         if len > RECORD_MAX {
-            let what = format!("record 0x{opcode:02x} claims {len} bytes, more than the {RECORD_MAX} allowed");
+            let what =
+                format!("record 0x{opcode:02x} claims {len} bytes, more than the {RECORD_MAX} allowed");
             return self.damaged_structure(at, what);
         }
         let body = match self.read_at(at + 9, len) {
@@ -336,7 +345,12 @@ impl<R: Read + Seek> LogWalker<R> {
 
     fn data_end(&mut self, at: u64, body: &[u8]) {
         let Some(stored) = le_u32(body, 0).filter(|_| body.len() == 4) else {
-            self.push_damage(at, at + 9 + body.len() as u64, Vec::new(), "the data-end record is damaged".into());
+            self.push_damage(
+                at,
+                at + 9 + body.len() as u64,
+                Vec::new(),
+                "the data-end record is damaged".into(),
+            );
             return;
         };
         if let Some(d) = self.crc.take()
@@ -362,7 +376,12 @@ impl<R: Read + Seek> LogWalker<R> {
         let (found, seen) = self.find_next(from);
         if let Some(cand) = found {
             if cand > from {
-                self.push_damage(from, cand, seen.into_iter().collect(), format!("{} bytes skipped {why}", cand - from));
+                self.push_damage(
+                    from,
+                    cand,
+                    seen.into_iter().collect(),
+                    format!("{} bytes skipped {why}", cand - from),
+                );
             }
             self.pos = cand;
             return true;
@@ -454,7 +473,9 @@ impl<R: Read + Seek> LogWalker<R> {
             if len > self.len.saturating_sub(at + 9) || len > RECORD_MAX {
                 break;
             }
-            if let Some(c) = le_u16(&head, 9).and_then(|id| self.channels.get(&id).or_else(|| self.summary_channels.get(&id))) {
+            if let Some(c) = le_u16(&head, 9)
+                .and_then(|id| self.channels.get(&id).or_else(|| self.summary_channels.get(&id)))
+            {
                 topics.insert(c.topic.to_string());
             }
             at += 9 + len;
@@ -486,16 +507,21 @@ impl<R: Read + Seek> LogWalker<R> {
         match opcode {
             op::HEADER => {
                 let mut c = Cursor::new(body);
-                c.string().and_then(|_| c.string()).filter(|_| c.rest().is_empty()).map(|_| ()).ok_or_else(
-                    || Bad::Structure("the header record is damaged".into()),
-                )
+                c.string()
+                    .and_then(|_| c.string())
+                    .filter(|_| c.rest().is_empty())
+                    .map(|_| ())
+                    .ok_or_else(|| Bad::Structure("the header record is damaged".into()))
             }
             op::CHUNK => {
                 let records = match open_chunk(body) {
                     Ok(r) => r,
                     Err(ChunkError::Crc(records)) => {
                         let topics = self.topics_in(&records);
-                        return Err(Bad::Content("chunk CRC mismatch: its messages are not read".into(), topics));
+                        return Err(Bad::Content(
+                            "chunk CRC mismatch: its messages are not read".into(),
+                            topics,
+                        ));
                     }
                     Err(ChunkError::Structure(what)) => return Err(Bad::Structure(what)),
                     Err(ChunkError::Content(what)) => return Err(Bad::Content(what, Vec::new())),
@@ -511,7 +537,10 @@ impl<R: Read + Seek> LogWalker<R> {
                     })
                 });
                 if let Err(what) = walked {
-                    return Err(Bad::Content(format!("a record inside the chunk does not read: {what}"), Vec::new()));
+                    return Err(Bad::Content(
+                        format!("a record inside the chunk does not read: {what}"),
+                        Vec::new(),
+                    ));
                 }
                 self.channels = channels;
                 // Messages on undefined channels: one report for the chunk.
@@ -540,8 +569,8 @@ impl<R: Read + Seek> LogWalker<R> {
                 Ok(())
             }
             op::METADATA => {
-                let (name, entries) =
-                    parse_metadata(body).ok_or_else(|| Bad::Structure("a metadata record is damaged".into()))?;
+                let (name, entries) = parse_metadata(body)
+                    .ok_or_else(|| Bad::Structure("a metadata record is damaged".into()))?;
                 self.pending.push_back(Item::Metadata(at, name, entries));
                 Ok(())
             }
@@ -567,8 +596,8 @@ impl<R: Read + Seek> LogWalker<R> {
     ) -> Result<(), Bad> {
         match opcode {
             op::CHANNEL => {
-                let (id, topic, encoding) =
-                    parse_channel(body).ok_or_else(|| Bad::Structure("a channel record is damaged".into()))?;
+                let (id, topic, encoding) = parse_channel(body)
+                    .ok_or_else(|| Bad::Structure("a channel record is damaged".into()))?;
                 if !channels.contains_key(&id) && channels.len() >= CHANNELS_MAX {
                     return Err(Bad::Structure(format!("more than {CHANNELS_MAX} channels")));
                 }
@@ -577,7 +606,8 @@ impl<R: Read + Seek> LogWalker<R> {
             }
             op::MESSAGE => {
                 let mut c = Cursor::new(body);
-                let (Some(id), Some(_seq), Some(log_time), Some(_publish)) = (c.u16(), c.u32(), c.u64(), c.u64())
+                let (Some(id), Some(_seq), Some(log_time), Some(_publish)) =
+                    (c.u16(), c.u32(), c.u64(), c.u64())
                 else {
                     return Err(Bad::Structure("a message record is damaged".into()));
                 };
@@ -779,7 +809,8 @@ fn walk_records(records: &[u8], mut f: impl FnMut(u8, &[u8]) -> Result<(), Strin
         let (Some(opcode), Some(len)) = (c.take(1).and_then(|b| b.first().copied()), c.u64()) else {
             return Err("a record header is cut short".into());
         };
-        let body = c.take(len).ok_or_else(|| format!("record 0x{opcode:02x} of {len} bytes runs past the chunk"))?;
+        let body =
+            c.take(len).ok_or_else(|| format!("record 0x{opcode:02x} of {len} bytes runs past the chunk"))?;
         f(opcode, body)?;
     }
     Ok(())

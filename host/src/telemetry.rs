@@ -757,7 +757,8 @@ pub fn damage_line(damage: &[crate::log_read::Damage]) -> Option<String> {
 /// The file cannot be opened, or it is not MCAP at all.
 pub fn walk_log(path: &Path) -> Result<crate::log_read::LogWalker<File>, String> {
     let f = File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    crate::log_read::LogWalker::new(f).map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))
+    crate::log_read::LogWalker::new(f)
+        .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))
 }
 
 /// Reads every message of a log.
@@ -788,7 +789,10 @@ fn collect<R: std::io::Read + std::io::Seek>(walker: crate::log_read::LogWalker<
                 Decoded::Undecodable(_) if &*m.topic == TOPIC_INPUT => out.bad_inputs += 1,
                 Decoded::Json(v) => out.topics.entry(m.topic.to_string()).or_default().push((m.log_time, v)),
                 Decoded::Undecodable(_) => {
-                    out.topics.entry(m.topic.to_string()).or_default().push((m.log_time, serde_json::Value::Null));
+                    out.topics
+                        .entry(m.topic.to_string())
+                        .or_default()
+                        .push((m.log_time, serde_json::Value::Null));
                 }
             },
             Item::Metadata(_, name, md) => match name.as_str() {

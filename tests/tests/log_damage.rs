@@ -109,7 +109,8 @@ fn no_single_bit_flip_crashes_a_reader_changes_a_value_silently_or_reads_as_a_di
     // that holds messages or metadata (the lengths a reader must not trust).
     let n = bytes.len() as u64;
     let mut flips: Vec<(u64, u8)> = (0..200u64).map(|i| ((i * n / 200 + i * 7) % n, (i % 8) as u8)).collect();
-    let chunks: Vec<u64> = clean.messages.keys().map(|k| k.0).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let chunks: Vec<u64> =
+        clean.messages.keys().map(|k| k.0).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
     let mut records: Vec<u64> = chunks.clone();
     records.extend(clean.metadata.keys());
     records.dedup();
@@ -131,9 +132,16 @@ fn no_single_bit_flip_crashes_a_reader_changes_a_value_silently_or_reads_as_a_di
         assert!(silent.is_empty(), "flip of bit {bit} at byte {at}: {silent:?}");
         // The readable rest is read: only the messages of the chunk the flip is in are lost.
         let home = chunks.iter().rev().find(|c| **c <= at);
-        let lost: Vec<_> =
-            clean.messages.keys().filter(|k| Some(&k.0) != home && !damaged.messages.contains_key(k)).collect();
-        assert!(lost.is_empty(), "flip of bit {bit} at byte {at} loses other chunks: {lost:?} ({:?})", damaged.damage);
+        let lost: Vec<_> = clean
+            .messages
+            .keys()
+            .filter(|k| Some(&k.0) != home && !damaged.messages.contains_key(k))
+            .collect();
+        assert!(
+            lost.is_empty(),
+            "flip of bit {bit} at byte {at} loses other chunks: {lost:?} ({:?})",
+            damaged.damage
+        );
         if !damaged.damage.is_empty() {
             detected += 1;
         }
@@ -221,9 +229,12 @@ fn crafted_lengths_are_reported_as_damage_at_their_offset_without_allocating_the
     let mut topic = start();
     let at_topic = topic.len() as u64;
     topic.extend(chunk(&inner, inner.len() as u64, crc.checksum(&inner)));
-    for (name, bytes, at) in
-        [("huge record", huge, at_huge), ("tera chunk", tera, at_tera), ("map", map, at_map), ("topic", topic, at_topic)]
-    {
+    for (name, bytes, at) in [
+        ("huge record", huge, at_huge),
+        ("tera chunk", tera, at_tera),
+        ("map", map, at_map),
+        ("topic", topic, at_topic),
+    ] {
         let w = walk(&bytes).unwrap();
         assert!(w.messages.is_empty() && w.metadata.is_empty(), "{name}: nothing is believed");
         assert!(w.damage.iter().any(|d| d.offset == at), "{name}: damage at byte {at}: {:?}", w.damage);
@@ -236,17 +247,26 @@ fn log_summary_export_and_replay_report_damage_and_still_read_the_rest() {
     let bytes = small_log(dir.path());
     let clean = walk(&bytes).unwrap();
     // Damage the first message chunk's compressed bytes.
-    let chunks: Vec<u64> = clean.messages.keys().map(|k| k.0).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let chunks: Vec<u64> =
+        clean.messages.keys().map(|k| k.0).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
     assert!(chunks.len() >= 2, "the log has several chunks: {chunks:?}");
     let at = chunks[0] + 100;
     let mut bad = bytes.clone();
     bad[at as usize] ^= 0x10;
     std::fs::write(dir.path().join("run.mcap"), &bad).unwrap();
     let damaged = walk(&bad).unwrap();
-    assert!(damaged.damage.iter().any(|d| d.offset == chunks[0] && !d.channels.is_empty()), "{:?}", damaged.damage);
+    assert!(
+        damaged.damage.iter().any(|d| d.offset == chunks[0] && !d.channels.is_empty()),
+        "{:?}",
+        damaged.damage
+    );
     let later = clean.messages.keys().filter(|k| k.0 > chunks[0]).count();
     assert!(later > 0);
-    assert_eq!(damaged.messages.keys().filter(|k| k.0 > chunks[0]).count(), later, "the chunks after it read");
+    assert_eq!(
+        damaged.messages.keys().filter(|k| k.0 > chunks[0]).count(),
+        later,
+        "the chunks after it read"
+    );
 
     let run = |args: &[&str]| Command::new(BIN).args(args).current_dir(dir.path()).output().unwrap();
     let o = run(&["replay", "run.mcap"]);
@@ -258,6 +278,9 @@ fn log_summary_export_and_replay_report_damage_and_still_read_the_rest() {
         let o = run(args);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
-        assert!(err.contains("damaged") && err.contains(&format!("bytes {}..", chunks[0])), "{args:?}: {err}");
+        assert!(
+            err.contains("damaged") && err.contains(&format!("bytes {}..", chunks[0])),
+            "{args:?}: {err}"
+        );
     }
 }

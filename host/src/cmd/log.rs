@@ -14,7 +14,6 @@ use std::process::ExitCode;
 use clap::{Args, Subcommand};
 use serde_json::Value;
 
-
 /// Long help of `contactus log`.
 pub const LONG_ABOUT: &str = "Run logs (MCAP, written by `contactus run --log`).\n\n\
 `contactus log export run.mcap --csv out/` writes out/cycle.csv, out/measurement.csv and \
@@ -434,7 +433,8 @@ pub fn export(file: &Path, dir: &Path) -> Result<ExportReport, String> {
         }
     }
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut report = ExportReport { error: crate::telemetry::damage_line(&damage), ..ExportReport::default() };
+    let mut report =
+        ExportReport { error: crate::telemetry::damage_line(&damage), ..ExportReport::default() };
     // One file per topic, named by the topic's last part unless another topic shares it.
     let names = file_names(tables.keys().map(String::as_str));
     let csv_err = |e: csv::Error| format!("csv: {e}");
@@ -450,7 +450,8 @@ pub fn export(file: &Path, dir: &Path) -> Result<ExportReport, String> {
         let f = std::fs::File::create(&path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
         let cols = cols.ordered();
-        w.write_record(std::iter::once("log_time_ns").chain(cols.iter().map(String::as_str))).map_err(csv_err)?;
+        w.write_record(std::iter::once("log_time_ns").chain(cols.iter().map(String::as_str)))
+            .map_err(csv_err)?;
         report.lines.push(format!("{}: {n} rows ({topic})", path.display()));
         writers.insert(topic.clone(), (w, cols));
     }
@@ -483,7 +484,10 @@ fn file_names<'a>(topics: impl Iterator<Item = &'a str> + Clone) -> BTreeMap<&'a
         *count.entry(last(t)).or_default() += 1;
     }
     let clean = |s: &str| -> String {
-        s.trim_matches('/').chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
+        s.trim_matches('/')
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+            .collect()
     };
     topics
         .map(|t| {

@@ -145,7 +145,8 @@ pub struct ReplayContext {
 impl ReplayContext {
     fn note(&mut self, topic: &str, v: &serde_json::Value) -> Result<(), String> {
         if topic == TOPIC_MEASUREMENT && v.get("queued").and_then(serde_json::Value::as_bool) == Some(true) {
-            let m = serde_json::from_value::<Measurement>(v.clone()).map_err(|e| format!("measurement: {e}"))?;
+            let m =
+                serde_json::from_value::<Measurement>(v.clone()).map_err(|e| format!("measurement: {e}"))?;
             self.queued.push(m);
         }
         if topic == crate::telemetry::TOPIC_EVENT
@@ -164,7 +165,12 @@ impl ReplayContext {
     /// # Errors
     /// A queued measurement does not parse.
     pub fn from_log(log: &LogContents) -> Result<Self, String> {
-        let mut c = Self { replay: log.replay.clone(), damage: log.damage.clone(), bad_inputs: log.bad_inputs, ..Self::default() };
+        let mut c = Self {
+            replay: log.replay.clone(),
+            damage: log.damage.clone(),
+            bad_inputs: log.bad_inputs,
+            ..Self::default()
+        };
         for (topic, rows) in &log.topics {
             for (_, v) in rows {
                 c.note(topic, v)?;
@@ -185,7 +191,9 @@ impl ReplayContext {
             match item {
                 Item::Message(m) => match decode(&m) {
                     Decoded::Json(v) => c.note(&m.topic, &v)?,
-                    Decoded::Undecodable(_) if &*m.topic == crate::telemetry::TOPIC_INPUT => c.bad_inputs += 1,
+                    Decoded::Undecodable(_) if &*m.topic == crate::telemetry::TOPIC_INPUT => {
+                        c.bad_inputs += 1
+                    }
                     _ => {}
                 },
                 Item::Metadata(_, name, md) if name == "contactus.replay" => c.replay = md,
@@ -202,7 +210,9 @@ impl ReplayContext {
 ///
 /// # Errors
 /// The file cannot be read or is not MCAP.
-pub fn inputs_of(path: &std::path::Path) -> Result<impl Iterator<Item = crate::telemetry::InputRecord>, String> {
+pub fn inputs_of(
+    path: &std::path::Path,
+) -> Result<impl Iterator<Item = crate::telemetry::InputRecord>, String> {
     use crate::log_decode::{Decoded, decode};
     use crate::log_read::Item;
     Ok(crate::telemetry::walk_log(path)?.filter_map(|item| match item {
@@ -275,14 +285,17 @@ pub fn replay_stream(
     // A file cut short is not damage: what it holds replays, and the replay says where the
     // records end.
     let changed: Vec<_> = ctx.damage.iter().filter(|d| !d.cut_short).cloned().collect();
-    let mut report = ReplayReport { damage: crate::telemetry::damage_line(&changed), ..ReplayReport::default() };
+    let mut report =
+        ReplayReport { damage: crate::telemetry::damage_line(&changed), ..ReplayReport::default() };
     let mut next = queued.iter();
     let mut last_finish = None;
     for (expected_cycle, rec) in (1u64..).zip(inputs) {
         last_finish = Some(rec.finish);
         if rec.cycle != expected_cycle {
             report.stopped = Some(if report.damage.is_some() {
-                format!("cycle {expected_cycle} is missing (lost with the damaged part of the log); replay stops there")
+                format!(
+                    "cycle {expected_cycle} is missing (lost with the damaged part of the log); replay stops there"
+                )
             } else {
                 format!(
                     "cycle {expected_cycle} is missing (input records dropped while recording); replay stops there"
