@@ -552,6 +552,81 @@ pub struct WriterShared {
     pub frames_skipped: AtomicU64,
 }
 
+/// Events of one kind written as they are before the rest are counted ([`EventLimiter`]).
+pub const EVENTS_FIRST: u64 = 5;
+
+/// Event kinds the limiter tells apart; beyond them, kinds share one count.
+const EVENT_KINDS_MAX: usize = 64;
+
+/// Rate limit of the logged events: of each kind (the message with its digits taken out, and
+/// its level) the first [`EVENTS_FIRST`] are written as they are; the rest are counted, and
+/// once a second each kind with a count gets one summary event ("12,345 more in the last
+/// 1 s: ..."). A sender flooding bad messages thus costs a few events a second, not one each.
+#[derive(Debug, Default)]
+pub struct EventLimiter {
+    /// Kind -> (events seen, events counted since the last summary, level, an example).
+    kinds: BTreeMap<String, (u64, u64, &'static str, String)>,
+}
+
+impl EventLimiter {
+    /// The kind of an event: its level and message without digits (a count, an address or a
+    /// time does not make a new kind), at most 80 characters.
+    fn kind(e: &Event) -> String {
+        let mut k: String = e.message.chars().filter(|c| !c.is_ascii_digit()).take(80).collect();
+        k.insert_str(0, e.level);
+        k
+    }
+
+    /// `true`: write `e`; `false`: it is counted into its kind's next summary.
+    pub fn admit(&mut self, e: &Event) -> bool {
+        let mut kind = Self::kind(e);
+        if !self.kinds.contains_key(&kind) && self.kinds.len() >= EVENT_KINDS_MAX {
+            kind = format!("{}(other kinds)", e.level);
+        }
+        let entry = self.kinds.entry(kind).or_insert_with(|| (0, 0, e.level, e.message.clone()));
+        entry.0 += 1;
+        if entry.0 <= EVENTS_FIRST {
+            return true;
+        }
+        entry.1 += 1;
+        entry.3.clone_from(&e.message);
+        false
+    }
+
+    /// One summary event per kind with events counted since the last call (`wall_ns` their
+    /// time; `secs` the time since the last call, for the text); the counts start again.
+    pub fn summaries(&mut self, wall_ns: u64, secs: f64) -> Vec<Event> {
+        let mut out = Vec::new();
+        for (_, counted, level, example) in self.kinds.values_mut() {
+            if *counted > 0 {
+                out.push(Event {
+                    wall_ns,
+                    level,
+                    message: format!(
+                        "{} more events like this in the last {secs:.0} s: {example}",
+                        thousands(*counted)
+                    ),
+                });
+                *counted = 0;
+            }
+        }
+        out
+    }
+}
+
+/// `12345` as `12,345`.
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// Frame images the writer may have pending before the probe thread skips logging frames.
 pub const FRAMES_PENDING_MAX: usize = 16;
 
@@ -605,6 +680,8 @@ pub fn run_writer(
         }
     };
     let mut last_flush = Instant::now();
+    let mut limiter = EventLimiter::default();
+    let mut last_summary = Instant::now();
     loop {
         let done = shared.done.load(Ordering::Acquire);
         let ok = |s: &WriterShared| !s.failed.load(Ordering::Relaxed);
@@ -664,10 +741,20 @@ pub fn run_writer(
             if ok(shared) {
                 keep(match &note {
                     Note::Measurement(w, m, queued) => log.measurement(*w, m, *queued),
-                    Note::Event(e) => log.event(e),
+                    Note::Event(e) if limiter.admit(e) => log.event(e),
+                    Note::Event(_) => Ok(()),
                     Note::Metadata(name, md) => log.metadata(name, md),
                     Note::Frame(w, f) => log.frame(*w, f),
                 });
+            }
+        }
+        if done || last_summary.elapsed() >= Duration::from_secs(1) {
+            let secs = last_summary.elapsed().as_secs_f64().max(1.0);
+            last_summary = Instant::now();
+            for e in limiter.summaries(wall_ns(), secs) {
+                if ok(shared) {
+                    keep(log.event(&e));
+                }
             }
         }
         if done {
@@ -852,6 +939,43 @@ mod tests {
         assert!(bad(r#"{"width":1,"height":1,"encoding":"mono8","data":"!"}"#).contains("base64"));
         assert!(bad(r#"{"height":1}"#).contains("width"));
         assert!(bad("not json").contains("JSON"));
+    }
+
+    #[test]
+    fn a_flood_of_one_event_kind_is_logged_as_its_first_few_and_a_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("flood.mcap");
+        let log = LogWriter::create(&path, BTreeMap::new()).unwrap();
+        let mut q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
+        let (_, c) = q.split();
+        let mut iq: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+        let (_, ic) = iq.split();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let flood = 100_000u64;
+        for i in 0..flood {
+            let message = format!("probe stream: message {i} rejected: bad CRC");
+            tx.send(Note::Event(Event { wall_ns: i, level: "warn", message })).unwrap();
+        }
+        tx.send(Note::Event(Event { wall_ns: 0, level: "info", message: "run ended".into() })).unwrap();
+        let shared = WriterShared::default();
+        shared.done.store(true, Ordering::Release);
+        run_writer(log, c, ic, &rx, &shared, None).unwrap();
+        let events = &read_log(&path).unwrap().topics[TOPIC_EVENT];
+        let text: Vec<&str> = events.iter().map(|(_, v)| v["message"].as_str().unwrap()).collect();
+        assert!(text.len() <= 10, "{} events logged: {:?}", text.len(), &text[..12.min(text.len())]);
+        assert!(text.contains(&"run ended"), "another kind passes: {text:?}");
+        // Every flooded event is either logged or counted in a summary.
+        let logged = text.iter().filter(|m| m.starts_with("probe stream: message")).count() as u64;
+        let counted: u64 = text
+            .iter()
+            .filter_map(|m| m.split(" more events like this").next().filter(|_| m.contains(" more events")))
+            .map(|n| n.replace(',', "").parse::<u64>().unwrap())
+            .sum();
+        assert_eq!(logged, EVENTS_FIRST);
+        assert_eq!(logged + counted, flood, "{text:?}");
+        assert_eq!(thousands(12_345), "12,345");
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(1_000_000), "1,000,000");
     }
 
     #[test]

@@ -264,37 +264,39 @@ fn image_peak(f: &FrameImage, gate: bool) -> Result<f64, String> {
 /// partial calibration set is not used), or a frame message is not an image.
 pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, String> {
     let shown = path.display();
-    let buf = std::fs::read(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-    if !buf.starts_with(b"\x89MCAP0\r\n") {
-        return Err(format!("{shown}: not an MCAP log (no MCAP magic)"));
-    }
-    // Every chunk's CRC is checked: a flipped bit in a frame must not pass for a peak.
-    let stream = mcap::MessageStream::new_with_options(&buf, mcap::read::Options::ValidateChunkCrcs.into())
-        .map_err(|e| format!("{shown}: not a readable MCAP log: {e}"))?;
+    // The bounded, CRC-checked walk (`log_read`): any damage refuses the log, since a flipped
+    // bit in a frame must not pass for a peak, and a partial calibration set is not used.
+    let walker = crate::telemetry::walk_log(path).map_err(|e| {
+        if e.contains("not a readable MCAP file") { format!("{shown}: not an MCAP log ({e})") } else { e }
+    })?;
     // (robot time, |F_tared|, contact diagnostic) of every cycle record; (log time, peak) per
     // frame; log time -> robot time of every measurement.
     let mut cycles: Vec<(f64, f64, bool)> = Vec::new();
     let mut peaks: Vec<(u64, f64)> = Vec::new();
     let mut acquired: std::collections::BTreeMap<u64, f64> = std::collections::BTreeMap::new();
-    for m in stream {
-        let m = m.map_err(|e| {
-            format!(
-                "{shown}: the log is damaged ({e}) after {} frames; record the session again",
-                peaks.len()
-            )
-        })?;
-        if m.channel.topic == TOPIC_FRAME {
+    for item in walker {
+        let m = match item {
+            crate::log_read::Item::Message(m) => m,
+            crate::log_read::Item::Metadata(..) => continue,
+            crate::log_read::Item::Damage(d) => {
+                return Err(format!(
+                    "{shown}: the log is damaged ({d}) after {} frames; record the session again",
+                    peaks.len()
+                ));
+            }
+        };
+        if &*m.topic == TOPIC_FRAME {
             let k = peaks.len();
             let peak = FrameImage::from_raw_image(&m.data)
                 .and_then(|f| image_peak(&f, rule.gate))
                 .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
             peaks.push((m.log_time, peak));
-        } else if m.channel.topic == crate::telemetry::TOPIC_MEASUREMENT {
+        } else if &*m.topic == crate::telemetry::TOPIC_MEASUREMENT {
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
             if let Some(t) = v.get("t").and_then(serde_json::Value::as_f64).filter(|t| t.is_finite()) {
                 acquired.entry(m.log_time).or_insert(t);
             }
-        } else if m.channel.topic == TOPIC_CYCLE {
+        } else if &*m.topic == TOPIC_CYCLE {
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap_or(serde_json::Value::Null);
             let f = v.get("o_f_tared").and_then(serde_json::Value::as_array).map(|a| {
                 a.iter().take(3).map(|x| x.as_f64().unwrap_or(f64::NAN)).map(|x| x * x).sum::<f64>().sqrt()

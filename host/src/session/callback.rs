@@ -35,8 +35,8 @@ pub(crate) struct HostLoop<'a> {
     pub(crate) stop_on_log_error: bool,
     /// Measurements the controller has taken from its queue so far (accepted + dropped).
     pub(crate) taken: u32,
-    /// The simulator at `--speed max`: a full log queue pauses the (virtual-time) motion until
-    /// the writer has room, for at most [`WRITER_WAIT`]; never on a real robot.
+    /// The simulator (at any `--speed`): a full log queue pauses the (virtual-time) motion
+    /// until the writer has room, for at most [`WRITER_WAIT`]; never on a real robot.
     pub(crate) wait_for_writer: bool,
 }
 

@@ -429,9 +429,11 @@ fn session<'s, 'e>(
             stop,
             stop_on_log_error: cfg.telemetry.on_write_error == crate::config::OnWriteError::Stop,
             taken: 0,
-            // Robot time is virtual only on the simulator at `--speed max`: there the callback
-            // may wait for the log writer instead of dropping records it cannot keep up with.
-            wait_for_writer: matches!(target.robot, RobotSpec::Sim(_)) && args.speed == Speed::Max,
+            // The simulator's robot time is virtual at every `--speed` (its success rate does
+            // not depend on the wall clock): its callback waits for the log writer instead of
+            // dropping the records the replay needs. A real robot cannot wait: a full queue
+            // is counted and reported at the end of the run.
+            wait_for_writer: matches!(target.robot, RobotSpec::Sim(_)),
         };
         let r = arm.run(&mut |a: &ArmState| lp.cycle(a, &mut m_rx, &mut cycle_tx, &mut input_tx));
         let wall_s = t0.elapsed().as_secs_f64();
