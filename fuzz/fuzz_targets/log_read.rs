@@ -4,26 +4,24 @@
 //!
 //! Checks: no panic, no hang; every damage report lies within the file (`offset <= end <=
 //! len`, a file cut short ends at `len`); every message's record offset is inside the file
-//! and its payload no longer than the file; the walk yields at most one item per input byte
-//! and a few more (it always moves forward).
+//! and its payload no longer than the chunk cap (`RECORD_MAX`); the walk ends (libFuzzer's
+//! timeout catches a walk that does not move forward). A small zstd chunk may decompress to
+//! many messages, so the number of items is not bounded by the input's length.
 #![no_main]
 
 use std::io::Cursor;
 
-use contactus::log_read::{Item, LogWalker};
+use contactus::log_read::{Item, LogWalker, RECORD_MAX};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let len = data.len() as u64;
     if let Ok(walker) = LogWalker::new(Cursor::new(data)) {
-        let mut items = 0u64;
         for item in walker {
-            items += 1;
-            assert!(items <= len + 8, "the walk does not move forward");
             match item {
                 Item::Message(m) => {
                     assert!(m.offset < len, "a message outside the file");
-                    assert!((m.data.len() as u64) < len, "a payload longer than the file");
+                    assert!((m.data.len() as u64) <= RECORD_MAX, "a payload beyond the cap");
                 }
                 Item::Metadata(at, _, _) => assert!(at < len, "metadata outside the file"),
                 Item::Damage(d) => {
