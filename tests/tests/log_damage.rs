@@ -118,7 +118,7 @@ fn no_single_bit_flip_crashes_a_reader_changes_a_value_silently_or_reads_as_a_di
         flips.extend((0..64).step_by(5).map(|b| (at + 1 + b / 8, (b % 8) as u8)));
     }
 
-    let (mut detected, mut not_mcap) = (0, 0);
+    let (mut detected, mut not_mcap, total) = (0, 0, flips.len());
     for (at, bit) in flips {
         let mut bad = bytes.clone();
         bad[at as usize] ^= 1 << bit;
@@ -158,6 +158,9 @@ fn no_single_bit_flip_crashes_a_reader_changes_a_value_silently_or_reads_as_a_di
             Err(e) => assert!(!log.damage.is_empty(), "flip of bit {bit} at byte {at}: {e} without damage"),
         }
     }
+    eprintln!(
+        "{total} flips: {detected} reported as damage, {not_mcap} refused as not MCAP, the rest changed nothing read"
+    );
     // Flips in the summary section (after the data) change nothing a reader reads; most
     // flips land in the data and are found.
     assert!(detected > 150, "only {detected} flips reported as damage ({not_mcap} not MCAP)");
