@@ -503,6 +503,81 @@ pub struct WriterShared {
     pub frames_skipped: AtomicU64,
 }
 
+/// Events of one kind written as they are before the rest are counted ([`EventLimiter`]).
+pub const EVENTS_FIRST: u64 = 5;
+
+/// Event kinds the limiter tells apart; beyond them, kinds share one count.
+const EVENT_KINDS_MAX: usize = 64;
+
+/// Rate limit of the logged events: of each kind (the message with its digits taken out, and
+/// its level) the first [`EVENTS_FIRST`] are written as they are; the rest are counted, and
+/// once a second each kind with a count gets one summary event ("12,345 more in the last
+/// 1 s: ..."). A sender flooding bad messages thus costs a few events a second, not one each.
+#[derive(Debug, Default)]
+pub struct EventLimiter {
+    /// Kind -> (events seen, events counted since the last summary, level, an example).
+    kinds: BTreeMap<String, (u64, u64, &'static str, String)>,
+}
+
+impl EventLimiter {
+    /// The kind of an event: its level and message without digits (a count, an address or a
+    /// time does not make a new kind), at most 80 characters.
+    fn kind(e: &Event) -> String {
+        let mut k: String = e.message.chars().filter(|c| !c.is_ascii_digit()).take(80).collect();
+        k.insert_str(0, e.level);
+        k
+    }
+
+    /// `true`: write `e`; `false`: it is counted into its kind's next summary.
+    pub fn admit(&mut self, e: &Event) -> bool {
+        let mut kind = Self::kind(e);
+        if !self.kinds.contains_key(&kind) && self.kinds.len() >= EVENT_KINDS_MAX {
+            kind = format!("{}(other kinds)", e.level);
+        }
+        let entry = self.kinds.entry(kind).or_insert_with(|| (0, 0, e.level, e.message.clone()));
+        entry.0 += 1;
+        if entry.0 <= EVENTS_FIRST {
+            return true;
+        }
+        entry.1 += 1;
+        entry.3.clone_from(&e.message);
+        false
+    }
+
+    /// One summary event per kind with events counted since the last call (`wall_ns` their
+    /// time; `secs` the time since the last call, for the text); the counts start again.
+    pub fn summaries(&mut self, wall_ns: u64, secs: f64) -> Vec<Event> {
+        let mut out = Vec::new();
+        for (_, counted, level, example) in self.kinds.values_mut() {
+            if *counted > 0 {
+                out.push(Event {
+                    wall_ns,
+                    level,
+                    message: format!(
+                        "{} more events like this in the last {secs:.0} s: {example}",
+                        thousands(*counted)
+                    ),
+                });
+                *counted = 0;
+            }
+        }
+        out
+    }
+}
+
+/// `12345` as `12,345`.
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// Frame images the writer may have pending before the probe thread skips logging frames.
 pub const FRAMES_PENDING_MAX: usize = 16;
 
@@ -528,7 +603,7 @@ fn pose_of(
 /// finishes the file. At the first write error it sets `shared.failed`, prints the error at
 /// once, and from then on only drains (the producers never block) without touching the file:
 /// after a partial write the file ends in a truncated chunk, and readers read up to the last
-/// complete one (`read_log`). Returns that first error.
+/// complete one ([`read_log`]). Returns that first error.
 pub fn run_writer(
     mut log: LogWriter,
     mut cycles: heapless::spsc::Consumer<'_, CycleRecord>,
@@ -556,6 +631,8 @@ pub fn run_writer(
         }
     };
     let mut last_flush = Instant::now();
+    let mut limiter = EventLimiter::default();
+    let mut last_summary = Instant::now();
     loop {
         let done = shared.done.load(Ordering::Acquire);
         let ok = |s: &WriterShared| !s.failed.load(Ordering::Relaxed);
@@ -615,10 +692,20 @@ pub fn run_writer(
             if ok(shared) {
                 keep(match &note {
                     Note::Measurement(w, m, queued) => log.measurement(*w, m, *queued),
-                    Note::Event(e) => log.event(e),
+                    Note::Event(e) if limiter.admit(e) => log.event(e),
+                    Note::Event(_) => Ok(()),
                     Note::Metadata(name, md) => log.metadata(name, md),
                     Note::Frame(w, f) => log.frame(*w, f),
                 });
+            }
+        }
+        if done || last_summary.elapsed() >= Duration::from_secs(1) {
+            let secs = last_summary.elapsed().as_secs_f64().max(1.0);
+            last_summary = Instant::now();
+            for e in limiter.summaries(wall_ns(), secs) {
+                if ok(shared) {
+                    keep(log.event(&e));
+                }
             }
         }
         if done {
@@ -671,8 +758,8 @@ pub fn run_writer(
     first_err.map_or(Ok(()), Err)
 }
 
-/// Messages of one topic of a log, as JSON values, with the metadata and the number of
-/// records that could not be read (a truncated file reads up to its last complete chunk).
+/// Messages of one topic of a log, as JSON values, with the metadata and what did not read
+/// (damage, with its byte offset; a truncated file reads up to its last complete chunk).
 #[derive(Debug, Default)]
 pub struct LogContents {
     /// Topic -> (publish time ns: the wall clock when the message was made, message as JSON,
@@ -689,8 +776,38 @@ pub struct LogContents {
     pub bad_inputs: usize,
     /// Frame images (`/contactus/frame`) in the log; not read into `topics`.
     pub frames: usize,
-    /// Read error that ended the scan early, if any.
-    pub error: Option<String>,
+    /// The parts of the file that did not read, in file order ([`crate::log_read`]); the
+    /// rest was read. Values outside the chunks (metadata) are only checked by the
+    /// data-section CRC: believe them only when this is empty.
+    pub damage: Vec<crate::log_read::Damage>,
+}
+
+impl LogContents {
+    /// The damage as one line: the first report and how many more (`None`: undamaged).
+    #[must_use]
+    pub fn damage_line(&self) -> Option<String> {
+        damage_line(&self.damage)
+    }
+}
+
+/// Damage reports as one line: the first and how many more (`None`: undamaged).
+#[must_use]
+pub fn damage_line(damage: &[crate::log_read::Damage]) -> Option<String> {
+    let first = damage.first()?;
+    Some(match damage.len() {
+        1 => first.to_string(),
+        n => format!("{first} (and {} more damage reports)", n - 1),
+    })
+}
+
+/// Opens a log for a bounded walk over its records ([`crate::log_read::LogWalker`]).
+///
+/// # Errors
+/// The file cannot be opened, or it is not MCAP at all.
+pub fn walk_log(path: &Path) -> Result<crate::log_read::LogWalker<File>, String> {
+    let f = File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    crate::log_read::LogWalker::new(f)
+        .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))
 }
 
 /// Reads every message of a log.
@@ -698,46 +815,46 @@ pub struct LogContents {
 /// # Errors
 /// The file cannot be read or is not MCAP at all.
 pub fn read_log(path: &Path) -> Result<LogContents, String> {
-    let buf = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    Ok(collect(walk_log(path)?))
+}
+
+/// Reads every message of a log held in `src` (a `std::io::Cursor` over bytes, for one).
+///
+/// # Errors
+/// `src` cannot be read or is not MCAP at all.
+pub fn read_log_from<R: std::io::Read + std::io::Seek>(src: R) -> Result<LogContents, String> {
+    Ok(collect(crate::log_read::LogWalker::new(src).map_err(|e| format!("not a readable MCAP file: {e}"))?))
+}
+
+fn collect<R: std::io::Read + std::io::Seek>(walker: crate::log_read::LogWalker<R>) -> LogContents {
+    use crate::log_decode::{Decoded, decode};
+    use crate::log_read::Item;
     let mut out = LogContents::default();
-    if !buf.starts_with(b"\x89MCAP0\r\n") {
-        return Err(format!("{}: not a readable MCAP file: no MCAP magic", path.display()));
-    }
-    let stream = mcap::MessageStream::new(&buf)
-        .map_err(|e| format!("{}: not a readable MCAP file: {e}", path.display()))?;
-    for m in stream {
-        match m {
-            // Images are not parsed here (a long session holds gigabytes of them): counted.
-            Ok(m) if m.channel.topic == TOPIC_FRAME => out.frames += 1,
-            Ok(m) if m.channel.topic == TOPIC_INPUT => {
-                match crate::log_schema::decode_input(m.publish_time, &m.data) {
-                    Some(r) => out.inputs.push(r),
-                    None => out.bad_inputs += 1,
+    for item in walker {
+        match item {
+            Item::Message(m) => match decode(&m) {
+                Decoded::Frame => out.frames += 1,
+                Decoded::Input(r) => out.inputs.push(r),
+                Decoded::Undecodable(_) if &*m.topic == TOPIC_INPUT => out.bad_inputs += 1,
+                Decoded::Json(v) => {
+                    out.topics.entry(m.topic.to_string()).or_default().push((m.publish_time, v))
                 }
-            }
-            Ok(m) => {
-                let v =
-                    crate::log_schema::decode(&m.channel.topic, &m.data).unwrap_or(serde_json::Value::Null);
-                out.topics.entry(m.channel.topic.clone()).or_default().push((m.publish_time, v));
-            }
-            Err(e) => {
-                out.error = Some(e.to_string());
-                break;
-            }
+                Decoded::Undecodable(_) => {
+                    out.topics
+                        .entry(m.topic.to_string())
+                        .or_default()
+                        .push((m.publish_time, serde_json::Value::Null));
+                }
+            },
+            Item::Metadata(_, name, md) => match name.as_str() {
+                "contactus.run" => out.metadata = md,
+                "contactus.replay" => out.replay = md,
+                _ => {}
+            },
+            Item::Damage(d) => out.damage.push(d),
         }
     }
-    if let Ok(records) = mcap::read::LinearReader::new(&buf) {
-        for r in records.map_while(Result::ok) {
-            if let mcap::records::Record::Metadata(md) = r {
-                match md.name.as_str() {
-                    "contactus.run" => out.metadata = md.metadata,
-                    "contactus.replay" => out.replay = md.metadata,
-                    _ => {}
-                }
-            }
-        }
-    }
-    Ok(out)
+    out
 }
 
 #[cfg(test)]
@@ -783,6 +900,43 @@ mod tests {
     }
 
     #[test]
+    fn a_flood_of_one_event_kind_is_logged_as_its_first_few_and_a_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("flood.mcap");
+        let log = LogWriter::create(&path, BTreeMap::new()).unwrap();
+        let mut q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
+        let (_, c) = q.split();
+        let mut iq: Box<InputQueue> = Box::new(heapless::spsc::Queue::new());
+        let (_, ic) = iq.split();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let flood = 100_000u64;
+        for i in 0..flood {
+            let message = format!("probe stream: message {i} rejected: bad CRC");
+            tx.send(Note::Event(Event { wall_ns: i, level: "warn", message })).unwrap();
+        }
+        tx.send(Note::Event(Event { wall_ns: 0, level: "info", message: "run ended".into() })).unwrap();
+        let shared = WriterShared::default();
+        shared.done.store(true, Ordering::Release);
+        run_writer(log, c, ic, &rx, &shared, None).unwrap();
+        let events = &read_log(&path).unwrap().topics[TOPIC_EVENT];
+        let text: Vec<&str> = events.iter().map(|(_, v)| v["message"].as_str().unwrap()).collect();
+        assert!(text.len() <= 10, "{} events logged: {:?}", text.len(), &text[..12.min(text.len())]);
+        assert!(text.contains(&"run ended"), "another kind passes: {text:?}");
+        // Every flooded event is either logged or counted in a summary.
+        let logged = text.iter().filter(|m| m.starts_with("probe stream: message")).count() as u64;
+        let counted: u64 = text
+            .iter()
+            .filter_map(|m| m.split(" more events like this").next().filter(|_| m.contains(" more events")))
+            .map(|n| n.replace(',', "").parse::<u64>().unwrap())
+            .sum();
+        assert_eq!(logged, EVENTS_FIRST);
+        assert_eq!(logged + counted, flood, "{text:?}");
+        assert_eq!(thousands(12_345), "12,345");
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(1_000_000), "1,000,000");
+    }
+
+    #[test]
     fn a_finished_log_reads_back_every_record_by_topic() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.mcap");
@@ -824,7 +978,7 @@ mod tests {
         ip.enqueue(input).unwrap();
         run_writer(log, c, ic, &rx, &shared, None).unwrap();
         let got = read_log(&path).unwrap();
-        assert_eq!(got.error, None);
+        assert_eq!(got.damage, []);
         assert_eq!(got.topics[TOPIC_CYCLE].len(), 100);
         assert_eq!(got.topics[TOPIC_CYCLE][42].1["cycle"], 42);
         assert_eq!(got.topics[TOPIC_CYCLE][42].1["o_f_tared"][2], -15.0);

@@ -264,40 +264,42 @@ fn image_peak(f: &FrameImage, gate: bool) -> Result<f64, String> {
 /// partial calibration set is not used), or a frame message is not an image.
 pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, String> {
     let shown = path.display();
-    let buf = std::fs::read(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
-    if !buf.starts_with(b"\x89MCAP0\r\n") {
-        return Err(format!("{shown}: not an MCAP log (no MCAP magic)"));
-    }
-    // Every chunk's CRC is checked: a flipped bit in a frame must not pass for a peak.
-    let stream = mcap::MessageStream::new_with_options(&buf, mcap::read::Options::ValidateChunkCrcs.into())
-        .map_err(|e| format!("{shown}: not a readable MCAP log: {e}"))?;
+    // The bounded, CRC-checked walk (`log_read`): any damage refuses the log, since a flipped
+    // bit in a frame must not pass for a peak, and a partial calibration set is not used.
+    let walker = crate::telemetry::walk_log(path).map_err(|e| {
+        if e.contains("not a readable MCAP file") { format!("{shown}: not an MCAP log ({e})") } else { e }
+    })?;
     // (robot time, |F_tared|, contact diagnostic) of every cycle record; (log time, peak) per
     // frame; log time -> robot time of every measurement.
     let mut cycles: Vec<(f64, f64, bool)> = Vec::new();
     let mut peaks: Vec<(u64, f64)> = Vec::new();
     let mut acquired: std::collections::BTreeMap<u64, f64> = std::collections::BTreeMap::new();
-    for m in stream {
-        let m = m.map_err(|e| {
-            format!(
-                "{shown}: the log is damaged ({e}) after {} frames; record the session again",
-                peaks.len()
-            )
-        })?;
+    for item in walker {
+        let m = match item {
+            crate::log_read::Item::Message(m) => m,
+            crate::log_read::Item::Metadata(..) => continue,
+            crate::log_read::Item::Damage(d) => {
+                return Err(format!(
+                    "{shown}: the log is damaged ({d}) after {} frames; record the session again",
+                    peaks.len()
+                ));
+            }
+        };
         // Frames and their measurements are matched on the time they were made (the publish
         // time; the log time may be a later message's, `crate::telemetry`).
-        if m.channel.topic == TOPIC_FRAME {
+        if &*m.topic == TOPIC_FRAME {
             let k = peaks.len();
             let peak = crate::log_schema::decode_frame(&m.data)
                 .and_then(|f| image_peak(&f, rule.gate))
                 .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
             peaks.push((m.publish_time, peak));
-        } else if m.channel.topic == crate::telemetry::TOPIC_MEASUREMENT {
+        } else if &*m.topic == crate::telemetry::TOPIC_MEASUREMENT {
             if let Ok(meas) = crate::log_schema::decode_measurement(&m.data)
                 && meas.t.is_finite()
             {
                 acquired.entry(m.publish_time).or_insert(meas.t);
             }
-        } else if m.channel.topic == TOPIC_CYCLE
+        } else if &*m.topic == TOPIC_CYCLE
             && let Ok(c) = crate::log_schema::decode_cycle(&m.data)
             && c.t.is_finite()
             && c.o_f_tared.len() == 6
