@@ -29,7 +29,7 @@ const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
 fn small_log(dir: &Path) -> Vec<u8> {
     std::fs::write(dir.join("t.toml"), "[telemetry]\nframes_every = 0\n").unwrap();
     let o = Command::new(BIN)
-        .args(["run", "--robot", "sim:9", "--speed", "max", "--task", "localize", "--duration", "0.3"])
+        .args(["run", "--robot", "sim:9", "--speed", "max", "--task", "localize", "--duration", "1.0"])
         .args(["--config", "t.toml", "--log", "run.mcap"])
         .current_dir(dir)
         .output()
