@@ -13,7 +13,10 @@
 //! 2. `dt` is the robot-time difference, or the nominal period when it is not in
 //!    `(0, 10 period]`;
 //! 3. the estimator advances (`theta_C`, `thetadot_C`, image weight, contact, stale); out of
-//!    contact its geometric target is the potential contact point from the surface set;
+//!    contact its geometric target is the potential contact point from the surface set,
+//!    searched by a sweep spread over [`INDENTATION_EVERY`] cycles (a slice of the set per
+//!    cycle, S1–S2 on the last) and published every [`INDENTATION_EVERY`] cycles, for the
+//!    pose of [`SWEEP_LATENCY`] cycles before;
 //! 4. the wrench stage ([`crate::wrench`]): the tare sees the raw wrench and the image contact
 //!    state (frozen while the stream is stale); the tared wrench is low-pass filtered, watched
 //!    (force watchdogs) and bounded;
@@ -30,7 +33,7 @@ use crate::law::{Gains, LawInput, impedance};
 use crate::measurement::Measurement;
 use crate::record::Telemetry;
 use crate::safety::{Fault, Safety};
-use crate::surface::{NearestHint, Surface};
+use crate::surface::{NearestHint, Surface, Sweep};
 use crate::tare::TarePhase;
 use crate::types::{Jac, Mat3, Vec3, Vec6, Vec7, all_finite};
 use crate::wrench::WrenchStage;
@@ -182,8 +185,17 @@ pub struct Diagnostics {
 }
 
 /// The potential contact point (and so the indentation and the estimator's geometric target)
-/// is evaluated every this many cycles and held in between.
+/// is published every this many cycles and held in between: one sweep of the surface set
+/// (`Controller::step`, stage 3).
 pub const INDENTATION_EVERY: u32 = 10;
+
+/// Cycles of a sweep that offer points of the surface set (`ceil(len / SWEEP_SLICES)` each);
+/// the sweep's last cycle solves S1–S2 alone.
+pub const SWEEP_SLICES: u32 = INDENTATION_EVERY - 1;
+
+/// Cycles from the pose a published potential contact point is computed for to the cycle
+/// that publishes it (the estimator holds it for `INDENTATION_EVERY - 1` cycles more).
+pub const SWEEP_LATENCY: u32 = INDENTATION_EVERY - 1;
 
 /// Torques and diagnostics of one cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -278,9 +290,12 @@ pub struct Controller<const S: usize = 1024> {
     t_prev: f64,
     measurements: u32,
     indentation: Option<f64>,
-    cycle: u32,
     /// The last potential contact point's neighbours, tried first by the next one.
     nearest: NearestHint,
+    /// The potential contact point's search under way.
+    sweep: Sweep,
+    /// This cycle's phase in the sweep, `0..INDENTATION_EVERY` (0: publish).
+    sweep_phase: u32,
     /// The integral term's setpoint offset (`law.integral_rate`), O, m.
     integral: Vec3,
     /// The force term's integral offset along the contact normal (`law.force_rate`), m.
@@ -308,8 +323,9 @@ impl<const S: usize> Controller<S> {
             t_prev: f64::NAN,
             measurements: 0,
             indentation: None,
-            cycle: 0,
             nearest: NearestHint::default(),
+            sweep: Sweep::default(),
+            sweep_phase: 0,
             integral: Vec3::zeros(),
             force_offset: 0.0,
             roll: RollHistory::new(),
@@ -424,31 +440,13 @@ impl<const S: usize> Controller<S> {
         self.t_prev = input.t;
         let half_span = 0.5 * p.probe.span;
 
-        // Estimator, with the potential contact point as the geometric target.
-        // The potential contact point is computed every INDENTATION_EVERY cycles and held in
-        // between (the probe moves a few micrometres per cycle), and at once when the
-        // estimator needs it and none is held.
-        self.cycle = self.cycle.wrapping_add(1);
+        // Estimator, with the potential contact point as the geometric target. The potential
+        // contact point is a sweep over INDENTATION_EVERY cycles (`surface_sweep`): it begins
+        // with this cycle's pose, offers a slice of the set per cycle, and is published on
+        // the last cycle of the sweep and held until the next one is.
         let uses_geometry = self.estimator.uses_geometry(&p.estimator, input.t, dt);
-        let evaluate = p.law.mode == Mode::Proposed
-            && !self.surface.is_empty()
-            && (self.cycle.is_multiple_of(INDENTATION_EVERY) || (uses_geometry && self.theta_geo.is_none()));
-        let potential = if evaluate {
-            let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
-            self.surface.potential_contact_hinted(
-                &o_c_p,
-                &input.o_r_e,
-                p.estimator.surface_k,
-                p.probe.span,
-                &mut self.nearest,
-            )
-        } else {
-            None
-        };
-        if evaluate {
-            // A degenerate surface answer clears the indentation rather than leaving a stale one.
-            self.indentation = potential.map(|pc| p.probe.radius - pc.distance);
-            self.theta_geo = potential.map(|pc| pc.theta);
+        if p.law.mode == Mode::Proposed && !self.surface.is_empty() {
+            self.surface_sweep(&p, input);
         }
         let theta_geo = if uses_geometry { self.theta_geo } else { None };
         let estimate = if p.estimator.roll_compensation {
@@ -523,6 +521,42 @@ impl<const S: usize> Controller<S> {
             },
         }
     }
+    }
+
+    /// One cycle of the potential contact point's sweep (method.md §4, S1–S2). Cycle `n` of
+    /// the controller (from 1, in the proposed mode with a surface) is phase
+    /// `n mod INDENTATION_EVERY`: phase 1 begins a sweep for this
+    /// cycle's probe centre and orientation and every phase from 1 to [`SWEEP_SLICES`]
+    /// offers the next `ceil(len / SWEEP_SLICES)` points; phase 0 solves S1–S2 from the `k`
+    /// kept and publishes `theta_geo` and the indentation. The answer is the full search's
+    /// for the pose of the sweep's first cycle, [`SWEEP_LATENCY`] cycles before it is
+    /// published; the first is published on cycle `INDENTATION_EVERY`.
+    fn surface_sweep(&mut self, p: &Params, input: &RobotInput) {
+        // The phase counts cycles modulo INDENTATION_EVERY without wrapping mid-sweep.
+        self.sweep_phase = (self.sweep_phase + 1) % INDENTATION_EVERY;
+        let phase = self.sweep_phase;
+        if phase == 1 {
+            let o_c_p = input.o_p_e + input.o_r_e * Vec3::from(p.probe.e_c_p);
+            self.surface.sweep_begin(
+                &mut self.sweep,
+                &o_c_p,
+                &input.o_r_e,
+                p.estimator.surface_k,
+                p.probe.span,
+                &self.nearest,
+            );
+        }
+        if phase == 0 {
+            if self.sweep.is_active() {
+                let potential = self.surface.sweep_finish(&mut self.sweep, &mut self.nearest);
+                // A degenerate surface answer clears the indentation rather than leaving a stale one.
+                self.indentation = potential.map(|pc| p.probe.radius - pc.distance);
+                self.theta_geo = potential.map(|pc| pc.theta);
+            }
+        } else {
+            let slice = self.surface.len().div_ceil(SWEEP_SLICES as usize);
+            self.surface.sweep_step(&mut self.sweep, slice);
+        }
     }
 
     /// The integral term (`law.integral_rate`): in image contact the offset integrates the

@@ -12,6 +12,13 @@
 //! neighbours, [`Surface::nearest_hinted`]) keeping the `k <= MAX_K` nearest by insertion of
 //! their (distance, index), and a closed-form (trigonometric) 3x3 symmetric eigen-solve.
 //!
+//! The same search can be spread over cycles ([`Sweep`]): the query (`c_p^O`, `R_E`) is fixed
+//! when a sweep begins, each [`Surface::sweep_step`] offers the next slice of the set, and
+//! [`Surface::sweep_finish`] solves S1–S2 from the `k` kept. Since the `k` kept do not depend
+//! on the order the points are offered in, a completed sweep answers exactly, bit for bit,
+//! what [`Surface::potential_contact_hinted`] answers for the sweep's query; only the time of
+//! the answer differs (the controller's schedule is in [`crate::controller`]).
+//!
 //! Degenerate cases, all defined:
 //! - fewer than 3 points: `None` (no plane can be estimated);
 //! - collinear or coincident nearest points (plane undefined): the surface is treated as the
@@ -116,15 +123,7 @@ impl<const CAP: usize> Surface<CAP> {
                 worst = sel.worst;
             }
         }
-        let chosen = sel.entries.get(..sel.n).unwrap_or(&[]);
-        for ((o, h), &(_, i)) in out.iter_mut().zip(hint.idx.iter_mut()).zip(chosen) {
-            if let Some(p) = self.points.get(i) {
-                *o = *p;
-            }
-            *h = i;
-        }
-        hint.len = chosen.len();
-        sel.n
+        self.collect(&sel, out, hint)
     }
 
     /// Potential contact point for the probe centre `o_c_p` and flange orientation `o_r_e`,
@@ -154,58 +153,142 @@ impl<const CAP: usize> Surface<CAP> {
     ) -> Option<PotentialContact> {
         let mut best_p = [[0.0f64; 3]; MAX_K];
         let n = self.nearest_hinted(o_c_p, k, &mut best_p, hint);
-        if n < 3 {
-            return None;
-        }
-        let pts = best_p.get(..n)?;
-        let inv = 1.0 / n as f64;
-        let centroid = pts.iter().fold(Vec3::zeros(), |s, p| s + Vec3::from(*p)) * inv;
-        // The six distinct sums of the outer products (d d^T), each in point order.
-        let mut c = [0.0f64; 6];
-        for p in pts {
-            let [px, py, pz] = *p;
-            let [x, y, z] = [px - centroid.x, py - centroid.y, pz - centroid.z];
-            let terms = [x * x, x * y, x * z, y * y, y * z, z * z];
-            for (acc, t) in c.iter_mut().zip(terms) {
-                *acc += t;
-            }
-        }
-        let [xx, xy, xz, yy, yz, zz] = c.map(|v| v * inv);
-        let cov = Mat3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz);
-        let to_centre = o_c_p - centroid;
-        let (vals, vecs) = sym3_eigen(&cov);
-        // Variances below (1 nm)^2 count as zero: coincident points or a line.
-        const TINY: f64 = 1e-18;
-        let scale = vals[2].max(0.0);
-        let o_p_pi = if scale > TINY && vals[1] > (1e-12 * scale).max(TINY) {
-            let mut normal = vecs.column(0).into_owned();
-            if normal.dot(&to_centre) < 0.0 {
-                normal = -normal;
-            }
-            o_c_p - normal * normal.dot(&to_centre)
-        } else if scale > TINY {
-            // Collinear: the nearest point of the principal line.
-            let dir = vecs.column(2).into_owned();
-            centroid + dir * dir.dot(&to_centre)
-        } else {
-            // Coincident points.
-            centroid
-        };
-        let radial = o_p_pi - o_c_p;
-        let distance = radial.norm();
-        if distance.is_nan() || distance < 1e-9 {
-            return None;
-        }
-        let o_r_p = radial / distance;
-        let e_r = o_r_e.transpose() * o_r_p;
-        let yz = libm::hypot(e_r.y, e_r.z);
-        let half = 0.5 * span;
-        let theta = if yz < 1e-9 { 0.0 } else { clampf(libm::atan2(-e_r.y, e_r.z), -half, half) };
-        if !theta.is_finite() {
-            return None;
-        }
-        Some(PotentialContact { theta, o_p_pi, o_n_s: -o_r_p, distance })
+        plane(best_p.get(..n)?, o_c_p, o_r_e, span)
     }
+
+    /// Begins a sweep (a search spread over calls) for the probe centre `o_c_p` and flange
+    /// orientation `o_r_e`, which stay fixed until it finishes: the `k` kept are reset and the
+    /// points of `hint` (the previous answer) are offered first. Bounded: `hint.len` offers.
+    pub fn sweep_begin(
+        &self,
+        sweep: &mut Sweep,
+        o_c_p: &Vec3,
+        o_r_e: &Mat3,
+        k: usize,
+        span: f64,
+        hint: &NearestHint,
+    ) {
+        *sweep = Sweep {
+            o_c_p: *o_c_p,
+            o_r_e: *o_r_e,
+            span,
+            sel: Selection::new(k.clamp(3, MAX_K)),
+            next: 0,
+            active: true,
+        };
+        for &i in hint.idx.get(..hint.len).unwrap_or(&[]) {
+            if let Some(p) = self.points.get(i) {
+                sweep.sel.insert(sq_dist(p, o_c_p), i);
+            }
+        }
+    }
+
+    /// Offers the next `count` points of the set to a begun sweep; returns true when every
+    /// point has been offered (then [`Surface::sweep_finish`] answers). Bounded: `count`
+    /// offers, each one distance, one comparison and at most one insertion.
+    pub fn sweep_step(&self, sweep: &mut Sweep, count: usize) -> bool {
+        if !sweep.active {
+            return false;
+        }
+        let start = sweep.next.min(self.points.len());
+        let end = start.saturating_add(count).min(self.points.len());
+        let c = sweep.o_c_p;
+        let mut worst = sweep.sel.worst;
+        for (i, p) in self.points.get(start..end).unwrap_or(&[]).iter().enumerate() {
+            let d = sq_dist(p, &c);
+            let i = start + i;
+            if before((d, i), worst) {
+                sweep.sel.insert(d, i);
+                worst = sweep.sel.worst;
+            }
+        }
+        sweep.next = end;
+        end == self.points.len()
+    }
+
+    /// Ends a sweep: once every point has been offered, the potential contact point of the
+    /// sweep's query from the `k` kept (the answer of [`Surface::potential_contact_hinted`]
+    /// for that query, bit for bit), and `hint` set to those `k`. `None` when no sweep was
+    /// begun, when it has not offered every point, or for the degenerate cases of the module
+    /// docs. The sweep is inactive afterwards.
+    pub fn sweep_finish(&self, sweep: &mut Sweep, hint: &mut NearestHint) -> Option<PotentialContact> {
+        let complete = sweep.active && sweep.next >= self.points.len();
+        sweep.active = false;
+        if !complete {
+            return None;
+        }
+        let mut best_p = [[0.0f64; 3]; MAX_K];
+        let n = self.collect(&sweep.sel, &mut best_p, hint);
+        plane(best_p.get(..n)?, &sweep.o_c_p, &sweep.o_r_e, sweep.span)
+    }
+
+    /// The points of `sel` into `out`, nearest first, and their indices into `hint`.
+    fn collect(&self, sel: &Selection, out: &mut [[f64; 3]; MAX_K], hint: &mut NearestHint) -> usize {
+        let chosen = sel.entries.get(..sel.n).unwrap_or(&[]);
+        for ((o, h), &(_, i)) in out.iter_mut().zip(hint.idx.iter_mut()).zip(chosen) {
+            if let Some(p) = self.points.get(i) {
+                *o = *p;
+            }
+            *h = i;
+        }
+        hint.len = chosen.len();
+        sel.n
+    }
+}
+
+/// S1–S2 from the chosen points `pts` (nearest first) for the probe centre `o_c_p`.
+fn plane(pts: &[[f64; 3]], o_c_p: &Vec3, o_r_e: &Mat3, span: f64) -> Option<PotentialContact> {
+    let n = pts.len();
+    if n < 3 {
+        return None;
+    }
+    let inv = 1.0 / n as f64;
+    let centroid = pts.iter().fold(Vec3::zeros(), |s, p| s + Vec3::from(*p)) * inv;
+    // The six distinct sums of the outer products (d d^T), each in point order.
+    let mut c = [0.0f64; 6];
+    for p in pts {
+        let [px, py, pz] = *p;
+        let [x, y, z] = [px - centroid.x, py - centroid.y, pz - centroid.z];
+        let terms = [x * x, x * y, x * z, y * y, y * z, z * z];
+        for (acc, t) in c.iter_mut().zip(terms) {
+            *acc += t;
+        }
+    }
+    let [xx, xy, xz, yy, yz, zz] = c.map(|v| v * inv);
+    let cov = Mat3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz);
+    let to_centre = o_c_p - centroid;
+    let (vals, vecs) = sym3_eigen(&cov);
+    // Variances below (1 nm)^2 count as zero: coincident points or a line.
+    const TINY: f64 = 1e-18;
+    let scale = vals[2].max(0.0);
+    let o_p_pi = if scale > TINY && vals[1] > (1e-12 * scale).max(TINY) {
+        let mut normal = vecs.column(0).into_owned();
+        if normal.dot(&to_centre) < 0.0 {
+            normal = -normal;
+        }
+        o_c_p - normal * normal.dot(&to_centre)
+    } else if scale > TINY {
+        // Collinear: the nearest point of the principal line.
+        let dir = vecs.column(2).into_owned();
+        centroid + dir * dir.dot(&to_centre)
+    } else {
+        // Coincident points.
+        centroid
+    };
+    let radial = o_p_pi - o_c_p;
+    let distance = radial.norm();
+    if distance.is_nan() || distance < 1e-9 {
+        return None;
+    }
+    let o_r_p = radial / distance;
+    let e_r = o_r_e.transpose() * o_r_p;
+    let yz = libm::hypot(e_r.y, e_r.z);
+    let half = 0.5 * span;
+    let theta = if yz < 1e-9 { 0.0 } else { clampf(libm::atan2(-e_r.y, e_r.z), -half, half) };
+    if !theta.is_finite() {
+        return None;
+    }
+    Some(PotentialContact { theta, o_p_pi, o_n_s: -o_r_p, distance })
 }
 
 /// The indices of the last answer of [`Surface::nearest_hinted`], to be offered first next
@@ -216,7 +299,34 @@ pub struct NearestHint {
     len: usize,
 }
 
+/// A potential-contact-point search spread over calls ([`Surface::sweep_begin`],
+/// [`Surface::sweep_step`], [`Surface::sweep_finish`]): the fixed query, the `k` nearest
+/// offered so far and the next point to offer. The default is no sweep.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Sweep {
+    /// Probe centre `c_p^O` of the query, O, m.
+    o_c_p: Vec3,
+    /// Flange orientation `R_E` of the query.
+    o_r_e: Mat3,
+    /// Arc span `Psi_p`, rad.
+    span: f64,
+    sel: Selection,
+    /// Index of the next point to offer.
+    next: usize,
+    /// Begun and not yet finished.
+    active: bool,
+}
+
+impl Sweep {
+    /// True between [`Surface::sweep_begin`] and [`Surface::sweep_finish`].
+    #[must_use]
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+}
+
 /// The `k` best (squared distance, index) offered so far, sorted.
+#[derive(Clone, Copy, Debug)]
 struct Selection {
     entries: [(f64, usize); MAX_K],
     n: usize,
@@ -237,6 +347,12 @@ fn sq_dist(p: &[f64; 3], c: &Vec3) -> f64 {
 /// Strict total order on (squared distance, index): nearer first, then the earlier point.
 fn before(a: (f64, usize), b: (f64, usize)) -> bool {
     a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+impl Default for Selection {
+    fn default() -> Self {
+        Self::new(3)
+    }
 }
 
 impl Selection {

@@ -465,3 +465,52 @@ fn an_all_zero_jacobian_mid_run_latches_a_fault_instead_of_going_limp() {
         assert!((a - b).abs() <= p.safety.dtau_max + 1e-12, "ramped, not stepped: {b} -> {a}");
     }
 }
+
+#[test]
+fn the_published_potential_contact_point_is_the_full_search_for_the_pose_of_its_sweeps_first_cycle() {
+    // GIVEN a curved surface of 400 points below the probe and a probe sliding and turning
+    // every cycle
+    use contactus_core::controller::{INDENTATION_EVERY, SWEEP_LATENCY};
+    let p = P::paper();
+    let mut ctrl: Controller<512> = Controller::new(&p).unwrap();
+    let mut full: Surface<512> = Surface::new();
+    let start = input(0.0);
+    let low = start.o_p_e + start.o_r_e * contactus_core::geometry::arc_point_e(&p.probe, 0.0);
+    for i in 0..20 {
+        for j in 0..20 {
+            let (x, y) = ((f64::from(i) - 9.5) * 0.004, (f64::from(j) - 9.5) * 0.004);
+            let pt = [low.x + x, low.y + y, low.z + 0.002 - 3.0 * (x * x + y * y) + 0.5 * x * y];
+            ctrl.surface_mut().push(pt).unwrap();
+            full.push(pt).unwrap();
+        }
+    }
+    let reference = Reference::hold(low, start.o_r_e);
+    let pose = |k: u32| {
+        let mut inp = input(f64::from(k) * 1e-3);
+        let s = f64::from(k) * 1e-3;
+        inp.o_p_e += Vec3::new(0.02 * s, -0.01 * s, 0.0);
+        inp.o_r_e = axis_angle(&Vec3::new(0.2 * s, 0.1 * s, 0.0)) * inp.o_r_e;
+        inp
+    };
+    // WHEN the controller steps 60 cycles (cycle n = k + 1)
+    let mut published = 0;
+    for k in 0..60u32 {
+        let out = ctrl.step(&pose(k), &reference);
+        let n = k + 1;
+        // THEN nothing is published before the first sweep ends; from then on the indentation
+        // is, bit for bit, the full search's for the pose SWEEP_LATENCY cycles before the last
+        // publishing cycle, held in between
+        let last_publish = n - n % INDENTATION_EVERY;
+        if last_publish == 0 {
+            assert_eq!(out.diag.indentation, None, "cycle {n}");
+            continue;
+        }
+        let at = pose(last_publish - 1 - SWEEP_LATENCY);
+        let c = at.o_p_e + at.o_r_e * Vec3::from(p.probe.e_c_p);
+        let expected = full.potential_contact(&c, &at.o_r_e, p.estimator.surface_k, p.probe.span).unwrap();
+        let got = out.diag.indentation.unwrap();
+        assert_eq!(got.to_bits(), (p.probe.radius - expected.distance).to_bits(), "cycle {n}");
+        published += usize::from(n == last_publish);
+    }
+    assert_eq!(published, 6);
+}

@@ -1,10 +1,11 @@
 //! The k-nearest selection of the potential contact point (S1) against a brute-force oracle:
 //! every point's (squared distance, index) sorted, the first k taken. Same points, same
 //! order, same bits, on random clouds, on exact grids (many equal distances), with duplicate
-//! and non-finite points, and with the previous answer offered first (the controller's hint).
+//! and non-finite points, with the previous answer offered first (the controller's hint), and
+//! offered in slices by a sweep spread over calls (the controller's schedule).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
 
-use contactus_core::surface::{MAX_K, NearestHint, Surface};
+use contactus_core::surface::{MAX_K, NearestHint, Surface, Sweep};
 use contactus_core::types::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -133,4 +134,78 @@ fn the_hint_changes_the_work_not_the_answer_along_a_moving_probe() {
             assert_eq!(bits(&out[..n]), expected, "foreign hint, step {step}");
         }
     }
+}
+
+/// The potential contact point as the bits of its fields, to compare answers exactly.
+type Key = Option<(u64, u64, [u64; 3], [u64; 3])>;
+
+fn key(p: Option<contactus_core::surface::PotentialContact>) -> Key {
+    p.map(|p| {
+        (
+            p.theta.to_bits(),
+            p.distance.to_bits(),
+            p.o_p_pi.map(f64::to_bits).into(),
+            p.o_n_s.map(f64::to_bits).into(),
+        )
+    })
+}
+
+#[test]
+fn a_sweep_in_slices_answers_the_brute_force_search_once_every_point_is_offered() {
+    // GIVEN random clouds, a query fixed when the sweep begins, slices of random sizes and the
+    // answer of another query carried as the hint
+    let mut r = ChaCha8Rng::seed_from_u64(29);
+    let down = nalgebra::Rotation3::from_euler_angles(3.0, 0.1, 0.2).into_inner();
+    let mut hint = NearestHint::default();
+    for trial in 0..300 {
+        let n = r.random_range(3..500);
+        let points: Vec<[f64; 3]> = (0..n)
+            .map(|_| [r.random_range(-0.1..0.1), r.random_range(-0.1..0.1), r.random_range(-0.01..0.01)])
+            .collect();
+        let c =
+            Vec3::new(r.random_range(-0.15..0.15), r.random_range(-0.15..0.15), r.random_range(0.01..0.1));
+        let k = r.random_range(0..40);
+        let s = surface(&points);
+        let mut sweep = Sweep::default();
+        // WHEN the sweep offers the set slice by slice
+        s.sweep_begin(&mut sweep, &c, &down, k, 0.8, &hint);
+        let slice = r.random_range(1..=n);
+        let mut calls = 0;
+        while !s.sweep_step(&mut sweep, slice) {
+            calls += 1;
+            assert!(calls <= n, "{trial}: the sweep did not end");
+        }
+        // THEN it took ceil(n / slice) slices, and its answer is the one from the oracle's
+        // k points alone, bit for bit
+        assert_eq!(calls + 1, n.div_ceil(slice), "{trial}: slices");
+        let answer = s.sweep_finish(&mut sweep, &mut hint);
+        let oracle = surface(&brute_force(&points, &c, k)).potential_contact(&c, &down, k, 0.8);
+        assert_eq!(key(answer), key(oracle), "{trial}: n = {n}, k = {k}, slice = {slice}");
+        assert!(answer.is_some(), "{trial}: a random cloud has a plane");
+        assert!(!sweep.is_active());
+    }
+}
+
+#[test]
+fn an_unfinished_or_unbegun_sweep_answers_nothing() {
+    let points: Vec<[f64; 3]> =
+        (0..100).map(|i| [f64::from(i % 10) * 0.01, f64::from(i / 10) * 0.01, 0.0]).collect();
+    let s = surface(&points);
+    let c = Vec3::new(0.05, 0.05, 0.05);
+    let down = nalgebra::Rotation3::from_euler_angles(3.1, 0.0, 0.0).into_inner();
+    let mut hint = NearestHint::default();
+    // A sweep never begun answers nothing, and stepping it offers nothing.
+    let mut sweep = Sweep::default();
+    assert!(!s.sweep_step(&mut sweep, 1000));
+    assert_eq!(s.sweep_finish(&mut sweep, &mut hint), None);
+    // A sweep that has offered 99 of the 100 points answers nothing and is over.
+    s.sweep_begin(&mut sweep, &c, &down, 10, 0.8, &hint);
+    assert!(!s.sweep_step(&mut sweep, 99));
+    assert_eq!(s.sweep_finish(&mut sweep, &mut hint), None);
+    assert!(!sweep.is_active());
+    // The same sweep with the last point offered answers the full search's point.
+    s.sweep_begin(&mut sweep, &c, &down, 10, 0.8, &hint);
+    assert!(!s.sweep_step(&mut sweep, 99));
+    assert!(s.sweep_step(&mut sweep, 99));
+    assert_eq!(key(s.sweep_finish(&mut sweep, &mut hint)), key(s.potential_contact(&c, &down, 10, 0.8)));
 }
