@@ -99,8 +99,10 @@ impl<const CAP: usize> Surface<CAP> {
     /// the answer is the same whatever order the points are offered in. Offered first, last
     /// cycle's neighbours (the probe moves little in 1 ms) make the `k`-th distance nearly
     /// final before the pass over the set begins, so almost every point of the pass costs one
-    /// distance and one comparison; an improving point costs at most `2 k` more comparisons
-    /// and moves 16-byte entries, not the points. Bounded: `hint.len + CAP` offers.
+    /// distance and one comparison; an improving point costs at most `k` more comparisons
+    /// and moves 16-byte entries, not the points. The hint only bounds the pass (the `k`-th
+    /// of its distinct points): nothing is inserted twice, so the pass has no duplicate
+    /// check. Bounded: `hint.len + CAP` offers.
     pub fn nearest_hinted(
         &self,
         o_c_p: &Vec3,
@@ -108,12 +110,7 @@ impl<const CAP: usize> Surface<CAP> {
         out: &mut [[f64; 3]; MAX_K],
         hint: &mut NearestHint,
     ) -> usize {
-        let mut sel = Selection::new(k.clamp(3, MAX_K));
-        for &i in hint.idx.get(..hint.len).unwrap_or(&[]) {
-            if let Some(p) = self.points.get(i) {
-                sel.insert(sq_dist(p, o_c_p), i);
-            }
-        }
+        let mut sel = self.bounded_by(hint, o_c_p, k);
         // The hot loop: one distance and one comparison per point, the bound in registers.
         let mut worst = sel.worst;
         for (i, p) in self.points.iter().enumerate() {
@@ -158,7 +155,8 @@ impl<const CAP: usize> Surface<CAP> {
 
     /// Begins a sweep (a search spread over calls) for the probe centre `o_c_p` and flange
     /// orientation `o_r_e`, which stay fixed until it finishes: the `k` kept are reset and the
-    /// points of `hint` (the previous answer) are offered first. Bounded: `hint.len` offers.
+    /// points of `hint` (the previous answer) bound the points to keep, as in
+    /// [`Surface::nearest_hinted`]. Bounded: `hint.len` offers.
     pub fn sweep_begin(
         &self,
         sweep: &mut Sweep,
@@ -172,15 +170,31 @@ impl<const CAP: usize> Surface<CAP> {
             o_c_p: *o_c_p,
             o_r_e: *o_r_e,
             span,
-            sel: Selection::new(k.clamp(3, MAX_K)),
+            sel: self.bounded_by(hint, o_c_p, k),
             next: 0,
             active: true,
         };
+    }
+
+    /// An empty selection of `k` (clamped to `3..=MAX_K`) whose bound comes from `hint`: when
+    /// the hint names `k` distinct points of the set with finite distances, the `k` nearest
+    /// are all at or before the last of them in (distance, index), so nothing after it need
+    /// be inserted; otherwise no bound. The hinted points themselves are not inserted (they
+    /// come again in the pass), so the pass needs no duplicate check.
+    fn bounded_by(&self, hint: &NearestHint, o_c_p: &Vec3, k: usize) -> Selection {
+        let k = k.clamp(3, MAX_K);
+        let mut offered = Selection::new(k);
         for &i in hint.idx.get(..hint.len).unwrap_or(&[]) {
             if let Some(p) = self.points.get(i) {
-                sweep.sel.insert(sq_dist(p, o_c_p), i);
+                offered.insert_distinct(sq_dist(p, o_c_p), i);
             }
         }
+        let mut sel = Selection::new(k);
+        if offered.n == k {
+            // Strictly before (d_k, i_k + 1) is at or before (d_k, i_k); i_k < CAP.
+            sel.worst = (offered.worst.0, offered.worst.1.saturating_add(1));
+        }
+        sel
     }
 
     /// Offers the next `count` points of the set to a begun sweep; returns true when every
@@ -360,21 +374,16 @@ impl Selection {
         Self { entries: [(f64::INFINITY, usize::MAX); MAX_K], n: 0, k, worst: (f64::INFINITY, usize::MAX) }
     }
 
-    /// Inserts `(d, i)` unless it is not finite, not better than the `k`-th or already in.
+    /// Inserts `(d, i)` unless it is not finite or not before the bound (`worst`). The
+    /// caller offers each index once. At most `k` comparisons and 16-byte moves.
     #[inline(never)]
     fn insert(&mut self, d: f64, i: usize) {
         let e = (d, i);
         if !d.is_finite() || !before(e, self.worst) {
             return;
         }
-        let len = self.n;
-        let chosen = self.entries.get(..len).unwrap_or(&[]);
-        // A hinted point comes again in the pass over the set.
-        if chosen.iter().any(|c| c.1 == i) {
-            return;
-        }
         // Shift the entries after `e` up by one (the last falls off when full).
-        let mut j = len.min(self.k - 1);
+        let mut j = self.n.min(self.k - 1);
         while j > 0 {
             let Some(&prev) = self.entries.get(j - 1) else { break };
             if before(prev, e) {
@@ -393,6 +402,15 @@ impl Selection {
         }
         if self.n == self.k {
             self.worst = self.entries.get(self.k - 1).copied().unwrap_or((f64::INFINITY, usize::MAX));
+        }
+    }
+
+    /// [`Selection::insert`] for indices that may be offered more than once (a hint may hold
+    /// anything): an index already in is not inserted again.
+    fn insert_distinct(&mut self, d: f64, i: usize) {
+        let chosen = self.entries.get(..self.n).unwrap_or(&[]);
+        if !chosen.iter().any(|c| c.1 == i) {
+            self.insert(d, i);
         }
     }
 }
