@@ -11,6 +11,11 @@
 //!   the board's own parabola measurements accepted at their delivery cycles: the seven
 //!   torques, the contact point, `theta_C`, `thetadot_C`, the image weight, contact and fault.
 //!
+//! Then the step's heaviest stages alone, each at its worst case (`stage` lines): the
+//! potential contact point's sweep (its first cycle, a slice in the fixture's order with the
+//! hint and a slice in which every point is inserted, its last cycle) and the tare's onset
+//! over a full window.
+//!
 //! Around each `FrameProcessor::process` and `Controller::step` it reads the SysTick; under
 //! QEMU with `-icount shift=0` that counts executed instructions ([`count`]). It also measures
 //! the stack each call used ([`stack`]). It prints a summary over semihosting and exits with
@@ -129,19 +134,23 @@ impl<const N: usize> Counts<N> {
 
     fn print(&mut self, what: &str) {
         let v = self.insns.get_mut(..self.len).unwrap_or_default();
+        // The call (from 1) that took the most, before the sort.
+        let argmax =
+            v.iter().enumerate().max_by_key(|&(i, &x)| (x, usize::MAX - i)).map_or(0, |(i, _)| i + 1);
         v.sort_unstable();
         let (min, max) = (v.first().copied().unwrap_or(0), v.last().copied().unwrap_or(0));
         let median = v.get(v.len() / 2).copied().unwrap_or(0);
         let total: u64 = v.iter().map(|&x| u64::from(x)).sum();
         hprintln!(
-            "{}: n={} instructions median={} min={} max={} total={}; stack max {} B",
+            "{}: n={} instructions median={} min={} max={} total={}; stack max {} B; max at call {}",
             what,
             v.len(),
             median,
             min,
             max,
             total,
-            self.stack
+            self.stack,
+            argmax
         );
     }
 }
@@ -288,6 +297,7 @@ fn run() -> Result<bool, &'static str> {
     if accepted == 0 {
         return Err("no frame was delivered in the step window");
     }
+    stages(&mut timer, &params)?;
 
     hprintln!(
         "compared: {} frames x 2 estimators, {} steps ({} measurements accepted), a fan frame ({} samples, {} differ); divergences: {}",
@@ -299,6 +309,135 @@ fn run() -> Result<bool, &'static str> {
         div.count
     );
     Ok(div.count == 0)
+}
+
+/// The step's heaviest stages on their own, each at its worst case (`stage ...` lines): the
+/// potential contact point's sweep slices over the fixture's surface (in the fixture's order
+/// with the hint, and unhinted with the points ordered farthest first, so that every point of
+/// a slice is inserted), its last cycle (S1–S2 from the `k` kept), and the tare's onset over a
+/// full window.
+fn stages(timer: &mut count::Timer, params: &Params) -> Result<(), &'static str> {
+    use contactus_core::controller::SWEEP_SLICES;
+    use contactus_core::surface::{NearestHint, Surface, Sweep};
+    use contactus_core::tare::{TARE_CAPACITY, Tare};
+
+    let first = STEPS.first().ok_or("the step window is empty")?;
+    let o_r_e = Mat3::from_column_slice(&first.o_r_e);
+    let o_c_p = Vec3::from(first.o_p_e) + o_r_e * Vec3::from(params.probe.e_c_p);
+    let (k, span) = (params.estimator.surface_k, params.probe.span);
+    // Slices as the controller cuts a full set: ceil(CAP / SWEEP_SLICES) points.
+    let slice = SURFACE_CAPACITY.div_ceil(SWEEP_SLICES as usize);
+
+    // Fixture order, the hint of a previous sweep.
+    let mut surface = Surface::<SURFACE_CAPACITY>::new();
+    for p in &SURFACE {
+        surface.push(*p).map_err(|_| "surface capacity exceeded")?;
+    }
+    let mut hint = NearestHint::default();
+    let mut sweep = Sweep::default();
+    surface.sweep_begin(&mut sweep, &o_c_p, &o_r_e, k, span, &hint);
+    while !surface.sweep_step(&mut sweep, usize::MAX) {}
+    let _ = surface.sweep_finish(&mut sweep, &mut hint);
+    let mut slices = Counts::<16>::new();
+    let mut finish = Counts::<2>::new();
+    let ((), insns, stack) =
+        timer.measure(|| sweep_begin(&surface, &mut sweep, &o_c_p, &o_r_e, k, span, &hint));
+    let mut begin = Counts::<1>::new();
+    begin.push(insns, stack);
+    loop {
+        let (done, insns, stack) = timer.measure(|| sweep_step(&surface, &mut sweep, slice));
+        slices.push(insns, stack);
+        if done {
+            break;
+        }
+    }
+    let (pc, insns, stack) = timer.measure(|| sweep_finish(&surface, &mut sweep, &mut hint));
+    finish.push(insns, stack);
+    pc.ok_or("the sweep found no potential contact point on the fixture's surface")?;
+    begin.print("stage sweep begin (the hint's k points offered)");
+    slices.print("stage sweep slice (fixture surface, fixture order, hinted)");
+
+    // Every point of a slice inserted: farthest first, no hint.
+    let d = |i: &u16| SURFACE.get(usize::from(*i)).map_or(0.0, |p| (Vec3::from(*p) - o_c_p).norm_squared());
+    let mut far_first = [0u16; SURFACE.len()];
+    for (i, f) in (0u16..).zip(far_first.iter_mut()) {
+        *f = i;
+    }
+    far_first.sort_unstable_by(|a, b| d(b).total_cmp(&d(a)));
+    // The same storage, refilled: one surface on the stack at a time.
+    surface = Surface::new();
+    for i in &far_first {
+        surface
+            .push(*SURFACE.get(usize::from(*i)).ok_or("index")?)
+            .map_err(|_| "surface capacity exceeded")?;
+    }
+    let adverse = &surface;
+    let mut slices = Counts::<16>::new();
+    let none = NearestHint::default();
+    adverse.sweep_begin(&mut sweep, &o_c_p, &o_r_e, k, span, &none);
+    loop {
+        let (done, insns, stack) = timer.measure(|| sweep_step(&adverse, &mut sweep, slice));
+        slices.push(insns, stack);
+        if done {
+            break;
+        }
+    }
+    let (pc, insns, stack) = timer.measure(|| sweep_finish(&adverse, &mut sweep, &mut hint));
+    finish.push(insns, stack);
+    pc.ok_or("the sweep found no potential contact point on the reordered surface")?;
+    slices.print("stage sweep slice (fixture surface farthest first, unhinted: every point inserted)");
+    finish.print("stage sweep finish (S1-S2 from the k kept)");
+
+    // The tare's onset over a full window (1000 samples, the newest 400 dropped).
+    let mut tare = Tare::new(&params.tare);
+    let mut t = 0.0;
+    for i in 0..TARE_CAPACITY {
+        let v = i as f64 * 1e-3;
+        let sample = Vec6::new(0.1 + v, -0.2, -1.0 - v, 0.01, 0.02 * v, -0.03);
+        let _ = tare.update(&params.tare, &sample, false, t);
+        t += 1e-3;
+    }
+    let (_, insns, stack) = timer.measure(|| tare_onset(&mut tare, params, t));
+    let mut onset = Counts::<1>::new();
+    onset.push(insns, stack);
+    onset.print("stage tare onset (mean of the oldest 600 of 1000)");
+    Ok(())
+}
+
+#[inline(never)]
+fn sweep_begin(
+    s: &contactus_core::surface::Surface<SURFACE_CAPACITY>,
+    sweep: &mut contactus_core::surface::Sweep,
+    o_c_p: &Vec3,
+    o_r_e: &Mat3,
+    k: usize,
+    span: f64,
+    hint: &contactus_core::surface::NearestHint,
+) {
+    s.sweep_begin(black_box(sweep), black_box(o_c_p), o_r_e, k, span, hint);
+}
+
+#[inline(never)]
+fn sweep_step(
+    s: &contactus_core::surface::Surface<SURFACE_CAPACITY>,
+    sweep: &mut contactus_core::surface::Sweep,
+    n: usize,
+) -> bool {
+    black_box(s.sweep_step(black_box(sweep), black_box(n)))
+}
+
+#[inline(never)]
+fn sweep_finish(
+    s: &contactus_core::surface::Surface<SURFACE_CAPACITY>,
+    sweep: &mut contactus_core::surface::Sweep,
+    hint: &mut contactus_core::surface::NearestHint,
+) -> Option<contactus_core::surface::PotentialContact> {
+    black_box(s.sweep_finish(black_box(sweep), hint))
+}
+
+#[inline(never)]
+fn tare_onset(tare: &mut contactus_core::tare::Tare, params: &Params, t: f64) -> Vec6 {
+    black_box(tare.update(&params.tare, black_box(&Vec6::zeros()), true, black_box(t)))
 }
 
 /// One frame through the processor; not inlined, so the count covers exactly this call.
