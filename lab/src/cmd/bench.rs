@@ -89,7 +89,8 @@ pub struct BenchArgs {
     #[arg(long, value_name = "MIB", default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..=4096))]
     pub cold_mib: u64,
     /// Surface points (a curved phantom) for the potential contact point in the `step` item;
-    /// each step scans all of them (S1). 0 runs the step without a surface.
+    /// each step offers a ninth of them to the potential contact point's sweep (S1). 0 runs the
+    /// step without a surface.
     #[arg(long, value_name = "N", default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=256))]
     pub surface: u64,
     /// Seed of the input generators.
