@@ -223,10 +223,81 @@ where
     }
 }
 
+/// Columns per strip of [`u8_row_major_sums`]: four vectors of the widest integer vectors
+/// the build targets (16 bytes with SSE2 or on a Cortex-M, 32 with AVX2, 64 with AVX-512BW),
+/// so that the strip's two sets of accumulators fill the vector registers without spilling.
+const PAIR_STRIP: usize = if cfg!(target_feature = "avx512bw") {
+    256
+} else if cfg!(target_feature = "avx2") {
+    128
+} else {
+    64
+};
+
+/// Rows per block of u8 sums: `257 * 255 = 65535`, the largest sum of a u16 accumulator.
+const U8_BLOCK: usize = 257;
+
+/// Exact column sums of a row-major u8 frame, with no widening per pixel.
+///
+/// Two adjacent pixels are read as one little-endian word `w = lo + 256 hi`. Over a block of
+/// at most [`U8_BLOCK`] rows, one u16 accumulator per pair sums `w` modulo `2^16` and another
+/// sums `hi = w >> 8`, exactly. Then `sum lo = sum w - 256 sum hi (mod 2^16)`, which is exact
+/// because `sum lo <= 65535`. Per pair and row that is one shift and two adds on 16-bit lanes,
+/// which the compiler vectorises over a strip of [`PAIR_STRIP`] columns held in registers.
+/// Columns beyond the last full strip are summed as in [`integer_column_sums`].
+fn u8_row_major_sums(data: &[u8], cols: usize, out: &mut [f64]) {
+    const WORDS: usize = PAIR_STRIP / 2;
+    let mut total = [0u64; MAX_COLUMNS];
+    let full = cols / PAIR_STRIP;
+    for rows in data.chunks(U8_BLOCK.saturating_mul(cols)) {
+        for (k, tot) in total.chunks_exact_mut(PAIR_STRIP).take(full).enumerate() {
+            let mut w = [0u16; WORDS];
+            let mut h = [0u16; WORDS];
+            for row in rows.chunks_exact(cols) {
+                // The strip's pixel pairs as a fixed-size array, so the loop below is unrolled
+                // over registers.
+                let seg = row
+                    .get(k * PAIR_STRIP..(k + 1) * PAIR_STRIP)
+                    .and_then(|s| <&[[u8; 2]; WORDS]>::try_from(s.as_chunks::<2>().0).ok());
+                if let Some(pairs) = seg {
+                    for ((w, h), &pair) in w.iter_mut().zip(h.iter_mut()).zip(pairs.iter()) {
+                        let x = u16::from_le_bytes(pair);
+                        *w = w.wrapping_add(x);
+                        *h = h.wrapping_add(x >> 8);
+                    }
+                }
+            }
+            let (tot_pairs, _) = tot.as_chunks_mut::<2>();
+            for ((t, &w), &h) in tot_pairs.iter_mut().zip(w.iter()).zip(h.iter()) {
+                let [t_lo, t_hi] = t;
+                *t_lo += u64::from(w.wrapping_sub(h << 8));
+                *t_hi += u64::from(h);
+            }
+        }
+        if let Some(tot) = total.get_mut(full * PAIR_STRIP..cols) {
+            let mut acc = [0u16; PAIR_STRIP];
+            for row in rows.chunks_exact(cols) {
+                for (a, &p) in acc.iter_mut().zip(row.get(full * PAIR_STRIP..).unwrap_or(&[])) {
+                    *a += u16::from(p);
+                }
+            }
+            for (t, a) in tot.iter_mut().zip(acc.iter()) {
+                *t += u64::from(*a);
+            }
+        }
+    }
+    for (o, &t) in out.iter_mut().zip(total.iter()) {
+        *o = t as f64;
+    }
+}
+
 impl Pixel for u8 {
     fn column_sums(frame: &FrameView<'_, Self>, out: &mut [f64]) -> Result<()> {
-        // 257 * 255 = 65535: u16 accumulators over blocks of 257 rows.
-        integer_column_sums::<u8, u16, 64>(frame, 257, out);
+        match frame.layout {
+            Layout::RowMajor => u8_row_major_sums(frame.data, frame.cols, out),
+            // 257 * 255 = 65535: u16 accumulators over blocks of 257 rows.
+            Layout::ScanLineMajor => integer_column_sums::<u8, u16, 64>(frame, U8_BLOCK, out),
+        }
         Ok(())
     }
 

@@ -48,6 +48,30 @@ fn profile_equals_the_naive_sum_for_every_type_and_layout() {
 }
 
 #[test]
+fn u8_row_major_sums_are_exact_for_extreme_pixels_across_row_blocks() {
+    // GIVEN frames of saturated and alternating pixels (the paired-word sums wrap modulo 2^16
+    // many times) whose rows straddle the 257-row blocks, in widths that are whole strips,
+    // strips plus a tail, and a tail alone;
+    // THEN every column sum equals the naive one exactly.
+    for rows in [1, 256, 257, 258, 514, 515, 1000] {
+        for cols in [1, 63, 64, 65, 128, 130, 200, 256] {
+            let patterns: [&dyn Fn(usize, usize) -> u8; 4] = [
+                &|_, _| 255,
+                &|m, j| if (m + j) % 2 == 0 { 255 } else { 0 },
+                &|_, j| if j % 2 == 1 { 255 } else { 1 },
+                &|m, j| ((m * 7 + j * 13) % 256) as u8,
+            ];
+            for pattern in patterns {
+                let data: Vec<u8> = (0..rows * cols).map(|i| pattern(i / cols, i % cols)).collect();
+                let p = FrameView::new(&data, rows, cols, Layout::RowMajor).unwrap().profile().unwrap();
+                let f: Vec<f64> = data.iter().map(|&v| f64::from(v)).collect();
+                assert_eq!(p.sums(), naive(&f, rows, cols, Layout::RowMajor).as_slice(), "{rows}x{cols}");
+            }
+        }
+    }
+}
+
+#[test]
 fn integer_sums_stay_exact_past_the_u32_block_size() {
     // 70,000 rows of 65535 exceed u32 (4.59e9 > 4.29e9): the u64 flush must keep it exact.
     let rows = 70_000;
