@@ -2,7 +2,8 @@
 # The project's one check script: what CI runs, and what a contributor runs locally.
 #   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, the one-torque-computation check,
 #                      rustdoc (-D warnings), tests (incl. doctests and the end-to-end runs), a fuzz
-#                      smoke run, the embedded build of the core, the fixtures replayed on an
+#                      smoke run, the frame path's instruction count against its C reference
+#                      (tools/perf/run.sh), the embedded build of the core, the fixtures replayed on an
 #                      emulated Cortex-M4F and M7 (QEMU), and a check with the pinned MSRV
 #                      toolchain
 # A check that cannot run fails: a missing tool (the thumbv7em target, nightly, cargo-fuzz,
@@ -79,6 +80,12 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
 step "cargo test --workspace"
 cargo test --workspace
+
+step "the frame path's instructions against its C reference, bit-identical outputs first (tools/perf/run.sh: callgrind, the test profile's perf_frame, slack ${FRAME_SLACK:-1.25})"
+# Instruction counts, never wall-clock. The test profile (core at opt-level 2 with overflow
+# checks) is what `cargo test` has just built; the release build is within 1.10x
+# (docs/performance.md, "Side by side"). Installs valgrind when missing; fails when it cannot.
+PROFILE=dev NATIVE=0 TIME=0 SLACK="${FRAME_SLACK:-1.25}" tools/perf/run.sh
 
 step "fuzz: every cargo-fuzz target over its committed corpus, then ${FUZZ_SECONDS:-10} s each (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"
 # The corpus replay (fuzz/corpus/<target>/, saved crash inputs included) shows a stale model;
