@@ -66,8 +66,15 @@ fn write(path: &str, count: usize) -> Result<(), String> {
         out.extend_from_slice(&(v as u64).to_le_bytes());
     }
     let i = &params.image;
-    for v in [i.mu_c, i.mu_leave, f64::from(i.debounce), i.valid_fraction, i.width_divisor, params.probe.span, i.direction]
-    {
+    for v in [
+        i.mu_c,
+        i.mu_leave,
+        f64::from(i.debounce),
+        i.valid_fraction,
+        i.width_divisor,
+        params.probe.span,
+        i.direction,
+    ] {
         out.extend_from_slice(&v.to_le_bytes());
     }
     for f in &frames {
