@@ -78,7 +78,8 @@ static void column_sums(const uint8_t *data, size_t rows, size_t cols, double *o
     for (size_t r = r0; r < r1; ++r)
       for (size_t j = full; j < cols; ++j) total[j] += data[r * cols + j];
   }
-  for (size_t j = 0; j < cols; ++j) out[j] = (double)total[j];
+  /* Below 2^63, so the signed conversion (one instruction at SSE2) is exact. */
+  for (size_t j = 0; j < cols; ++j) out[j] = (double)(int64_t)total[j];
 }
 
 /* ---- P2 ----------------------------------------------------------------------------------- */
@@ -163,7 +164,7 @@ static inline void moments_add(double *acc /* 8 x LANES */, const double *v, con
   }
 }
 
-static Moments moments(const double *prof, size_t len, const Norm *nm, double centre, double inv_w) {
+static inline __attribute__((always_inline)) Moments moments(const double *prof, size_t len, const Norm *nm, double centre, double inv_w) {
   double acc[8 * LANES] = {0};
   double j[LANES] = {0, 1, 2, 3};
   size_t k = 0;
@@ -366,7 +367,7 @@ static void best_vertex(const Search *s, const double *p, const double *q, doubl
   *phi_out = bv;
 }
 
-static double residual(const double *prof, size_t len, const Norm *nm, double a, double b, double inv_w) {
+static inline __attribute__((always_inline)) double residual(const double *prof, size_t len, const Norm *nm, double a, double b, double inv_w) {
   double acc[LANES] = {0}, j[LANES] = {0, 1, 2, 3};
   size_t k = 0;
   for (; k + LANES <= len; k += LANES) {
@@ -385,6 +386,27 @@ static double residual(const double *prof, size_t len, const Norm *nm, double a,
     }
   }
   return lane_sum(acc);
+}
+
+/* The two normalisations as separate loops (the path is fixed per frame), so the passes
+ * carry no per-column test of it. */
+static Moments moments_of(const double *prof, size_t len, const Norm *nm, double centre, double inv_w) {
+  Norm n = *nm;
+  if (n.divide) {
+    n.divide = 1;
+    return moments(prof, len, &n, centre, inv_w);
+  }
+  n.divide = 0;
+  return moments(prof, len, &n, centre, inv_w);
+}
+static double residual_of(const double *prof, size_t len, const Norm *nm, double a, double b, double inv_w) {
+  Norm n = *nm;
+  if (n.divide) {
+    n.divide = 1;
+    return residual(prof, len, &n, a, b, inv_w);
+  }
+  n.divide = 0;
+  return residual(prof, len, &n, a, b, inv_w);
 }
 
 /* Returns 0 on success (a, b, residual, valid set), nonzero for the core's errors. */
@@ -418,7 +440,7 @@ static int fit_parabola(const double *prof, size_t len, double frac, double wd, 
     nm.frac = frac;
   }
   double nm1 = (double)last, centre = 0.5 * nm1;
-  Moments m = moments(prof, len, &nm, centre, inv_w);
+  Moments m = moments_of(prof, len, &nm, centre, inv_w);
   if (m.count == 1) {
     size_t j0 = 0;
     for (size_t i = 0; i < len; ++i)
@@ -452,7 +474,7 @@ static int fit_parabola(const double *prof, size_t len, double frac, double wd, 
     a = 0.0;
     b = centre;
   }
-  double res = residual(prof, len, &nm, a, b, inv_w);
+  double res = residual_of(prof, len, &nm, a, b, inv_w);
   if (!(isfinite(a) && isfinite(b) && isfinite(res))) return 4;
   *a_out = a;
   *b_out = b;
