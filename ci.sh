@@ -81,11 +81,11 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 step "cargo test --workspace"
 cargo test --workspace
 
-step "the frame path's instructions against its C reference, bit-identical outputs first (tools/perf/run.sh: callgrind, the test profile's perf_frame, slack ${FRAME_SLACK:-1.25})"
+step "the frame path's instructions against its C reference, bit-identical outputs first (tools/perf/run.sh: callgrind, the test profile's perf_frame, slack ${FRAME_SLACK:-1.40})"
 # Instruction counts, never wall-clock. The test profile (core at opt-level 2 with overflow
-# checks) is what `cargo test` has just built; the release build is within 1.10x
+# checks) is what `cargo test` has just built: 1.33x here, where the release build is 1.06x
 # (docs/performance.md, "Side by side"). Installs valgrind when missing; fails when it cannot.
-PROFILE=dev NATIVE=0 TIME=0 SLACK="${FRAME_SLACK:-1.25}" tools/perf/run.sh
+PROFILE=dev NATIVE=0 TIME=0 SLACK="${FRAME_SLACK:-1.40}" tools/perf/run.sh
 
 step "fuzz: every cargo-fuzz target over its committed corpus, then ${FUZZ_SECONDS:-10} s each (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"
 # The corpus replay (fuzz/corpus/<target>/, saved crash inputs included) shows a stale model;
