@@ -370,6 +370,16 @@ impl<R: Read + Seek> LogWalker<R> {
                 );
             }
         }
+        // The data section is complete; a file without its closing magic was not finished by
+        // its writer (or was cut in its summary): said, since its summary and index are gone.
+        let tail = self.len.checked_sub(8).and_then(|t| self.read_at(t, 8).ok());
+        if tail.as_deref() != Some(MAGIC.as_slice()) {
+            self.push_cut_short(
+                self.len,
+                "the file ends before its closing magic (cut short in the summary; every message was read)"
+                    .into(),
+            );
+        }
     }
 
     /// Scans from `from` for the next record that proves itself (a chunk whose CRC checks, a
