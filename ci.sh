@@ -3,7 +3,8 @@
 #   ./ci.sh            Python test peers (tools/venv.sh), fmt, clippy, the one-torque-computation check,
 #                      rustdoc (-D warnings), tests (incl. doctests and the end-to-end runs), a fuzz
 #                      smoke run, the frame path's instruction count against its C reference
-#                      (tools/perf/run.sh), the embedded build of the core, the fixtures replayed on an
+#                      (tools/perf/run.sh), the embedded build of the core, the visibility check
+#                      against it (tools/visibility/check.sh), the fixtures replayed on an
 #                      emulated Cortex-M4F and M7 (QEMU), and a check with the pinned MSRV
 #                      toolchain
 # A check that cannot run fails: a missing tool (the thumbv7em target, nightly, cargo-fuzz,
@@ -78,12 +79,6 @@ if grep -rnE 'step_draining\(|[^_a-z]impedance\(|ctrl\.step\(|ctl\.step\(|contro
   exit 1
 fi
 
-step "one torque path by visibility: Controller::step is not public without core's internals feature (the compile_fail doctest on Controller)"
-# Alone, without contactus-lab (which turns `internals` on for a workspace build), so the
-# compile_fail example is compiled and must fail with E0624 (a private method). The grep above
-# stays as the second guard: in a workspace build the feature is on for every crate.
-cargo test -p contactus-core --doc
-
 step "RUSTDOCFLAGS=-D warnings cargo doc --workspace --no-deps"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
@@ -104,6 +99,11 @@ CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" FUZZ_SECONDS="${FUZZ_SECONDS:-10}" too
 
 step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"
 cargo build -p contactus-core --target "$EMBEDDED_TARGET" --release
+
+step "one torque path by visibility: against the core just built (alone, so without its internals feature), Controller::step, step_draining and law::impedance do not compile, the loop body does (tools/visibility/check.sh)"
+# Seconds: rustc on four small files against that build's rlib. In a workspace build the lab
+# turns `internals` on for every crate, so the grep stage above is the second guard.
+EMBEDDED_TARGET="$EMBEDDED_TARGET" tools/visibility/check.sh
 
 step "emulated Cortex-M replay: the fixtures bit for bit on QEMU mps2-an386 (M4F) and mps2-an500 (M7), instruction counts, stack, code size (tools/board_replay.sh)"
 # About 2.5 minutes cold (two fat-LTO builds; measured with one job), seconds when built. Installs

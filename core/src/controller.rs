@@ -255,7 +255,8 @@ impl From<&StepOutput> for Telemetry {
 /// ```
 ///
 /// (Checked by `cargo test -p contactus-core --doc`, where the feature is off; with it on the
-/// example is not run.) The same code through the loop body compiles:
+/// example is not run. CI checks the same against the embedded build of the core alone:
+/// `tools/visibility/check.sh`.) The same code through the loop body compiles:
 ///
 /// ```
 /// use contactus_core::controller::{Controller, MeasurementQueue, Reference, RobotInput};
