@@ -71,7 +71,7 @@ step "one torque computation: outside core only the loop body (contactus_core::L
 # Production code of the other crates may not call the controller's step or the law directly.
 # Two exceptions: the timing bench (lab/src/cmd/bench.rs) times the core's pieces, and the
 # fixture generator (lab/src/cmd/fixtures.rs) records the core's own Controller::step outputs
-# as the oracle of the core-level replay test (tests/tests/fixtures_replay.rs).
+# as the oracle of the core-level replay test (tests/tests/suite/fixtures_replay.rs).
 if grep -rnE 'step_draining\(|[^_a-z]impedance\(|ctrl\.step\(|ctl\.step\(|controller\.step\(' \
     host/src sim/src fr3-bridge/src igtl/src lab/src --include='*.rs' \
     | grep -vE '^lab/src/cmd/(bench|fixtures)\.rs:'; then

@@ -13,7 +13,7 @@
 //! `theta` within the probe span `[-span/2, span/2]`. The contact-state rule includes the
 //! configured localiser's gate: with `onset` or `lowest` a frame without a coupled region counts
 //! as a peak of 0. The model lives in `frame_processor_model.rs`, which a normal `cargo test`
-//! (`tests/tests/fuzz_corpus.rs`) also runs over `fuzz/corpus/frame_processor/`.
+//! (`tests/tests/suite/fuzz_corpus.rs`) also runs over `fuzz/corpus/frame_processor/`.
 #![no_main]
 
 mod frame_processor_model;

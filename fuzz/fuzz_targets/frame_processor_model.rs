@@ -1,6 +1,6 @@
 //! The model of the `frame_processor` fuzz target (`frame_processor.rs`), shared with the
 //! regression test that replays the committed inputs of `fuzz/corpus/frame_processor/` through
-//! it on a normal `cargo test` (`tests/tests/fuzz_corpus.rs`): a stale model fails there, not only
+//! it on a normal `cargo test` (`tests/tests/suite/fuzz_corpus.rs`): a stale model fails there, not only
 //! under libFuzzer.
 //!
 //! The parameters are `Params::paper()` or a variant the input picks; the contact-state model

@@ -16,7 +16,7 @@
 //! into the file; the derive names a schema `<lowercase struct name>.<struct name>`) and read
 //! with a `prost` derive of the same struct: the SDK numbers the fields 1, 2, … in declaration
 //! order, and the `tag`s below say the same (the tests decode the SDK's bytes with them, and
-//! the viewers' readers decode them with the descriptor, `tests/tests/log_viewers.rs`).
+//! the viewers' readers decode them with the descriptor, `tests/tests/suite/log_viewers.rs`).
 //!
 //! Readers call [`decode`] (topic, bytes → the message as JSON, the field names of the schema)
 //! or, for a frame, [`decode_frame`] (bytes → [`FrameImage`]); [`decode_input`] reads the replay

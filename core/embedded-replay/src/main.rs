@@ -2,7 +2,7 @@
 //! Cortex-M and compares every output with the host's, bit for bit:
 //!
 //! - every frame through a fresh `FrameProcessor` per estimator (parabola, edges), as
-//!   `tests/tests/fixtures_replay.rs` does: peak, contact, and the localisation (`a`, `b`,
+//!   `tests/tests/suite/fixtures_replay.rs` does: peak, contact, and the localisation (`a`, `b`,
 //!   residual, `|V|`, `theta_C`);
 //! - a fan image of `fixtures/fan/` resampled to 128 x 512 scan lines by a
 //!   `contactus_core::fan::FanTable` built on the board into static tap storage: the samples

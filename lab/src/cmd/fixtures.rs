@@ -318,8 +318,8 @@ sensing, B-mode synthesis, 9 Hz stream) closed loop under the core's proposed la
 paper's parabola estimator. Protocol: hover 1 s at 5 mm, descend in 0.5 s to 3 mm below the \
 surface, settle 0.5 s, then roll `15 deg sin(2 pi t / 2.2 s)` about the flange x axis. Do not \
 edit by hand: `cargo run --release -- fixtures` regenerates it and \
-`tests/tests/fixtures_regenerate.rs` checks that regenerating changes nothing; \
-`tests/tests/fixtures_replay.rs` replays it through `contactus-core` and requires bit-identical \
+`tests/tests/suite/fixtures_regenerate.rs` checks that regenerating changes nothing; \
+`tests/tests/suite/fixtures_replay.rs` replays it through `contactus-core` and requires bit-identical \
 outputs.\n\n\
 Floats are written with Rust's shortest round-trip formatting (`{{:?}}`): parsing gives the \
 same bits. Frames: base frame O of the FR3, E = flange/end-effector (K = E); units SI \

@@ -2,7 +2,7 @@
 //!
 //! With `CONTACTUS_TEST_PEAK_MEMORY` set, it prints its peak resident memory (`VmHWM` of
 //! `/proc/self/status`, kB) as `peak memory: N kB` on stderr when the command is over: how
-//! `tests/tests/log_stream.rs` checks that the log readers' memory does not grow with the log.
+//! `tests/tests/suite/log_stream.rs` checks that the log readers' memory does not grow with the log.
 #![forbid(unsafe_code)]
 
 fn main() -> std::process::ExitCode {

@@ -290,7 +290,7 @@ fn write_pgm_lines(path: &Path, lines: &[u8]) {
 }
 
 fn write_pgm(path: &Path, pixels: &[u8], w: usize, h: usize) {
-    let mut out = format!("P5\n# fan image, tests/tests/fan_input.rs\n{w} {h}\n255\n").into_bytes();
+    let mut out = format!("P5\n# fan image, tests/tests/suite/fan_input.rs\n{w} {h}\n255\n").into_bytes();
     out.extend_from_slice(pixels);
     std::fs::write(path, out).unwrap();
 }

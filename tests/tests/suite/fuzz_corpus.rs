@@ -4,7 +4,7 @@
 //! part without this failing (CI also replays every target's corpus under libFuzzer,
 //! `tools/fuzz_smoke.sh`).
 
-#[path = "../../fuzz/fuzz_targets/frame_processor_model.rs"]
+#[path = "../../../fuzz/fuzz_targets/frame_processor_model.rs"]
 mod frame_processor_model;
 
 use std::path::{Path, PathBuf};
