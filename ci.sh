@@ -93,9 +93,9 @@ PROFILE=dev NATIVE=0 TIME=0 SLACK="${FRAME_SLACK:-1.40}" tools/perf/run.sh
 
 step "fuzz: every cargo-fuzz target over its committed corpus, then ${FUZZ_SECONDS:-10} s each (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"
 # The corpus replay (fuzz/corpus/<target>/, saved crash inputs included) shows a stale model;
-# 10 s of fuzzing per target keeps the stage near 15 minutes on 2 cores (`tools/fuzz_smoke.sh`
-# alone defaults to 30 s). Installs nightly and cargo-fuzz when missing; fails when it cannot.
-CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" FUZZ_SECONDS="${FUZZ_SECONDS:-10}" tools/fuzz_smoke.sh
+# 10 s of fuzzing per target, built at opt-level 1 (`tools/fuzz_smoke.sh` alone defaults to 30 s
+# at the release level, 3). Installs nightly and cargo-fuzz when missing; fails when it cannot.
+CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-2}" FUZZ_SECONDS="${FUZZ_SECONDS:-10}" FUZZ_OPT_LEVEL="${FUZZ_OPT_LEVEL:-1}" tools/fuzz_smoke.sh
 
 step "cargo build -p contactus-core --target $EMBEDDED_TARGET --release"
 cargo build -p contactus-core --target "$EMBEDDED_TARGET" --release

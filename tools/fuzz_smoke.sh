@@ -15,7 +15,10 @@
 # failed check, never a skip. A target without a committed corpus fails too. A crash input is
 # kept in fuzz/artifacts/<target>/ (reproduce:
 # cargo +nightly fuzz run --fuzz-dir fuzz <target> fuzz/artifacts/<target>/crash-...).
-# Every stage prints its elapsed time. ci.sh runs it with FUZZ_SECONDS=10.
+# FUZZ_OPT_LEVEL=N builds the targets at opt-level N instead of fuzz/Cargo.toml's release
+# level (3): ci.sh's smoke run uses 1, which builds in less time and fuzzes slower, a trade for
+# a 10 s run (a long run keeps 3).
+# Every stage prints its elapsed time. ci.sh runs it with FUZZ_SECONDS=10 FUZZ_OPT_LEVEL=1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -53,7 +56,10 @@ else
 fi
 [ "${#targets[@]}" -gt 0 ] || fail "cargo fuzz list found no targets"
 
-echo "==> building ${#targets[@]} fuzz targets"
+if [ -n "${FUZZ_OPT_LEVEL:-}" ]; then
+  export CARGO_PROFILE_RELEASE_OPT_LEVEL="$FUZZ_OPT_LEVEL"
+fi
+echo "==> building ${#targets[@]} fuzz targets (opt-level ${CARGO_PROFILE_RELEASE_OPT_LEVEL:-3})"
 t=$SECONDS
 cargo +nightly fuzz build --fuzz-dir fuzz
 echo "==> build: $((SECONDS - t)) s"
