@@ -393,17 +393,20 @@ fn blend_int<P: Copy + Into<u32>>(p: [P; 4], w: [u16; 4]) -> u32 {
     (s + ONE / 2) >> 14
 }
 
+// The weights of every tap sum to `2^14` or are all zero (`quantise`, `weights`, `Tap::EMPTY`;
+// the fields are private), so `blend_int` never exceeds the pixel's largest value and the
+// narrowing casts below are exact.
 impl FanPixel for u8 {
     #[inline]
     fn blend(p: [Self; 4], w: [u16; 4]) -> Self {
-        u8::try_from(blend_int(p, w)).unwrap_or(u8::MAX)
+        blend_int(p, w) as u8
     }
 }
 
 impl FanPixel for u16 {
     #[inline]
     fn blend(p: [Self; 4], w: [u16; 4]) -> Self {
-        u16::try_from(blend_int(p, w)).unwrap_or(u16::MAX)
+        blend_int(p, w) as u16
     }
 }
 
@@ -615,17 +618,32 @@ impl<S: AsRef<[Tap]>> FanTable<S> {
         if out.len() != total || taps.len() != total {
             return Err(FanError::BufferLength { expected: total, found: out.len() });
         }
-        let w = self.width;
-        for (o, t) in out.iter_mut().zip(taps) {
-            let i = t.index as usize;
-            // The table keeps `i + w + 1 < n` (built for this size), so both pairs are always
-            // there; `get` keeps that a property of the table rather than a panic.
-            let top = image.get(i..).and_then(<[P]>::first_chunk::<2>);
-            let bottom = image.get(i + w..).and_then(<[P]>::first_chunk::<2>);
-            *o = match (top, bottom) {
-                (Some(&[a, b]), Some(&[c, d])) => P::blend([a, b, c, d], t.w),
-                _ => P::default(),
-            };
+        // One window of `width + 2` pixels from the upper left neighbour holds all four: its
+        // first two and its last two. The table keeps `index + width + 2 <= n` (built for this
+        // size), so the window is always there; `get` keeps that a property of the table
+        // rather than a panic. Index and span are below 2^32 (the image below MAX_FAN_SIDE^2),
+        // so on a 64-bit target the sum cannot saturate and the range test is one comparison.
+        let span = u32::try_from(self.width).unwrap_or(u32::MAX) as usize + 2;
+        let sample = |t: &Tap| -> P {
+            let start = t.index as usize;
+            let window = image.get(start..start.saturating_add(span));
+            match window.and_then(|s| Some((s.first_chunk::<2>()?, s.last_chunk::<2>()?))) {
+                Some((&[a, b], &[c, d])) => P::blend([a, b, c, d], t.w),
+                None => P::default(),
+            }
+        };
+        // Four independent samples per iteration: the loop's own work and the window test's
+        // loop-invariant part are shared by four taps (docs/performance.md, "Fan resampler").
+        let mut out4 = out.chunks_exact_mut(4);
+        let mut taps4 = taps.chunks_exact(4);
+        for (o, t) in (&mut out4).zip(&mut taps4) {
+            if let (Some(o), Some(t)) = (o.first_chunk_mut::<4>(), t.first_chunk::<4>()) {
+                let [t0, t1, t2, t3] = t;
+                *o = [sample(t0), sample(t1), sample(t2), sample(t3)];
+            }
+        }
+        for (o, t) in out4.into_remainder().iter_mut().zip(taps4.remainder()) {
+            *o = sample(t);
         }
         Ok(())
     }
