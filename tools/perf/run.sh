@@ -20,13 +20,31 @@
 #      per-round ratios;
 #   6. with LAW=1, runs tools/eigen_law/run.sh (ROUNDS=LAW_ROUNDS, CALLS=LAW_CALLS), which
 #      checks the C++/Eigen law against ours and times them back to back;
-#   7. writes the table, headed by the commit and the CPU model, between the markers
+#   7. with FAN=1, the fan resampler against OpenCV: builds `perf_fan`
+#      (lab/examples/perf_fan.rs), writes the frames of fixtures/fan/ and a simulated 640 x 480
+#      set with the table's maps and the core's outputs, and tools/perf/fan_opencv.py checks
+#      `cv2.remap` equal to ours within 1 LSB on every sample (the check alone when TIME=0);
+#      then counts instructions (ours: callgrind on `convert_one`; OpenCV: callgrind on the
+#      Python process, FAN_CV_CALLS remaps minus none) and times them interleaved over
+#      FAN_SETS (ours, OpenCV one thread, OpenCV default threads), ROUNDS times;
+#   8. with MODEL=1, the FR3 model terms against Pinocchio: builds `perf_model`
+#      (lab/examples/perf_model.rs), writes MODEL_STATES random joint states with our terms,
+#      tools/perf/model_pinocchio.py checks Pinocchio's against them, and
+#      tools/perf/model_pinocchio.cpp (Pinocchio in C++, g++ -O3 -march=x86-64 against the
+#      wheel's headers and libraries) gives the same terms, checked too, and Pinocchio's own
+#      per-call times; ours, Pinocchio in C++ and Pinocchio from Python timed interleaved,
+#      ROUNDS times, MODEL_CALLS calls per term;
+#   9. writes the table, headed by the commit and the CPU model, between the markers
 #      `<!-- perf:begin -->` and `<!-- perf:end -->` of docs/performance.md (DOC=0: print only).
 # Environment: FRAMES=64 ROUNDS=5 TIME_ROUNDS=100 NATIVE=1 LAW=1 LAW_ROUNDS=1 LAW_CALLS=200000
-#   SLACK=1.10 DOC=1 CC=gcc; PROFILE=release (PROFILE=dev: our side from the test profile,
-#   as `cargo test` builds it, core at opt-level 2 with overflow checks); TIME=1 (TIME=0:
-#   check and count only, no timing, law or table: the CI stage). Installs valgrind with apt-get when missing (as root or with sudo)
-#   and fails when it cannot.
+#   SLACK=1.10 DOC=1 CC=gcc CXX=g++; FAN=1 FAN_SETS="sim640 g2_dark" FAN_CALLS=400
+#   FAN_CV_CALLS=40; MODEL=$TIME MODEL_STATES=100 MODEL_CALLS=20000; PROFILE=release
+#   (PROFILE=dev: our side from the test profile, as `cargo test` builds it, core at opt-level 2
+#   with overflow checks); TIME=1 (TIME=0: check and count only, no timing, law, model or
+#   table, and of the fan only the equality check: the CI stage). Installs valgrind with
+#   apt-get when missing (as root or with sudo), and the Python references
+#   (tools/perf/requirements-fan.txt, requirements-model.txt) into ./.venv with pip; fails when
+#   it cannot.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -41,8 +59,16 @@ SLACK="${SLACK:-1.10}"
 DOC="${DOC:-1}"
 PROFILE="${PROFILE:-release}"
 TIME="${TIME:-1}"
-if [ "$TIME" != 1 ]; then LAW=0 DOC=0; fi
+FAN="${FAN:-1}"
+FAN_SETS="${FAN_SETS:-sim640 g2_dark}"
+FAN_CALLS="${FAN_CALLS:-400}"
+FAN_CV_CALLS="${FAN_CV_CALLS:-40}"
+MODEL="${MODEL:-$TIME}"
+MODEL_STATES="${MODEL_STATES:-100}"
+MODEL_CALLS="${MODEL_CALLS:-20000}"
+if [ "$TIME" != 1 ]; then LAW=0 DOC=0 MODEL=0; fi
 CC="${CC:-gcc}"
+CXX="${CXX:-g++}"
 TARGET_DIR="${CARGO_TARGET_DIR:-target}"
 export CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-1}"
 
@@ -59,11 +85,40 @@ if ! command -v valgrind >/dev/null 2>&1; then
 fi
 command -v "$CC" >/dev/null 2>&1 || { echo "error: no C compiler ($CC)" >&2; exit 1; }
 
+# The Python references' packages in ./.venv (pinned in REQUIREMENTS), installed when missing.
+python_with() { # requirements-file
+  local req=$1
+  if [ ! -x .venv/bin/python ]; then
+    echo "==> creating ./.venv"
+    python3 -m venv .venv || { echo "error: python3 -m venv .venv failed: the Python references cannot run" >&2; exit 1; }
+  fi
+  local pinned='import importlib.metadata as m, sys
+for line in open(sys.argv[1]):
+    line = line.split("#")[0].strip()
+    if not line:
+        continue
+    name, _, version = line.partition("==")
+    try:
+        have = m.version(name)
+    except m.PackageNotFoundError:
+        sys.exit(1)
+    if version and have != version:
+        sys.exit(1)'
+  if ! .venv/bin/python -c "$pinned" "$req"; then
+    echo "==> pip install -r $req (into ./.venv)"
+    .venv/bin/pip install --quiet -r "$req" ||
+      { echo "error: pip could not install $req into ./.venv: the reference cannot run" >&2; exit 1; }
+  fi
+}
+
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-echo "==> cargo build --profile $PROFILE -p contactus-lab --example perf_frame"
-cargo build --profile "$PROFILE" -p contactus-lab --example perf_frame
+examples=(--example perf_frame)
+if [ "$FAN" = 1 ]; then examples+=(--example perf_fan); fi
+if [ "$MODEL" = 1 ]; then examples+=(--example perf_model); fi
+echo "==> cargo build --profile $PROFILE -p contactus-lab ${examples[*]}"
+cargo build --profile "$PROFILE" -p contactus-lab "${examples[@]}"
 profile_dir=$([ "$PROFILE" = dev ] && echo debug || echo "$PROFILE")
 levels=(x86-64)
 declare -A ours=([x86-64]="$TARGET_DIR/$profile_dir/examples/perf_frame")
@@ -105,6 +160,14 @@ for l in "${levels[@]}"; do
   echo "c_$l ${ir[c_$l]}" >>"$work/ir.txt"
 done
 
+if [ "$FAN" = 1 ]; then
+  python_with tools/perf/requirements-fan.txt
+  fan_ex="$TARGET_DIR/$profile_dir/examples/perf_fan"
+  "$fan_ex" write fixtures/fan "$work/fan"
+  .venv/bin/python tools/perf/fan_opencv.py check "$work/fan" | tee "$work/fan_check.txt" ||
+    { echo "error: the fan resampler differs from OpenCV's cv2.remap beyond 1 LSB" >&2; exit 1; }
+fi
+
 if [ "$TIME" != 1 ]; then
   for l in "${levels[@]}"; do
     python3 -c 'import sys; o, c, s = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]); print(f"==> {sys.argv[4]}: ours / C = {o / c:.3f} instructions (slack {s})"); sys.exit(o > s * c)' \
@@ -114,12 +177,70 @@ if [ "$TIME" != 1 ]; then
   exit 0
 fi
 
+if [ "$FAN" = 1 ]; then
+  for set in $FAN_SETS; do
+    frames=$(python3 -c 'import json, sys; print(next(s["frames"] for s in json.load(open(sys.argv[1]))["sets"] if s["name"] == sys.argv[2]))' \
+      "$work/fan/index.json" "$set") || { echo "error: no fan set $set" >&2; exit 1; }
+    n=$(count '*convert_one*' "$fan_ex" run fixtures/fan "$set" 1)
+    echo "fan_ours_$set $n $frames" >>"$work/fan_ir.txt"
+    # OpenCV's symbols are stripped: its count is the Python process's with FAN_CV_CALLS remaps
+    # minus the same process with none (the binding's own work included).
+    cv_count() {
+      OPENBLAS_NUM_THREADS=1 PYTHONHASHSEED=0 valgrind --tool=callgrind --callgrind-out-file="$work/cg.cv" \
+        .venv/bin/python tools/perf/fan_opencv.py remap "$work/fan" "$set" "$1" 2>&1 >/dev/null |
+        sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
+    }
+    c1=$(cv_count "$FAN_CV_CALLS")
+    c0=$(cv_count 0)
+    echo "fan_cv_$set $((c1 - c0)) $FAN_CV_CALLS" >>"$work/fan_ir.txt"
+    echo "==> fan $set: instructions per frame, ours $((n / frames)), OpenCV $(((c1 - c0) / FAN_CV_CALLS))"
+  done
+fi
+
+if [ "$MODEL" = 1 ]; then
+  python_with tools/perf/requirements-model.txt
+  prefix=$(.venv/bin/python -c 'import cmeel, sys; print(cmeel.__file__.rsplit("/", 2)[0] + "/cmeel.prefix")')
+  [ -d "$prefix/include/pinocchio" ] || { echo "error: no Pinocchio headers under $prefix (pin wheel)" >&2; exit 1; }
+  if [ ! -f /usr/include/eigen3/Eigen/Core ]; then
+    echo "==> installing libeigen3-dev (apt-get): model_pinocchio.cpp needs Eigen's headers"
+    sudo=()
+    if [ "$(id -u)" != 0 ]; then sudo=(sudo -n); fi
+    "${sudo[@]}" apt-get install -y --no-install-recommends libeigen3-dev ||
+      { "${sudo[@]}" apt-get update && "${sudo[@]}" apt-get install -y --no-install-recommends libeigen3-dev; } ||
+      { echo "error: libeigen3-dev could not be installed" >&2; exit 1; }
+  fi
+  model_ex="$TARGET_DIR/$profile_dir/examples/perf_model"
+  "$model_ex" write "$work/model" "$MODEL_STATES"
+  .venv/bin/python tools/perf/model_pinocchio.py export "$work/model"
+  echo "==> $CXX -O3 -march=x86-64 tools/perf/model_pinocchio.cpp against the pin wheel (about a minute)"
+  # The definitions are those of the wheel's pinocchio CMake config (INTERFACE_COMPILE_DEFINITIONS).
+  "$CXX" -std=c++17 -O3 -DNDEBUG -march=x86-64 -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 \
+    -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS -DBOOST_FUSION_INVOKE_MAX_ARITY=12 -DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION \
+    -isystem "$prefix/include" -isystem /usr/include/eigen3 tools/perf/model_pinocchio.cpp \
+    -L"$prefix/lib" -lpinocchio_default -Wl,-rpath,"$prefix/lib" -o "$work/model_pinocchio"
+  "$work/model_pinocchio" "$work/model" 1 >/dev/null
+  .venv/bin/python tools/perf/model_pinocchio.py check "$work/model" | tee "$work/model_check.txt" ||
+    { echo "error: the FR3 model terms differ from Pinocchio's beyond the tolerance" >&2; exit 1; }
+fi
+
 echo "==> $ROUNDS interleaved rounds; $(uptime)"
 for r in $(seq "$ROUNDS"); do
   for l in "${levels[@]}"; do
     "${ours[$l]}" run "$cases" "$TIME_ROUNDS" >"$work/t.ours_$l.$r"
     "$work/frame_$l" "$cases" run "$TIME_ROUNDS" >"$work/t.c_$l.$r"
   done
+  if [ "$FAN" = 1 ]; then
+    for set in $FAN_SETS; do
+      "$fan_ex" run fixtures/fan "$set" "$FAN_CALLS" >"$work/t.fan_ours_$set.$r"
+      .venv/bin/python tools/perf/fan_opencv.py time "$work/fan" "$set" "$FAN_CALLS" --threads 1 >"$work/t.fan_cv1_$set.$r"
+      .venv/bin/python tools/perf/fan_opencv.py time "$work/fan" "$set" "$FAN_CALLS" >"$work/t.fan_cvn_$set.$r"
+    done
+  fi
+  if [ "$MODEL" = 1 ]; then
+    "$model_ex" run "$MODEL_CALLS" >"$work/t.model_ours.$r"
+    "$work/model_pinocchio" "$work/model" "$MODEL_CALLS" >"$work/t.model_cpp.$r"
+    .venv/bin/python tools/perf/model_pinocchio.py time "$work/model" "$MODEL_CALLS" >"$work/t.model_py.$r"
+  fi
 done
 echo "==> done; $(uptime)"
 
@@ -132,10 +253,11 @@ fi
 commit="$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- core lab tools/perf || echo ' + local changes')"
 cpu=$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -1)
 python3 - "$work" "$FRAMES" "$ROUNDS" "$SLACK" "$DOC" "$commit" "$cpu" "$(date -u '+%Y-%m-%d %H:%M UTC')" \
-  "$law_out" "${levels[@]}" <<'EOF'
+  "$law_out" "$FAN" "$FAN_SETS" "$MODEL" "$(.venv/bin/python -c 'import cv2; print(cv2.__version__)' 2>/dev/null || true)" \
+  "$(.venv/bin/python -c 'import pinocchio; print(pinocchio.__version__)' 2>/dev/null || true)" "${levels[@]}" <<'EOF'
 import json, re, statistics, sys
-work, frames, rounds, slack, doc, commit, cpu, when, law_out = sys.argv[1:10]
-levels = sys.argv[10:]
+work, frames, rounds, slack, doc, commit, cpu, when, law_out, fan, fan_sets, model, cv_version, pin_version = sys.argv[1:15]
+levels = sys.argv[15:]
 frames, rounds, slack = int(frames), int(rounds), float(slack)
 ir = {}
 for line in open(f"{work}/ir.txt"):
@@ -165,14 +287,84 @@ for l in law_out.splitlines():
         f"| `{f[0]}` (`tools/eigen_law`) | C++17 Eigen 3.4 g++ -O3, -march=x86-64 / -march=native, "
         f"within 1e-9 of ours on 4096 cases | — | — | — | **{f[4]}** / {f[5]} (back to back) |"
     )
+def medians(prefix, key=None):
+    out = []
+    for r in range(1, rounds + 1):
+        v = json.load(open(f"{work}/t.{prefix}.{r}"))
+        out.append((v[key] if key else v)["median_ns"])
+    return out
+
+
+def ratio_cell(ours, ref):
+    ratios = [o / c for o, c in zip(ours, ref)]
+    return (f"**{statistics.median(ratios):.2f}** ({min(ratios):.2f}-{max(ratios):.2f}); "
+            f"{statistics.median(ours) / 1e3:.3g} / {statistics.median(ref) / 1e3:.3g} us")
+
+
+notes = []
+if fan == "1":
+    index = {s["name"]: s for s in json.load(open(f"{work}/fan/index.json"))["sets"]}
+    check = json.loads(open(f"{work}/fan_check.txt").read().strip().splitlines()[-1])["check"]
+    fan_ir = {}
+    for line in open(f"{work}/fan_ir.txt"):
+        k, total, calls = line.split()
+        fan_ir[k] = int(total) / int(calls)
+    judged = check["remap"]["plain"]["samples"] + check["remap"]["outside"]["samples"] + check["renormalised"]["edge"]["samples"]
+    worst = max(check["remap"]["plain"]["max"], check["remap"]["outside"]["max"], check["renormalised"]["edge"]["max"])
+    differ = check["remap"]["plain"]["differ"] + check["remap"]["outside"]["differ"] + check["renormalised"]["edge"]["differ"]
+    for name in fan_sets.split():
+        s = index[name]
+        ours = medians(f"fan_ours_{name}")
+        cv1, cvn = medians(f"fan_cv1_{name}"), medians(f"fan_cvn_{name}")
+        threads = json.load(open(f"{work}/t.fan_cvn_{name}.1"))["threads"]
+        o_ir, c_ir = fan_ir[f"fan_ours_{name}"], fan_ir[f"fan_cv_{name}"]
+        what = f"fan u8 {s['width']}x{s['height']} -> 128x512 (`FanTable::convert`), set `{name}`"
+        ref = (f"OpenCV {cv_version} `cv2.remap` INTER_LINEAR, float32 maps, BORDER_CONSTANT 0 (`tools/perf/fan_opencv.py`); "
+               f"max {worst} LSB on all {check['frames']} frames ({differ} of {judged} samples differ by 1)")
+        rows.append(f"| {what}, 1 thread | {ref}, `cv2.setNumThreads(1)` | {o_ir:,.0f} | {c_ir:,.0f} | **{o_ir / c_ir:.3f}** | {ratio_cell(ours, cv1)} |")
+        rows.append(f"| {what} | the same, OpenCV's default threading ({threads} threads) | — | — | — | {ratio_cell(ours, cvn)} |")
+    notes.append(
+        "Fan: OpenCV's instructions are the Python process's with the remaps minus the same process without (the binding "
+        "included; under valgrind OpenCV dispatches to its AVX2 code at most). At the fan's edge (a neighbour outside the "
+        "fan) the reference is `cv2.remap` of the image over `cv2.remap` of the fan's mask, the table's renormalisation; "
+        "the timed call is the plain `cv2.remap`, which does not renormalise.")
+if model == "1":
+    check = json.loads(open(f"{work}/model_check.txt").read().strip().splitlines()[-1])["check"]
+    ours_all = [json.load(open(f"{work}/t.model_ours.{r}")) for r in range(1, rounds + 1)]
+    cpp_all = [json.load(open(f"{work}/t.model_cpp.{r}")) for r in range(1, rounds + 1)]
+    py_all = [json.load(open(f"{work}/t.model_py.{r}")) for r in range(1, rounds + 1)]
+    scope = {
+        "pose": ("`O_T_E`, E = flange (`pose_q`)", "`forwardKinematics` + `updateFramePlacement(link8)`", "`framesForwardKinematics` (every frame)"),
+        "jacobian": ("`J_E` zero Jacobian (`zero_jacobian_q`)", "`computeFrameJacobian(link8, LOCAL_WORLD_ALIGNED)`", "the same"),
+        "mass": ("`M(q)` with the payload (`mass_q`, full matrix)", "`crba` (upper triangle)", "the same"),
+        "coriolis": ("`C(q, dq) dq` (`coriolis_q`: two RNEA passes, with and without velocity)", "`nonLinearEffects` - `computeGeneralizedGravity` (the same two passes)", "`nonLinearEffects` alone"),
+        "gravity": ("`g(q)` with the payload (`gravity_q`)", "`computeGeneralizedGravity`", "the same"),
+    }
+    for term, (ours_what, cpp_what, py_what) in scope.items():
+        ours = [o[term]["median_ns"] for o in ours_all]
+        cpp = [c[term]["median_ns"] for c in cpp_all]
+        py = [p[term]["median_ns"] for p in py_all]
+        diff = check["terms"][term]
+        rows.append(
+            f"| FR3 model: {ours_what}, franka-rs 0.4 `Model::from_urdf` (`lab/examples/perf_model.rs`) | Pinocchio {pin_version} C++: "
+            f"{cpp_what} (`tools/perf/model_pinocchio.cpp`, g++ -O3 -march=x86-64); max abs difference {diff['abs']:.1e} "
+            f"(relative {diff['rel']:.1e}) on {check['states']} states, tolerance {check['tolerance'][term]:.0e} | — | — | — | {ratio_cell(ours, cpp)} |")
+        rows.append(f"| the same | Pinocchio {pin_version} from Python: {py_what}, per call with the binding | — | — | — | {ratio_cell(ours, py)} |")
+    g0 = statistics.median(c["coriolis_nle_g0"]["median_ns"] for c in cpp_all)
+    notes.append(
+        f"Model: C(q, dq) dq in one pass (Pinocchio's `nonLinearEffects` on the model with zero gravity) takes "
+        f"{g0 / 1e3:.3g} us median in C++, against the two passes that libfranka's scheme (and franka-rs) evaluates.")
+
 table = "\n".join([
     f"Generated by `tools/perf/run.sh` on {when}, commit `{commit}`, CPU: {cpu}.",
-    f"Instruction counts: callgrind, the frame function alone, per frame over {frames} frames. Time: median of",
-    f"{rounds} per-round ratios of the per-call medians, ours and the reference run alternately (range in brackets).",
+    f"Instruction counts: callgrind, the timed function alone, per call (frame: over {frames} frames). Time: median of",
+    f"{rounds} per-round ratios of the per-call medians, ours and the reference run alternately (range in brackets);",
+    "for the fan and the model, then the medians over the rounds of both sides' per-call medians, ours / reference.",
     "",
     "| path | reference (same scope, checked equal first) | ours, instructions | reference, instructions | ours / reference, instructions | ours / reference, time |",
     "| --- | --- | ---: | ---: | ---: | ---: |",
     *rows,
+    *(["", *notes] if notes else []),
 ])
 print(table)
 if doc == "1":
