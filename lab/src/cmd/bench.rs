@@ -70,6 +70,17 @@ With --json one object is printed:
    \"frame_u8_512x128_onset\": {...}, \"frame_u8_512x128_cold\": {...}, \"fit\": {...}, \"law\": {...}, \"law_c1_c8\": {...},
    \"step\": {...}}
 
+With --realtime nothing above is timed: the 1 kHz loop body (the FR3 model's robot input and
+one cycle of the core's loop body) runs on absolute 1 ms deadlines (clock_nanosleep) for
+--duration s, first under the default scheduler, then under SCHED_FIFO --priority with
+mlockall; per run the wake-up lateness and the body's duration (p50, p99, p99.9, max, us) and
+the overruns (a body ending after the next deadline). Without CAP_SYS_NICE or RLIMIT_RTPRIO
+the FIFO run is reported as skipped, with the reason. With --json:
+  {\"realtime\": {\"period_ns\": _, \"duration_s\": _, \"kernel\": {\"release\", \"preempt_rt\", \"cpu\"},
+   \"default\": {\"name\", \"policy\", \"priority\", \"memory\", \"cycles\", \"overruns\",
+   \"wakeup\": {stats}, \"body\": {stats}}, \"fifo\": {the same} or {\"name\", \"skipped\"}}}
+A real robot's numbers need a PREEMPT_RT kernel (docs/performance.md).
+
 Exit status: 0 done, 1 the generated inputs tripped the safety layer (a harness bug), 2
 usage error.";
 
@@ -100,6 +111,26 @@ pub struct BenchArgs {
     /// without the null-space term) to FILE for the C++/Eigen reference in `tools/eigen_law/`.
     #[arg(long, value_name = "FILE")]
     pub law_cases: Option<std::path::PathBuf>,
+    /// Instead of the items, run the 1 kHz loop body on absolute 1 ms deadlines for
+    /// `--duration` s, under the default scheduler and then under SCHED_FIFO `--priority` with
+    /// the memory locked (when permitted): wake-up lateness and body duration (p50, p99,
+    /// p99.9, max) and overruns.
+    #[arg(long, conflicts_with = "law_cases")]
+    pub realtime: bool,
+    /// Length of each `--realtime` run, s.
+    #[arg(long, value_name = "S", default_value_t = 10.0, requires = "realtime", value_parser = parse_duration)]
+    pub duration: f64,
+    /// SCHED_FIFO priority of the second `--realtime` run (1-99; libfranka takes the highest, 99).
+    #[arg(long, value_name = "N", default_value_t = 80, requires = "realtime", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub priority: u8,
+}
+
+/// A `--duration`: finite, above 0 and at most an hour.
+fn parse_duration(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 3600.0 => Ok(v),
+        _ => Err(format!("{s}: need a number of seconds above 0 and at most 3600")),
+    }
 }
 
 /// Distinct frames cycled by the in-cache item (256 KiB, inside L2).
@@ -109,16 +140,16 @@ const CYCLES_PER_FRAME: u64 = 111;
 
 /// Summary of one item, nanoseconds (the JSON keys, in this order).
 #[derive(Debug, Clone, Copy, Serialize)]
-struct Stats {
-    median_ns: u64,
-    p99_ns: u64,
-    p999_ns: u64,
-    max_ns: u64,
+pub(crate) struct Stats {
+    pub(crate) median_ns: u64,
+    pub(crate) p99_ns: u64,
+    pub(crate) p999_ns: u64,
+    pub(crate) max_ns: u64,
 }
 
 impl Stats {
     /// Nearest-rank quantiles of the samples (sorted in place). `samples` is not empty.
-    fn of(samples: &mut [u64]) -> Self {
+    pub(crate) fn of(samples: &mut [u64]) -> Self {
         samples.sort_unstable();
         let q = |p: f64| {
             let rank = (p * samples.len() as f64).ceil() as usize;
@@ -147,6 +178,9 @@ struct Report {
 
 /// Runs `contactus bench`.
 pub fn run(args: &BenchArgs) -> ExitCode {
+    if args.realtime {
+        return super::realtime::run(args);
+    }
     if cfg!(debug_assertions) {
         eprintln!("warning: this is a debug build; the numbers mean little. Use --release.");
     }

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod demo;
 pub mod experiment;
 pub mod fixtures;
+pub mod realtime;
 
 /// Something failed.
 pub const EXIT_FAILURE: u8 = 1;
