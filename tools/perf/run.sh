@@ -364,7 +364,7 @@ table = "\n".join([
     "| path | reference (same scope, checked equal first) | ours, instructions | reference, instructions | ours / reference, instructions | ours / reference, time |",
     "| --- | --- | ---: | ---: | ---: | ---: |",
     *rows,
-    *(["", *notes] if notes else []),
+    *[line for note in notes for line in ("", note)],
 ])
 print(table)
 if doc == "1":
