@@ -90,10 +90,11 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 step "cargo test --workspace"
 cargo test --workspace
 
-step "the frame path's instructions against its C reference, bit-identical outputs first (tools/perf/run.sh: callgrind, the test profile's perf_frame, slack ${FRAME_SLACK:-1.40})"
+step "the frame path's instructions against its C reference, bit-identical outputs first, and the fan resampler against OpenCV's cv2.remap within 1 LSB (tools/perf/run.sh: callgrind, the test profile's perf_frame and perf_fan, slack ${FRAME_SLACK:-1.40})"
 # Instruction counts, never wall-clock. The test profile (core at opt-level 2 with overflow
 # checks) is what `cargo test` has just built: 1.33x here, where the release build is 1.06x
-# (docs/performance.md, "Side by side"). Installs valgrind when missing; fails when it cannot.
+# (docs/performance.md, "Side by side"). Installs valgrind when missing, and opencv-python-headless
+# into .venv-perf (tools/perf/requirements-fan.txt; about 50 s the first time); fails when it cannot.
 PROFILE=dev NATIVE=0 TIME=0 SLACK="${FRAME_SLACK:-1.40}" tools/perf/run.sh
 
 step "fuzz: every cargo-fuzz target over its committed corpus, then ${FUZZ_SECONDS:-10} s each (tools/fuzz_smoke.sh; long runs: fuzz/README.md)"

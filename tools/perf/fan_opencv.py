@@ -42,7 +42,7 @@ import numpy as np
 try:
     import cv2
 except ImportError as e:  # the harness installs it (tools/perf/requirements-fan.txt)
-    sys.exit(f"error: OpenCV is missing ({e}): tools/perf/run.sh installs tools/perf/requirements-fan.txt into .venv")
+    sys.exit(f"error: OpenCV is missing ({e}): tools/perf/run.sh installs tools/perf/requirements-fan.txt into .venv-perf")
 
 TOLERANCE = 1  # LSB, on the plain and outside samples
 KINDS = {0: "outside", 1: "plain", 2: "edge"}  # "outside": the table's 0 (SET.kind.npy's 0)

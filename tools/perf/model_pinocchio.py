@@ -50,7 +50,7 @@ import numpy as np
 try:
     import pinocchio as pin
 except ImportError as e:
-    sys.exit(f"error: Pinocchio is missing ({e}): tools/perf/run.sh installs tools/perf/requirements-model.txt into .venv")
+    sys.exit(f"error: Pinocchio is missing ({e}): tools/perf/run.sh installs tools/perf/requirements-model.txt into .venv-perf")
 
 ROOT = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."))
 TERMS = ("pose", "jacobian", "mass", "coriolis", "gravity")

@@ -43,8 +43,8 @@
 #   with overflow checks); TIME=1 (TIME=0: check and count only, no timing, law, model or
 #   table, and of the fan only the equality check: the CI stage). Installs valgrind with
 #   apt-get when missing (as root or with sudo), and the Python references
-#   (tools/perf/requirements-fan.txt, requirements-model.txt) into ./.venv with pip; fails when
-#   it cannot.
+#   (tools/perf/requirements-fan.txt, requirements-model.txt) into PERF_VENV=.venv-perf with pip
+#   (not ./.venv: its test peers resolve numpy below 2, these need numpy 2); fails when it cannot.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -69,6 +69,9 @@ MODEL_CALLS="${MODEL_CALLS:-20000}"
 if [ "$TIME" != 1 ]; then LAW=0 DOC=0 MODEL=0; fi
 CC="${CC:-gcc}"
 CXX="${CXX:-g++}"
+# The Python references' own environment: tools/venv.sh's test peers resolve numpy
+# below 2 in ./.venv, and OpenCV 5.1 and Pinocchio 4.1 require numpy 2.
+PERF_VENV="${PERF_VENV:-.venv-perf}"
 TARGET_DIR="${CARGO_TARGET_DIR:-target}"
 export CARGO_BUILD_JOBS="${CARGO_BUILD_JOBS:-1}"
 
@@ -85,12 +88,13 @@ if ! command -v valgrind >/dev/null 2>&1; then
 fi
 command -v "$CC" >/dev/null 2>&1 || { echo "error: no C compiler ($CC)" >&2; exit 1; }
 
-# The Python references' packages in ./.venv (pinned in REQUIREMENTS), installed when missing.
+# The Python references' packages in $PERF_VENV (pinned in the requirements file), installed when
+# missing.
 python_with() { # requirements-file
   local req=$1
-  if [ ! -x .venv/bin/python ]; then
-    echo "==> creating ./.venv"
-    python3 -m venv .venv || { echo "error: python3 -m venv .venv failed: the Python references cannot run" >&2; exit 1; }
+  if [ ! -x "$PERF_VENV"/bin/python ]; then
+    echo "==> creating $PERF_VENV"
+    python3 -m venv "$PERF_VENV" || { echo "error: python3 -m venv $PERF_VENV failed: the Python references cannot run" >&2; exit 1; }
   fi
   local pinned='import importlib.metadata as m, sys
 for line in open(sys.argv[1]):
@@ -104,10 +108,10 @@ for line in open(sys.argv[1]):
         sys.exit(1)
     if version and have != version:
         sys.exit(1)'
-  if ! .venv/bin/python -c "$pinned" "$req"; then
-    echo "==> pip install -r $req (into ./.venv)"
-    .venv/bin/pip install --quiet -r "$req" ||
-      { echo "error: pip could not install $req into ./.venv: the reference cannot run" >&2; exit 1; }
+  if ! "$PERF_VENV"/bin/python -c "$pinned" "$req"; then
+    echo "==> pip install -r $req (into $PERF_VENV)"
+    "$PERF_VENV"/bin/pip install --quiet -r "$req" ||
+      { echo "error: pip could not install $req into $PERF_VENV: the reference cannot run" >&2; exit 1; }
   fi
 }
 
@@ -164,7 +168,7 @@ if [ "$FAN" = 1 ]; then
   python_with tools/perf/requirements-fan.txt
   fan_ex="$TARGET_DIR/$profile_dir/examples/perf_fan"
   "$fan_ex" write fixtures/fan "$work/fan"
-  .venv/bin/python tools/perf/fan_opencv.py check "$work/fan" | tee "$work/fan_check.txt" ||
+  "$PERF_VENV"/bin/python tools/perf/fan_opencv.py check "$work/fan" | tee "$work/fan_check.txt" ||
     { echo "error: the fan resampler differs from OpenCV's cv2.remap beyond 1 LSB" >&2; exit 1; }
 fi
 
@@ -187,7 +191,7 @@ if [ "$FAN" = 1 ]; then
     # minus the same process with none (the binding's own work included).
     cv_count() {
       OPENBLAS_NUM_THREADS=1 PYTHONHASHSEED=0 valgrind --tool=callgrind --callgrind-out-file="$work/cg.cv" \
-        .venv/bin/python tools/perf/fan_opencv.py remap "$work/fan" "$set" "$1" 2>&1 >/dev/null |
+        "$PERF_VENV"/bin/python tools/perf/fan_opencv.py remap "$work/fan" "$set" "$1" 2>&1 >/dev/null |
         sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
     }
     c1=$(cv_count "$FAN_CV_CALLS")
@@ -199,7 +203,7 @@ fi
 
 if [ "$MODEL" = 1 ]; then
   python_with tools/perf/requirements-model.txt
-  prefix=$(.venv/bin/python -c 'import cmeel, sys; print(cmeel.__file__.rsplit("/", 2)[0] + "/cmeel.prefix")')
+  prefix=$("$PERF_VENV"/bin/python -c 'import cmeel, sys; print(cmeel.__file__.rsplit("/", 2)[0] + "/cmeel.prefix")')
   [ -d "$prefix/include/pinocchio" ] || { echo "error: no Pinocchio headers under $prefix (pin wheel)" >&2; exit 1; }
   if [ ! -f /usr/include/eigen3/Eigen/Core ]; then
     echo "==> installing libeigen3-dev (apt-get): model_pinocchio.cpp needs Eigen's headers"
@@ -211,7 +215,7 @@ if [ "$MODEL" = 1 ]; then
   fi
   model_ex="$TARGET_DIR/$profile_dir/examples/perf_model"
   "$model_ex" write "$work/model" "$MODEL_STATES"
-  .venv/bin/python tools/perf/model_pinocchio.py export "$work/model"
+  "$PERF_VENV"/bin/python tools/perf/model_pinocchio.py export "$work/model"
   echo "==> $CXX -O3 -march=x86-64 tools/perf/model_pinocchio.cpp against the pin wheel (about a minute)"
   # The definitions are those of the wheel's pinocchio CMake config (INTERFACE_COMPILE_DEFINITIONS).
   "$CXX" -std=c++17 -O3 -DNDEBUG -march=x86-64 -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 \
@@ -219,7 +223,7 @@ if [ "$MODEL" = 1 ]; then
     -isystem "$prefix/include" -isystem /usr/include/eigen3 tools/perf/model_pinocchio.cpp \
     -L"$prefix/lib" -lpinocchio_default -Wl,-rpath,"$prefix/lib" -o "$work/model_pinocchio"
   "$work/model_pinocchio" "$work/model" 1 >/dev/null
-  .venv/bin/python tools/perf/model_pinocchio.py check "$work/model" | tee "$work/model_check.txt" ||
+  "$PERF_VENV"/bin/python tools/perf/model_pinocchio.py check "$work/model" | tee "$work/model_check.txt" ||
     { echo "error: the FR3 model terms differ from Pinocchio's beyond the tolerance" >&2; exit 1; }
 fi
 
@@ -232,14 +236,14 @@ for r in $(seq "$ROUNDS"); do
   if [ "$FAN" = 1 ]; then
     for set in $FAN_SETS; do
       "$fan_ex" run fixtures/fan "$set" "$FAN_CALLS" >"$work/t.fan_ours_$set.$r"
-      .venv/bin/python tools/perf/fan_opencv.py time "$work/fan" "$set" "$FAN_CALLS" --threads 1 >"$work/t.fan_cv1_$set.$r"
-      .venv/bin/python tools/perf/fan_opencv.py time "$work/fan" "$set" "$FAN_CALLS" >"$work/t.fan_cvn_$set.$r"
+      "$PERF_VENV"/bin/python tools/perf/fan_opencv.py time "$work/fan" "$set" "$FAN_CALLS" --threads 1 >"$work/t.fan_cv1_$set.$r"
+      "$PERF_VENV"/bin/python tools/perf/fan_opencv.py time "$work/fan" "$set" "$FAN_CALLS" >"$work/t.fan_cvn_$set.$r"
     done
   fi
   if [ "$MODEL" = 1 ]; then
     "$model_ex" run "$MODEL_CALLS" >"$work/t.model_ours.$r"
     "$work/model_pinocchio" "$work/model" "$MODEL_CALLS" >"$work/t.model_cpp.$r"
-    .venv/bin/python tools/perf/model_pinocchio.py time "$work/model" "$MODEL_CALLS" >"$work/t.model_py.$r"
+    "$PERF_VENV"/bin/python tools/perf/model_pinocchio.py time "$work/model" "$MODEL_CALLS" >"$work/t.model_py.$r"
   fi
 done
 echo "==> done; $(uptime)"
@@ -253,8 +257,8 @@ fi
 commit="$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- core lab tools/perf || echo ' + local changes')"
 cpu=$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -1)
 python3 - "$work" "$FRAMES" "$ROUNDS" "$SLACK" "$DOC" "$commit" "$cpu" "$(date -u '+%Y-%m-%d %H:%M UTC')" \
-  "$law_out" "$FAN" "$FAN_SETS" "$MODEL" "$(.venv/bin/python -c 'import cv2; print(cv2.__version__)' 2>/dev/null || true)" \
-  "$(.venv/bin/python -c 'import pinocchio; print(pinocchio.__version__)' 2>/dev/null || true)" "${levels[@]}" <<'EOF'
+  "$law_out" "$FAN" "$FAN_SETS" "$MODEL" "$("$PERF_VENV"/bin/python -c 'import cv2; print(cv2.__version__)' 2>/dev/null || true)" \
+  "$("$PERF_VENV"/bin/python -c 'import pinocchio; print(pinocchio.__version__)' 2>/dev/null || true)" "${levels[@]}" <<'EOF'
 import json, re, statistics, sys
 work, frames, rounds, slack, doc, commit, cpu, when, law_out, fan, fan_sets, model, cv_version, pin_version = sys.argv[1:15]
 levels = sys.argv[15:]
