@@ -1,5 +1,5 @@
-//! Fuzz target `log_read`: the run-log reader (`contactus::log_read::LogWalker`, and
-//! `telemetry::read_log_from` with `log summary`'s `summarize` on what it read) on arbitrary
+//! Fuzz target `log_read`: the run-log reader (`contactus_log::read::LogWalker`, and
+//! `read::read_log_from` with `log summary`'s `summarize` on what it read) on arbitrary
 //! bytes.
 //!
 //! Checks: no panic, no hang; every damage report lies within the file (`offset <= end <=
@@ -11,7 +11,7 @@
 
 use std::io::Cursor;
 
-use contactus::log_read::{Item, LogWalker, RECORD_MAX};
+use contactus_log::read::{Item, LogWalker, RECORD_MAX};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -30,7 +30,7 @@ fuzz_target!(|data: &[u8]| {
             }
         }
     }
-    if let Ok(log) = contactus::telemetry::read_log_from(Cursor::new(data)) {
-        let _ = contactus::cmd::log::summarize(&log);
+    if let Ok(log) = contactus_log::read::read_log_from(Cursor::new(data)) {
+        let _ = contactus_log::summary::summarize(&log);
     }
 });

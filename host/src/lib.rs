@@ -4,7 +4,8 @@
 //! `contactus-core`, the lab side (experiments, demo, report, plots, fixtures, bench) in
 //! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each, `contactus run`'s threads in [`session`], one file each; the run path's error is [`Error`];
 //! image files are read by [`image_io`], scan-converted fan images turned back into scan
-//! lines by [`fan`], run logs written and read by [`telemetry`] (their records walked, bounded and CRC-checked, by [`log_read`], their payloads decoded by [`log_decode`]), the run
+//! lines by [`fan`], run logs written and read by `contactus-log` (the flight recorder: the
+//! writer thread, the bounded CRC-checking reader, summary, export and replay), the run
 //! configuration loaded by [`config`] and written atomically by [`atomic_file`]. The binary
 //! is [`main`].
 #![forbid(unsafe_code)]
@@ -15,14 +16,8 @@ pub mod config;
 pub mod error;
 pub mod fan;
 pub mod image_io;
-pub mod log_clock;
-pub mod log_decode;
-pub mod log_read;
-pub mod log_schema;
 pub mod plus;
-pub mod scene;
 pub mod session;
-pub mod telemetry;
 
 pub use error::Error;
 

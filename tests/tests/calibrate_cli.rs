@@ -214,7 +214,7 @@ fn frames_and_forces(log: &Path) -> (Series, Series) {
     let buf = std::fs::read(log).unwrap();
     let (mut frames, mut forces, mut acquired) = (Vec::new(), Vec::new(), std::collections::HashMap::new());
     for m in mcap::MessageStream::new(&buf).unwrap().map(Result::unwrap) {
-        let v = contactus::log_schema::decode(&m.channel.topic, &m.data).unwrap_or_default();
+        let v = contactus_log::schema::decode(&m.channel.topic, &m.data).unwrap_or_default();
         if m.channel.topic == "/contactus/frame" {
             assert_eq!(v["encoding"], "mono8");
             let (w, h) = (v["width"].as_u64().unwrap() as usize, v["height"].as_u64().unwrap() as usize);

@@ -45,11 +45,11 @@ fn beside_a_cpu_hog_every_cycle_of_a_simulated_run_has_its_input_record() {
         .and_then(|r| r.split([',', ' ']).next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no cycle count in {text}"));
-    let log = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let log = contactus_log::read::read_log(&dir.path().join("run.mcap")).unwrap();
     assert!(log.damage.is_empty(), "{:?}", log.damage);
     assert_eq!(log.inputs.len(), cycles, "input records == cycles");
     assert!(log.inputs.iter().zip(1u64..).all(|(r, c)| r.cycle == c), "every cycle once, in order");
-    let report = contactus::cmd::replay::replay(&log, None).unwrap();
-    assert_eq!(report.verdict(), contactus::cmd::replay::Verdict::Reproduced, "{:?}", report.first);
+    let report = contactus_log::replay::replay(&log, None).unwrap();
+    assert_eq!(report.verdict(), contactus_log::replay::Verdict::Reproduced, "{:?}", report.first);
     assert_eq!(report.stopped, None);
 }

@@ -19,9 +19,8 @@ use std::io::Cursor;
 use std::path::Path;
 use std::process::Command;
 
-use contactus::cmd::replay::{Verdict, replay};
-use contactus::log_read::{Damage, Item, LogWalker, MAGIC, Message};
-use contactus::telemetry::read_log_from;
+use contactus_log::read::{Damage, Item, LogWalker, MAGIC, Message, read_log_from};
+use contactus_log::replay::{Verdict, replay};
 
 const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
 
@@ -146,7 +145,7 @@ fn no_single_bit_flip_crashes_a_reader_changes_a_value_silently_or_reads_as_a_di
             detected += 1;
         }
         let log = read_log_from(Cursor::new(&bad)).unwrap();
-        let _ = contactus::cmd::log::summarize(&log);
+        let _ = contactus_log::summary::summarize(&log);
         match replay(&log, None) {
             Ok(r) => assert_ne!(
                 r.verdict(),

@@ -1,5 +1,5 @@
 //! The probe frames in the run log as `foxglove.RawImage` (what Foxglove's Image panel shows),
-//! read back with the mcap crate and the log's decoders (`contactus::log_schema::decode`, the
+//! read back with the mcap crate and the log's decoders (`contactus_log::schema::decode`, the
 //! JSON view of the protobuf message): the schema is Foxglove's, and a decoded image is the
 //! frame that was sent (a replayed PGM byte for byte; the simulator's scan-line-major frame
 //! transposed so that its column sums give the measurement's peak).
@@ -21,7 +21,7 @@ fn messages(path: &Path, topic: &str) -> Vec<(String, String, serde_json::Value)
         .filter(|m| m.channel.topic == topic)
         .map(|m| {
             let s = m.channel.schema.as_ref().expect("a schema");
-            (s.name.clone(), s.encoding.clone(), contactus::log_schema::decode(topic, &m.data).unwrap())
+            (s.name.clone(), s.encoding.clone(), contactus_log::schema::decode(topic, &m.data).unwrap())
         })
         .collect()
 }
@@ -140,7 +140,7 @@ fn the_scene_and_transforms_are_foxgloves_and_agree_with_the_records() {
     assert!(tf.iter().all(|(n, e, _)| n == "foxglove.FrameTransform" && e == "protobuf"));
     assert!(scene.iter().all(|(n, e, _)| n == "foxglove.SceneUpdate" && e == "protobuf"));
     // The probe of the run, from the log's own metadata (the paper's: r = 50 mm, span 48 deg).
-    let md = contactus::telemetry::read_log(&log).unwrap().metadata;
+    let md = contactus_log::read::read_log(&log).unwrap().metadata;
     let params: serde_json::Value = serde_json::from_str(&md["params"]).unwrap();
     let p = &params["probe"];
     let (r, half) = (p["radius"].as_f64().unwrap(), p["span"].as_f64().unwrap() / 2.0);

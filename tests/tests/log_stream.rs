@@ -1,6 +1,6 @@
 //! The log readers stream: `replay`, `log summary` and `log export` on a long log take no more
 //! memory than on a short one, and their results equal those of the in-memory read
-//! (`telemetry::read_log`, `summarize`, `to_csv`: the previous formulation, kept as the
+//! (`read::read_log`, `summarize`, `to_csv`: the previous formulation, kept as the
 //! oracle).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failure panics
 
@@ -56,19 +56,19 @@ fn reading_a_log_six_times_longer_takes_no_more_memory_and_gives_what_the_in_mem
         assert!(b < a + growth / 4, "{cmd:?}: {a} kB on {s_len} bytes, {b} kB on {l_len} bytes");
     }
     // The streamed summary and export agree with the in-memory ones.
-    let log = contactus::telemetry::read_log(&long).unwrap();
-    let (streamed, damage) = contactus::cmd::log::summarize_file(&long).unwrap();
+    let log = contactus_log::read::read_log(&long).unwrap();
+    let (streamed, damage) = contactus_log::summary::summarize_file(&long).unwrap();
     assert!(damage.is_empty());
-    let in_memory = contactus::cmd::log::summarize(&log);
+    let in_memory = contactus_log::summary::summarize(&log);
     assert_eq!(serde_json::to_value(&streamed).unwrap(), serde_json::to_value(&in_memory).unwrap());
     let out = dir.path().join("csv");
-    contactus::cmd::log::export(&long, &out).unwrap();
+    contactus_log::export::export(&long, &out).unwrap();
     for (topic, file) in [
         ("/contactus/cycle", "cycle"),
         ("/contactus/measurement", "measurement"),
         ("/contactus/event", "event"),
     ] {
         let written = std::fs::read_to_string(out.join(format!("{file}.csv"))).unwrap();
-        assert_eq!(written, contactus::cmd::log::to_csv(&log.topics[topic]).unwrap(), "{topic}");
+        assert_eq!(written, contactus_log::export::to_csv(&log.topics[topic]).unwrap(), "{topic}");
     }
 }

@@ -3,7 +3,7 @@
 //! on the descriptors in the file, checks the `foxglove.*` schemas against `@foxglove/schemas`,
 //! decodes every message of every channel, requires log times that never go back, and resolves
 //! every plot path of the shipped layout to a number. Its counts are then compared with the
-//! host's own reader (`contactus::telemetry::read_log`).
+//! host's own reader (`contactus_log::read::read_log`).
 //!
 //! A second reader, PyPI `mcap` with `mcap-protobuf-support` (`tools/foxglove/check_log.py`),
 //! decodes every message again.
@@ -53,7 +53,7 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
         .arg(tools.join("check-log.mjs"))
         .arg(log)
         .arg(tools.join("contactus-layout.json"))
-        .env("INPUT_RECORD_BYTES", contactus::telemetry::INPUT_RECORD_BYTES.to_string())
+        .env("INPUT_RECORD_BYTES", contactus_log::records::INPUT_RECORD_BYTES.to_string())
         .output()
         .expect("node runs (node 20 is needed for the viewer-reader test)");
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|_| {
@@ -61,7 +61,7 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
     });
     // THEN nothing failed, and they found what the host's reader finds
     assert!(o.status.success() && report["failures"] == serde_json::json!([]), "{report}");
-    let ours = contactus::telemetry::read_log(log).unwrap();
+    let ours = contactus_log::read::read_log(log).unwrap();
     let count = |topic: &str| report["topics"][topic]["messages"].as_u64().unwrap_or(0) as usize;
     for topic in [
         "/contactus/cycle",
@@ -86,7 +86,7 @@ fn every_message_of_a_run_log_decodes_with_the_viewers_readers_in_log_time_order
     let mut cycles = 0;
     for m in mcap::MessageStream::new(&buf).unwrap().map(Result::unwrap) {
         if m.channel.topic == "/contactus/cycle" {
-            let v = contactus::log_schema::decode(&m.channel.topic, &m.data).unwrap();
+            let v = contactus_log::schema::decode(&m.channel.topic, &m.data).unwrap();
             let t_ns = (v["t"].as_f64().unwrap() * 1e9).round() as u64;
             assert!(m.log_time.abs_diff(t_ns) <= 1, "log time {} for robot time {t_ns} ns", m.log_time);
             assert!(m.publish_time > 1_600_000_000_000_000_000, "wall clock: {}", m.publish_time);
@@ -110,11 +110,11 @@ fn every_message_of_a_run_log_decodes_with_pypi_mcap_and_its_protobuf_support() 
         )
     });
     assert!(o.status.success() && report["failures"] == serde_json::json!([]), "{report}");
-    let ours = contactus::telemetry::read_log(log).unwrap();
+    let ours = contactus_log::read::read_log(log).unwrap();
     for (topic, rows) in &ours.topics {
         assert_eq!(report["topics"][topic].as_u64(), Some(rows.len() as u64), "{topic}");
     }
     assert_eq!(report["topics"]["/contactus/frame"].as_u64(), Some(ours.frames as u64));
-    let len = contactus::telemetry::INPUT_RECORD_BYTES.to_string();
+    let len = contactus_log::records::INPUT_RECORD_BYTES.to_string();
     assert_eq!(report["inputs"][&len].as_u64(), Some(ours.inputs.len() as u64), "{report}");
 }

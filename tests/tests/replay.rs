@@ -62,10 +62,10 @@ fn a_doctored_torque_is_found_at_its_cycle_and_a_what_if_reports_the_difference(
     let dir = tempfile::tempdir().unwrap();
     record(dir.path(), &["--task", "localize", "--duration", "5"]);
     // One ULP on one joint of one recorded command.
-    let mut log = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let mut log = contactus_log::read::read_log(&dir.path().join("run.mcap")).unwrap();
     let rec = &mut log.inputs[2500];
     rec.tau[3] = f64::from_bits(rec.tau[3].to_bits() + 1);
-    let report = contactus::cmd::replay::replay(&log, None).unwrap();
+    let report = contactus_log::replay::replay(&log, None).unwrap();
     let first = report.first.expect("the doctored cycle diverges");
     assert_eq!(first.cycle, 2501);
     assert_eq!(first.fields.len(), 1, "{:?}", first.fields);
@@ -93,7 +93,7 @@ fn a_doctored_torque_is_found_at_its_cycle_and_a_what_if_reports_the_difference(
         (metrics.f64s("recorded")[i], metrics.f64s("what_if")[i])
     };
     let (rec_max, what_if_max) = row("force max, N");
-    let logged = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let logged = contactus_log::read::read_log(&dir.path().join("run.mcap")).unwrap();
     let logged_max = logged.topics["/contactus/cycle"]
         .iter()
         .map(|(_, v)| (0..3).map(|k| v["o_f_tared"][k].as_f64().unwrap().powi(2)).sum::<f64>().sqrt())
@@ -152,7 +152,7 @@ fn an_interrupted_session_replays_bit_for_bit_with_its_stop_ramp() {
     let out = child.wait_with_output().unwrap();
     // A stop by SIGINT exits 128 + 2, naming it.
     assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
-    let log = contactus::telemetry::read_log(&dir.path().join("run.mcap")).unwrap();
+    let log = contactus_log::read::read_log(&dir.path().join("run.mcap")).unwrap();
     let stops = log.inputs.iter().filter(|r| r.stop).count();
     assert!(stops > 0 && log.inputs.last().unwrap().finish, "the stop and the finish are recorded");
     let o = replay(dir.path(), &[]);

@@ -43,7 +43,7 @@ use contactus_core::FrameView;
 use super::{EXIT_FAILURE, EXIT_USAGE};
 use crate::fan::{DEFAULT_LINES, DEFAULT_SAMPLES, FanGeometry, MAX_FAN_SIDE, detect};
 use crate::image_io::{MAX_ROWS, Pixels, decode_image, decode_image_limited, read_image_file};
-use crate::telemetry::{FrameImage, TOPIC_CYCLE, TOPIC_FRAME};
+use contactus_log::records::{FrameImage, TOPIC_CYCLE, TOPIC_FRAME, TOPIC_MEASUREMENT};
 
 /// Long help of `contactus calibrate`.
 pub const LONG_ABOUT: &str = "\
@@ -264,9 +264,9 @@ fn image_peak(f: &FrameImage, gate: bool) -> Result<f64, String> {
 /// partial calibration set is not used), or a frame message is not an image.
 pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, String> {
     let shown = path.display();
-    // The bounded, CRC-checked walk (`log_read`): any damage refuses the log, since a flipped
+    // The bounded, CRC-checked walk (`contactus_log::read`): any damage refuses the log, since a flipped
     // bit in a frame must not pass for a peak, and a partial calibration set is not used.
-    let walker = crate::telemetry::walk_log(path).map_err(|e| {
+    let walker = contactus_log::read::walk_log(path).map_err(|e| {
         if e.contains("not a readable MCAP file") { format!("{shown}: not an MCAP log ({e})") } else { e }
     })?;
     // (robot time, |F_tared|, contact diagnostic) of every cycle record; (log time, peak) per
@@ -276,9 +276,9 @@ pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, Stri
     let mut acquired: std::collections::BTreeMap<u64, f64> = std::collections::BTreeMap::new();
     for item in walker {
         let m = match item {
-            crate::log_read::Item::Message(m) => m,
-            crate::log_read::Item::Metadata(..) => continue,
-            crate::log_read::Item::Damage(d) => {
+            contactus_log::read::Item::Message(m) => m,
+            contactus_log::read::Item::Metadata(..) => continue,
+            contactus_log::read::Item::Damage(d) => {
                 return Err(format!(
                     "{shown}: the log is damaged ({d}) after {} frames; record the session again",
                     peaks.len()
@@ -286,21 +286,21 @@ pub fn logged_frames(path: &Path, rule: &LabelRule) -> Result<LoggedFrames, Stri
             }
         };
         // Frames and their measurements are matched on the time they were made (the publish
-        // time; the log time may be a later message's, `crate::telemetry`).
+        // time; the log time may be a later message's, `contactus_log::writer`).
         if &*m.topic == TOPIC_FRAME {
             let k = peaks.len();
-            let peak = crate::log_schema::decode_frame(&m.data)
+            let peak = contactus_log::schema::decode_frame(&m.data)
                 .and_then(|f| image_peak(&f, rule.gate))
                 .map_err(|e| format!("{shown}: frame {k}: {e}"))?;
             peaks.push((m.publish_time, peak));
-        } else if &*m.topic == crate::telemetry::TOPIC_MEASUREMENT {
-            if let Ok(meas) = crate::log_schema::decode_measurement(&m.data)
+        } else if &*m.topic == TOPIC_MEASUREMENT {
+            if let Ok(meas) = contactus_log::schema::decode_measurement(&m.data)
                 && meas.t.is_finite()
             {
                 acquired.entry(m.publish_time).or_insert(meas.t);
             }
         } else if &*m.topic == TOPIC_CYCLE
-            && let Ok(c) = crate::log_schema::decode_cycle(&m.data)
+            && let Ok(c) = contactus_log::schema::decode_cycle(&m.data)
             && c.t.is_finite()
             && c.o_f_tared.len() == 6
         {

@@ -49,8 +49,9 @@ pub use print::{config_toml, defaults_toml, parameter_table};
 use sections::check_fan;
 pub use sections::*;
 
-/// Largest surface point set (the controller's capacity).
-pub const SURFACE_CAPACITY: usize = 1024;
+/// Largest surface point set (the controller's capacity; a replay rebuilds the run's
+/// controller with the same capacity, so the constant is the log crate's).
+pub use contactus_log::replay::SURFACE_CAPACITY;
 
 /// A configuration error, naming the key (or the file).
 #[derive(Debug, Clone, PartialEq)]

@@ -15,11 +15,12 @@ use std::time::{Duration, Instant};
 
 use contactus_core::{LoopBody, Measurement};
 use contactus_fr3::{ArmState, Command};
+use contactus_log::records::{CycleRecord, InputRecord, WallClock};
+use contactus_log::thread::WriterShared;
 
 use super::signals::Stop;
 use super::status::{Status, store_f64};
 use crate::config::SURFACE_CAPACITY;
-use crate::telemetry::{CycleRecord, InputRecord, WallClock, WriterShared};
 
 /// The host's torque callback: the core's loop body plus what only the host has (clocks,
 /// status atomics, the log queue). No allocation, no lock, no I/O.
@@ -120,7 +121,7 @@ mod tests {
     use contactus_sim::sim::SimConfig;
     use contactus_sim::torque_arm::SimTorqueArm;
 
-    use crate::telemetry::{CycleQueue, InputQueue};
+    use contactus_log::records::{CycleQueue, InputQueue};
 
     #[test]
     fn a_stop_request_ramps_the_commanded_torques_to_zero_cycle_by_cycle_then_finishes() {

@@ -9,7 +9,8 @@
 //! probe thread    probe.rs     frames -> [fan_stage.rs] -> FrameProcessor -> Measurement
 //!                              --(MeasurementQueue, lock-free spsc)--> torque loop
 //! status thread   status.rs    the status atomics -> a status line on stderr, events
-//! log writer      telemetry.rs the MCAP file; finishes it on every exit path
+//! log writer      contactus_log::thread (log/src/thread.rs): the MCAP file; finishes it
+//!                              on every exit path
 //! ```
 //!
 //! `health.rs` is `--check` (on the session thread, in place of the motion), `plan.rs` the
@@ -51,19 +52,19 @@ use contactus_core::plan::{PLAN_CHECK_HORIZON, Plan};
 use contactus_core::types::Vec3;
 use contactus_core::{Controller, LoopBody, Measurement};
 use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, TorqueArm};
+use contactus_log::records::{CycleQueue, CycleRecord, Event, InputQueue, InputRecord, Note, WallClock};
+use contactus_log::replay::ReplaySetup;
+use contactus_log::thread::{WriterShared, run_writer};
+use contactus_log::writer::LogWriter;
 use contactus_sim::sim::SimConfig;
 use contactus_sim::torque_arm::SimTorqueArm;
 
 use crate::cmd::run::{ModeArg, ProbeSpec, RealtimeArg, RobotSpec, RunArgs, Speed};
 use crate::config::{self, RunConfig, SURFACE_CAPACITY};
 use crate::error::{Context as _, Error};
-use crate::telemetry::{
-    CycleQueue, CycleRecord, Event, InputQueue, InputRecord, LogWriter, Note, WallClock, WriterShared,
-    run_writer,
-};
 use callback::HostLoop;
 use health::health_check;
-use plan::{ReplaySetup, check_plan, plan_origin};
+use plan::{check_plan, plan_origin};
 use probe::{Images, ProbeLoop, Replay, Source, load_replay};
 use signals::Stop;
 use status::{SUCCESS_WARN, Status, StreamWatch, status_loop};
@@ -413,7 +414,7 @@ fn session<'s, 'e>(
         let replay = ReplaySetup {
             params,
             surface: ctrl.surface().points().to_vec(),
-            task: args.task,
+            task: args.task.into(),
             start: start.input.to_array().to_vec(),
             origin: origin.into(),
             duration,

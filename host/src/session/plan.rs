@@ -1,67 +1,17 @@
 //! The plan of a run: the task's reference trajectory from the start state
-//! (`plan_origin`; the plan itself is the core's `Plan::for_task`), its limit check before motion (`check_plan`), and what a
-//! later `contactus replay` needs to rebuild it (`ReplaySetup`, logged as metadata).
+//! (`plan_origin`; the plan itself is the core's `Plan::for_task`) and its limit check before
+//! motion (`check_plan`). What a later `contactus replay` needs to rebuild it is
+//! `contactus_log::replay::ReplaySetup`, logged as metadata by `session/mod.rs`.
 //!
 //! Positions are in the robot base frame O, metres.
-
-use std::collections::BTreeMap;
 
 use contactus_core::controller::RobotInput;
 use contactus_core::geometry::contact_pose;
 use contactus_core::plan::{self, Plan};
 use contactus_core::types::Vec3;
 
-use crate::cmd::run::Task;
 use crate::config::RunConfig;
 use crate::error::Error;
-
-/// What `contactus replay` needs besides the per-cycle input records: the controller's
-/// parameters and surface, and the plan (task, start state, surface-frame origin), as the
-/// `contactus.replay` metadata record (JSON values; f64 round-trip exactly).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ReplaySetup {
-    /// Core parameters.
-    pub params: contactus_core::Params,
-    /// Surface points given to the controller, O, m.
-    pub surface: Vec<[f64; 3]>,
-    /// The task.
-    pub task: Task,
-    /// `RobotInput::to_array` of the start state the plan was made from.
-    pub start: Vec<f64>,
-    /// Origin of the plan's surface frame, O, m.
-    pub origin: [f64; 3],
-    /// The motion's duration, s (`None`: until stopped).
-    pub duration: Option<f64>,
-    /// Telemetry decimation.
-    pub decimation: u32,
-}
-
-impl ReplaySetup {
-    /// As metadata entries (one JSON value per key).
-    #[must_use]
-    pub fn to_metadata(&self) -> BTreeMap<String, String> {
-        let mut md = BTreeMap::new();
-        if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(self) {
-            for (k, v) in m {
-                md.insert(k, v.to_string());
-            }
-        }
-        md
-    }
-
-    /// From [`ReplaySetup::to_metadata`]'s entries.
-    ///
-    /// # Errors
-    /// A missing key or a value that does not parse, named.
-    pub fn from_metadata(md: &BTreeMap<String, String>) -> Result<Self, String> {
-        let mut m = serde_json::Map::new();
-        for (k, v) in md {
-            let value = serde_json::from_str(v).map_err(|e| format!("replay metadata `{k}`: {e}"))?;
-            m.insert(k.clone(), value);
-        }
-        serde_json::from_value(serde_json::Value::Object(m)).map_err(|e| format!("replay metadata: {e}"))
-    }
-}
 
 /// The plan of a task. The surface frame is `task.surface_origin`; unset, the simulator's
 /// phantom surface under the start's lowest point (`--robot sim`), or the surface 5 mm (the

@@ -26,6 +26,8 @@ use std::time::{Duration, Instant};
 use contactus_core::shape::{FrameShape, ShapeCheck, ShapeGuard};
 use contactus_core::{FrameProcessor, FrameView, Layout, Measurement};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
+use contactus_log::records::{Event, FrameImage, Note, WallClock, wall_ns};
+use contactus_log::thread::{FRAMES_PENDING_MAX, WriterShared};
 
 use super::callback::WRITER_WAIT;
 use super::fan_stage::FanStage;
@@ -33,7 +35,6 @@ use super::status::{Status, load_f64};
 use crate::config::{FanSection, Timestamps};
 use crate::error::{Context as _, Error};
 use crate::image_io;
-use crate::telemetry::{Event, FRAMES_PENDING_MAX, FrameImage, Note, WallClock, WriterShared};
 
 /// Shortest interval between two frame refusal events of one kind, wall time.
 const REFUSAL_EVERY: Duration = Duration::from_secs(1);
@@ -300,7 +301,7 @@ impl<'a> ProbeLoop<'a> {
                 other => ("info", format!("probe stream: {other:?}")),
             };
             if let Ok(tx) = hook_tx.lock() {
-                let _ = tx.send(Note::Event(Event { wall_ns: crate::telemetry::wall_ns(), level, message }));
+                let _ = tx.send(Note::Event(Event { wall_ns: wall_ns(), level, message }));
             }
         }));
         let client = match IgtlClient::spawn(cc) {

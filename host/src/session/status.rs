@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::Sender;
 use std::time::{Duration, Instant};
 
-use crate::telemetry::{Event, Note, WallClock};
+use contactus_log::records::{Event, Note, WallClock};
 
 /// What the loop and the probe thread publish for the status line (and the summary).
 #[derive(Debug, Default)]

@@ -1,13 +1,13 @@
 //! Per-topic decoding of a run log's message payloads for the readers: each channel's protobuf
-//! message ([`crate::log_schema`], which owns the encodings) as a JSON value, and
+//! message ([`crate::schema`], which owns the encodings) as a JSON value, and
 //! `/contactus/input`, whose fixed little-endian layout is `docs/records.md`.
 //!
-//! The payloads come from [`crate::log_read`], which has already checked their chunk's CRC;
+//! The payloads come from [`LogWalker`](super::LogWalker), which has already checked their chunk's CRC;
 //! a payload that still does not decode is a writer fault or a foreign log, and is reported
 //! as [`Decoded::Undecodable`] rather than guessed at.
 
-use crate::log_read::Message;
-use crate::telemetry::{InputRecord, TOPIC_FRAME, TOPIC_INPUT};
+use super::Message;
+use crate::records::{InputRecord, TOPIC_FRAME, TOPIC_INPUT};
 
 /// A message payload, decoded by its topic. (An input record is large and decoded once per
 /// cycle of the log; it is moved, not boxed, as the value is short-lived.)
@@ -29,11 +29,11 @@ pub enum Decoded {
 pub fn decode(m: &Message) -> Decoded {
     match &*m.topic {
         TOPIC_FRAME => Decoded::Frame,
-        TOPIC_INPUT => crate::log_schema::decode_input(m.publish_time, &m.data).map_or_else(
+        TOPIC_INPUT => crate::schema::decode_input(m.publish_time, &m.data).map_or_else(
             || Decoded::Undecodable(format!("an input record of {} bytes", m.data.len())),
             Decoded::Input,
         ),
-        topic => match crate::log_schema::decode(topic, &m.data) {
+        topic => match crate::schema::decode(topic, &m.data) {
             Ok(v) => Decoded::Json(v),
             Err(e) => Decoded::Undecodable(e),
         },

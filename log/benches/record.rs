@@ -10,16 +10,16 @@
 //! body), with and without the record. Run:
 //!
 //! ```text
-//! cargo bench -p contactus --bench record -- --warm-up-time 1 --measurement-time 3
+//! cargo bench -p contactus-log --bench record -- --warm-up-time 1 --measurement-time 3
 //! ```
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // bench code: a failure panics
 
 use std::hint::black_box;
 
-use contactus::telemetry::{InputQueue, InputRecord};
 use contactus_core::controller::{MeasurementQueue, Reference};
 use contactus_core::plan::Plan;
 use contactus_core::{ArmState, Command, Controller, LoopBody, Params};
+use contactus_log::records::{InputQueue, InputRecord};
 use contactus_sim::sim::{Sim, SimConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
 

@@ -12,14 +12,10 @@ use foxglove::messages::{
     SpherePrimitive, Vector3,
 };
 
-use crate::log_schema::timestamp;
+use crate::schema::timestamp;
 
 /// Scene and transforms per second of robot time, at most.
 pub const SCENE_HZ: f64 = 30.0;
-/// Topic of the transforms.
-pub const TOPIC_TF: &str = "/contactus/tf";
-/// Topic of the scene.
-pub const TOPIC_SCENE: &str = "/contactus/scene";
 /// Arrow length per newton of tared force, m/N.
 pub const FORCE_SCALE: f64 = 0.004;
 

@@ -28,7 +28,7 @@ use bytes::Bytes;
 use foxglove::messages::{RawImage, Timestamp, log::Level};
 use serde_json::{Value, json};
 
-use crate::telemetry::{Event, FrameImage, InputRecord};
+use crate::records::{Event, FrameImage, InputRecord};
 
 /// One logged control cycle (`cycle.Cycle`): the loop body's `CycleRecord`, flat.
 #[derive(Clone, PartialEq, foxglove::Encode, prost::Message, serde::Serialize)]
@@ -264,7 +264,7 @@ fn bad(topic: &str, e: impl std::fmt::Display) -> String {
 /// # Errors
 /// The bytes are not a `cycle.Cycle`.
 pub fn decode_cycle(data: &[u8]) -> Result<Cycle, String> {
-    <Cycle as prost::Message>::decode(data).map_err(|e| bad(crate::telemetry::TOPIC_CYCLE, e))
+    <Cycle as prost::Message>::decode(data).map_err(|e| bad(crate::records::TOPIC_CYCLE, e))
 }
 
 /// Decodes a measurement message.
@@ -272,7 +272,7 @@ pub fn decode_cycle(data: &[u8]) -> Result<Cycle, String> {
 /// # Errors
 /// The bytes are not a `measurement.Measurement`.
 pub fn decode_measurement(data: &[u8]) -> Result<Measurement, String> {
-    <Measurement as prost::Message>::decode(data).map_err(|e| bad(crate::telemetry::TOPIC_MEASUREMENT, e))
+    <Measurement as prost::Message>::decode(data).map_err(|e| bad(crate::records::TOPIC_MEASUREMENT, e))
 }
 
 /// Decodes an event: its level (`info`, `warn`, `error`) and message.
@@ -281,7 +281,7 @@ pub fn decode_measurement(data: &[u8]) -> Result<Measurement, String> {
 /// The bytes are not a `foxglove.Log`.
 pub fn decode_event(data: &[u8]) -> Result<(&'static str, String), String> {
     let log = <foxglove::messages::Log as prost::Message>::decode(data)
-        .map_err(|e| bad(crate::telemetry::TOPIC_EVENT, e))?;
+        .map_err(|e| bad(crate::records::TOPIC_EVENT, e))?;
     let level = match Level::try_from(log.level) {
         Ok(Level::Error | Level::Fatal) => "error",
         Ok(Level::Warning) => "warn",
@@ -297,8 +297,7 @@ pub fn decode_event(data: &[u8]) -> Result<(&'static str, String), String> {
 /// A message naming what is wrong: not a `RawImage`, another encoding, a step or a pixel count
 /// that does not match the size.
 pub fn decode_frame(data: &[u8]) -> Result<FrameImage, String> {
-    let img =
-        <RawImage as prost::Message>::decode(data).map_err(|e| bad(crate::telemetry::TOPIC_FRAME, e))?;
+    let img = <RawImage as prost::Message>::decode(data).map_err(|e| bad(crate::records::TOPIC_FRAME, e))?;
     let (encoding, bytes_per_pixel) = match img.encoding.as_str() {
         "mono8" => ("mono8", 1u32),
         "16UC1" => ("16UC1", 2),
@@ -314,6 +313,17 @@ pub fn decode_frame(data: &[u8]) -> Result<FrameImage, String> {
         return Err(format!("{} bytes of data for {width}x{height} {encoding}", img.data.len()));
     }
     Ok(FrameImage { width, height, encoding, bytes_per_pixel, data: img.data.to_vec() })
+}
+
+impl FrameImage {
+    /// Reads a logged `foxglove.RawImage` message back ([`decode_frame`]).
+    ///
+    /// # Errors
+    /// A message naming what is wrong: not a `RawImage`, the encoding, the step, or a pixel
+    /// count that is not `width * height`.
+    pub fn from_raw_image(msg: &[u8]) -> Result<Self, String> {
+        decode_frame(msg)
+    }
 }
 
 /// Decodes an input record (the replay channel), stamped `log_time`; `None` for bytes of
@@ -335,20 +345,20 @@ pub fn decode_input(log_time: u64, data: &[u8]) -> Option<InputRecord> {
 pub fn decode(topic: &str, data: &[u8]) -> Result<Value, String> {
     let to_json = |v: Result<Value, serde_json::Error>| v.map_err(|e| bad(topic, e));
     match topic {
-        crate::telemetry::TOPIC_CYCLE => to_json(serde_json::to_value(decode_cycle(data)?)),
-        crate::telemetry::TOPIC_MEASUREMENT => to_json(serde_json::to_value(decode_measurement(data)?)),
-        crate::telemetry::TOPIC_EVENT => {
+        crate::records::TOPIC_CYCLE => to_json(serde_json::to_value(decode_cycle(data)?)),
+        crate::records::TOPIC_MEASUREMENT => to_json(serde_json::to_value(decode_measurement(data)?)),
+        crate::records::TOPIC_EVENT => {
             let (level, message) = decode_event(data)?;
             Ok(json!({"level": level, "message": message}))
         }
-        crate::telemetry::TOPIC_FRAME => to_json(serde_json::to_value(
+        crate::records::TOPIC_FRAME => to_json(serde_json::to_value(
             <RawImage as prost::Message>::decode(data).map_err(|e| bad(topic, e))?,
         )),
-        crate::scene::TOPIC_TF => to_json(serde_json::to_value(
+        crate::records::TOPIC_TF => to_json(serde_json::to_value(
             <foxglove::messages::FrameTransform as prost::Message>::decode(data)
                 .map_err(|e| bad(topic, e))?,
         )),
-        crate::scene::TOPIC_SCENE => to_json(serde_json::to_value(
+        crate::records::TOPIC_SCENE => to_json(serde_json::to_value(
             <foxglove::messages::SceneUpdate as prost::Message>::decode(data).map_err(|e| bad(topic, e))?,
         )),
         other => Err(format!("{other}: no decoder for this topic")),
