@@ -1,4 +1,4 @@
-//! Fuzz target `frame_decode`: the frame file decoders of `contactus::image_io` —
+//! Fuzz target `frame_decode`: the frame file decoders of `contactus_images::image_io` —
 //! `decode_image` / `decode_image_capped` (PGM and PNG by signature) on the whole input, and
 //! `decode_raw` on the input after a 4-byte prefix that picks the raw specification
 //! (`WxH:TYPE`, parsed as `--raw` is, by `RawSpec::from_str`), byte order and layout.
@@ -12,7 +12,7 @@
 //! row and column where the first one is.
 #![no_main]
 
-use contactus::image_io::{
+use contactus_images::image_io::{
     Endian, Format, Frame, ImageError, MAX_ROWS, PixelType, Pixels, RawSpec, decode_image,
     decode_image_capped, decode_raw,
 };

@@ -1,22 +1,42 @@
 //! `contactus`: the command line of the contact-aware ultrasound controller.
 //!
 //! `host` owns the world (files, sockets, threads, clocks); the method itself lives in
-//! `contactus-core`, the lab side (experiments, demo, report, plots, fixtures, bench) in
-//! `contactus-lab` behind the `lab` feature. Subcommands live in [`cmd`], one module each, `contactus run`'s threads in [`session`], one file each; the run path's error is [`Error`];
-//! image files are read by [`image_io`], scan-converted fan images turned back into scan
-//! lines by [`fan`], run logs written and read by `contactus-log` (the flight recorder: the
-//! writer thread, the bounded CRC-checking reader, summary, export and replay), the run
-//! configuration loaded by [`config`] and written atomically by [`atomic_file`]. The binary
-//! is [`main`].
+//! `contactus-core`. Two stacks the command line drives are crates of their own: the flight
+//! recorder and everything that reads its logs in `contactus-log` ([`contactus_log`]), frame
+//! files, fan images, PLUS configurations and the offline frame analysis in
+//! `contactus-images` ([`contactus_images`]); the lab side (experiments, demo, report, plots,
+//! fixtures, bench) is `contactus-lab`, behind the `lab` feature.
+//!
+//! Subcommands live in [`cmd`], one module each: the arguments, the long help, the output and
+//! the exit status; the work is the library's.
+//!
+//! | subcommand | command line | the work |
+//! | --- | --- | --- |
+//! | `frame` | `host/src/cmd/frame.rs` | `images/src/frame.rs` ([`contactus_images::frame`]) |
+//! | `calibrate` | `host/src/cmd/calibrate.rs` | `images/src/calibrate.rs` ([`contactus_images::calibrate`]) |
+//! | `run` | `host/src/cmd/run.rs` | `host/src/session/` ([`session`]) |
+//! | `log export`, `log summary` | `host/src/cmd/log.rs` | `log/src/export.rs`, `log/src/summary.rs` |
+//! | `replay` | `host/src/cmd/replay.rs` | `log/src/replay.rs` ([`contactus_log::replay`]) |
+//! | `bench`, `experiment`, `demo`, `fixtures` | `lab/src/cmd/` | `lab/src/` |
+//!
+//! `contactus run`'s threads, one file each:
+//!
+//! | thread | file |
+//! | --- | --- |
+//! | session (the caller's) | `host/src/session/mod.rs` |
+//! | torque loop (1 kHz, on the session thread) | `host/src/session/callback.rs` |
+//! | probe | `host/src/session/probe.rs` (+ `session/fan_stage.rs`) |
+//! | status | `host/src/session/status.rs` |
+//! | log writer | `log/src/thread.rs` ([`contactus_log::thread`]; the file it writes: `log/src/writer.rs`) |
+//!
+//! The run path's error is [`Error`]; the run configuration is loaded by [`config`] and
+//! written atomically by [`atomic_file`]. The binary is [`main`].
 #![forbid(unsafe_code)]
 
 pub mod atomic_file;
 pub mod cmd;
 pub mod config;
 pub mod error;
-pub mod fan;
-pub mod image_io;
-pub mod plus;
 pub mod session;
 
 pub use error::Error;

@@ -1,7 +1,7 @@
 //! Forward scan conversion: scan-line frames -> the fan image a curvilinear scanner displays
 //! and streams (PLUS's `ScanConversion` with `TransducerGeometry="CURVILINEAR"`, 3D Slicer).
 //!
-//! This is the test oracle for the host's fan input (`contactus::fan`, fan image -> scan
+//! This is the test oracle for the host's fan input (`contactus_images::fan`, fan image -> scan
 //! lines): written separately, per output pixel, in f64 and without a table, so a round trip
 //! through both checks each against the other.
 //!

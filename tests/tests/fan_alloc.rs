@@ -1,7 +1,7 @@
 //! The fan stage allocates only at setup: building the table allocates, converting a frame
 //! (u8, u16, f32) allocates nothing, counted by a global allocator over 100 frames each.
 
-use contactus::fan::{FanGeometry, FanTable};
+use contactus_images::fan::{FanGeometry, FanTable};
 use contactus_test_support::{CountingAlloc, counted};
 
 #[global_allocator]

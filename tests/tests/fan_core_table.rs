@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
-use contactus::image_io::{Pixels, decode_image_limited, read_image_file};
 use contactus_core::fan::{FanGeometry, FanPixel, FanTable, Tap, taps_needed};
+use contactus_images::image_io::{Pixels, decode_image_limited, read_image_file};
 use contactus_tests::{Csv, root};
 
 /// The resampler as the host had it before it moved into the core: a `Vec` of taps computed
@@ -213,7 +213,7 @@ fn every_test_set_frame_resamples_bit_identically_to_the_previous_formulation() 
         (f("radius_start_mm"), f("radius_stop_mm"), f("theta_start_deg"), f("theta_stop_deg"));
     let (mut frames, mut lit) = (0, 0);
     for (i, (set, files)) in csv.col("set").iter().zip(csv.col("files")).enumerate() {
-        let plus = contactus::plus::read(&dir.join(csv.col("plus")[i])).unwrap();
+        let plus = contactus_images::plus::read(&dir.join(csv.col("plus")[i])).unwrap();
         let truth = FanGeometry {
             apex: [ax[i], ay[i]],
             spacing_mm: [sx[i], sy[i]],

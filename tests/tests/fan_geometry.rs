@@ -12,8 +12,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use contactus::fan::{FanGeometry, FanTable, accumulate_mask, detect};
-use contactus::image_io::{Pixels, decode_image_limited, read_image_file};
+use contactus_images::fan::{FanGeometry, FanTable, accumulate_mask, detect};
+use contactus_images::image_io::{Pixels, decode_image_limited, read_image_file};
 use contactus_tests::{Csv, root};
 
 const BIN: &str = env!("CARGO_BIN_EXE_contactus-under-test");
@@ -165,7 +165,7 @@ fn detect_fan_on_the_command_line_accumulates_a_sequence() {
     assert!(toml.contains("the union of 3 images"), "{toml}");
     assert_eq!(toml.matches("[image.fan]").count(), 1, "{toml}");
     let line = toml.lines().find_map(|l| l.strip_prefix("# contactus frame --fan ")).expect("--fan line");
-    let g: FanGeometry = contactus::fan::parse_geometry(line).unwrap();
+    let g: FanGeometry = contactus_images::fan::parse_geometry(line).unwrap();
     assert!(within(errors(&g, &s.truth)), "{g:?} vs {:?}", s.truth);
     // One frame alone (its left part dark: partial contact) does not show the geometry.
     let o = Command::new(BIN)
@@ -176,7 +176,7 @@ fn detect_fan_on_the_command_line_accumulates_a_sequence() {
     let alone = String::from_utf8(o.stdout).unwrap();
     let line = alone.lines().find_map(|l| l.strip_prefix("# contactus frame --fan "));
     assert!(
-        line.is_none_or(|l| !within(errors(&contactus::fan::parse_geometry(l).unwrap(), &s.truth))),
+        line.is_none_or(|l| !within(errors(&contactus_images::fan::parse_geometry(l).unwrap(), &s.truth))),
         "{alone}"
     );
     // Images of two sizes: the odd one is reported and left out, exit 1.
@@ -199,7 +199,7 @@ fn the_plus_reader_gives_the_generators_geometry() {
         if !seen.insert(s.plus.clone()) {
             continue;
         }
-        let p = contactus::plus::read(&s.plus).unwrap();
+        let p = contactus_images::plus::read(&s.plus).unwrap();
         assert_eq!((p.width, p.height), (s.width, s.height), "{}", s.name);
         let (g, t) = (p.geometry, s.truth);
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-6;
@@ -261,7 +261,7 @@ fn a_frame_resampled_with_the_plus_geometry_matches_its_scan_lines() {
     // Fine pixels (g3, 0.1 mm) at 0 dB without taper: the fan image keeps the lines' detail.
     let s = sets().into_iter().find(|s| s.name == "g3_sweep").unwrap();
     assert_eq!((s.gain_db, s.taper_db), (0.0, 0.0));
-    let p = contactus::plus::read(&s.plus).unwrap();
+    let p = contactus_images::plus::read(&s.plus).unwrap();
     let source = root().join("fixtures/simus").join(&s.sources[1]);
     let (r, mad) = resampled_against_source(&s.files[1], &source, &p.geometry);
     println!("PLUS geometry: correlation {r:.3}, mean |difference| {mad:.2} levels");
@@ -327,7 +327,7 @@ fn every_bad_plus_file_is_refused_naming_the_key_and_the_file() {
     ];
     for (name, text, says) in &cases {
         let f = write(&tmp.path().join(format!("{name}.xml")), text);
-        let e = contactus::plus::read(&f).unwrap_err().to_string();
+        let e = contactus_images::plus::read(&f).unwrap_err().to_string();
         assert!(e.contains(&f.display().to_string()) && e.contains(says), "{name}: {e}");
         // The same through the command line (a usage error) and the run configuration.
         let o = Command::new(BIN)
@@ -399,7 +399,7 @@ fn a_plus_file_in_the_run_configuration_and_on_the_command_line_gives_its_fan() 
         String::from_utf8(o.stdout).unwrap()
     };
     let via_plus = json(&["--plus-config", s.plus.to_str().unwrap()]);
-    let via_fan = json(&["--fan", &contactus::plus::read(&s.plus).unwrap().geometry.to_string()]);
+    let via_fan = json(&["--fan", &contactus_images::plus::read(&s.plus).unwrap().geometry.to_string()]);
     assert_eq!(via_plus, via_fan);
     assert!(via_plus.contains("\"fan\":[380,330]"), "{via_plus}");
 }

@@ -1,6 +1,6 @@
 //! Scan-converted (fan) input: the simulator's B-mode frames scan-converted into fan images by
 //! an independent forward converter (`contactus_sim::fan`, per pixel, f64, no table), then
-//! back to scan lines by the host's table (`contactus::fan`), must localise where the original
+//! back to scan lines by the host's table (`contactus_images::fan`), must localise where the original
 //! frames do; the geometry detector must recover a known geometry; and the same must hold
 //! through `contactus frame` on PNG files and through `contactus run` on a pyigtl stream.
 
@@ -9,8 +9,8 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use contactus::fan::{FanGeometry, FanTable, detect};
 use contactus_core::{FrameProcessor, FrameView, Layout, Measurement, Params};
+use contactus_images::fan::{FanGeometry, FanTable, detect};
 use contactus_sim::bmode::{BModeParams, BModeSynth, PIXELS, ROWS};
 use contactus_sim::fan::{FanSpec, scan_convert};
 use contactus_sim::phantom::LINES;

@@ -1,30 +1,23 @@
-//! `contactus frame`: contact state (method.md §2, P1–P2) and contact localisation (§3,
-//! L1–L5) of B-mode frame files, one result line per file.
+//! `contactus frame`: the command line (flags, one output line per file, exit status) of
+//! `contactus_images::frame`, contact state (method.md §2, P1–P2) and contact localisation
+//! (§3, L1–L5) of B-mode frame files.
 //!
-//! Each file is an independent frame: it gets a fresh [`FrameProcessor`] (out of contact,
-//! no hysteresis or debounce history) at `t = 0`, so "contact" means `A_c > mu_c` for that
-//! frame alone. A file that cannot be read or processed produces one `error: <file>: <reason>`
-//! line on stderr and the other files are still processed; the exit status is then 1.
+//! A file that cannot be read or processed produces one `error: <file>: <reason>` line on
+//! stderr and the other files are still processed; the exit status is then 1.
 
 use std::io::{self, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
-use contactus_core::config::{Localizer, ParamId};
+use contactus_core::Layout;
+use contactus_core::config::Localizer;
 use contactus_core::param::Named as _;
-use contactus_core::{FrameProcessor, FrameView, Layout, Measurement, Params};
-use serde::Serialize;
+use contactus_images::fan::{DEFAULT_LINES, DEFAULT_SAMPLES, FanGeometry, check_output};
+use contactus_images::frame::{ParamFlags, Source, analyse, detect_files, one_line, params_from};
+use contactus_images::image_io::{Endian, RawSpec};
 
 use super::{EXIT_FAILURE, EXIT_USAGE};
-use crate::fan::{
-    DEFAULT_LINES, DEFAULT_SAMPLES, DetectError, FanError, FanGeometry, FanTable, MAX_FAN_SIDE,
-    accumulate_mask, check_output, detect,
-};
-use crate::image_io::{
-    Endian, Frame, ImageError, MAX_ROWS, Pixels, RawSpec, decode_image, decode_image_limited, decode_raw,
-    read_image_file, read_raw_file,
-};
 
 /// Long help of `contactus frame`.
 pub const LONG_ABOUT: &str = "\
@@ -138,7 +131,7 @@ pub struct FrameArgs {
         long,
         value_name = "APEX_X,APEX_Y,SPACING,R_START,R_STOP,THETA_START,THETA_STOP",
         allow_hyphen_values = true,
-        value_parser = crate::fan::parse_geometry,
+        value_parser = contactus_images::fan::parse_geometry,
         conflicts_with_all = ["raw", "detect_fan", "plus_config"]
     )]
     pub fan: Option<FanGeometry>,
@@ -188,281 +181,24 @@ fn parse_direction(s: &str) -> Result<f64, String> {
     }
 }
 
-/// The core parameters for these arguments: the paper preset with the flags applied, validated.
-fn params_from(args: &FrameArgs, fan: Option<&FanGeometry>) -> Result<Params, String> {
-    let mut p = Params::paper();
-    if let Some(mu) = args.mu_c {
-        p.image.mu_c = mu;
-        p.image.mu_leave = mu;
-    }
-    if let Some(psi) = args.psi_deg {
-        p.probe.span = psi.to_radians();
-    }
-    if let Some(fan) = fan {
-        let span = fan.theta_stop_deg - fan.theta_start_deg;
-        match args.psi_deg {
-            Some(psi) if (psi.to_radians() - fan.span()).abs() > crate::config::FAN_SPAN_TOLERANCE => {
-                let angles = if args.plus_config.is_some() {
-                    "ThetaStopDeg - ThetaStartDeg of --plus-config"
-                } else {
-                    "THETA_STOP - THETA_START"
-                };
-                return Err(format!(
-                    "--psi-deg {psi} differs from the fan's span of {span} deg ({angles}); the columns are spread over that span, so drop --psi-deg or correct the angles"
-                ));
-            }
-            Some(_) => {}
-            None => p.probe.span = fan.span(),
+impl FrameArgs {
+    /// The flags that set core parameters.
+    fn param_flags(&self) -> ParamFlags {
+        ParamFlags {
+            mu_c: self.mu_c,
+            psi_deg: self.psi_deg,
+            direction: self.direction,
+            localizer: self.localizer,
+            plus_config: self.plus_config.is_some(),
         }
     }
-    if let Some(d) = args.direction {
-        p.image.direction = d;
-    }
-    if let Some(l) = args.localizer {
-        p.image.localizer = l;
-    }
-    p.validate().map_err(|e| match e {
-        contactus_core::Error::InvalidParameter(id) => describe_invalid(id, args, e),
-        other => format!("invalid parameters: {other}"),
-    })?;
-    Ok(p)
-}
-
-fn describe_invalid(id: ParamId, args: &FrameArgs, e: contactus_core::Error) -> String {
-    let spec = id.spec();
-    let (min, max) = spec.bounds(0);
-    let flag = match id {
-        ParamId::ImageMuC | ParamId::ImageMuLeave => args.mu_c.map(|v| format!("--mu-c {v}")),
-        ParamId::ProbeSpan => args.psi_deg.map(|v| format!("--psi-deg {v}")),
-        ParamId::ImageDirection => args.direction.map(|v| format!("--direction {v}")),
-        _ => None,
-    };
-    let range = if id == ParamId::ProbeSpan {
-        format!("{:.4} to {:.4} deg", min.to_degrees(), max.to_degrees())
-    } else {
-        format!("{} to {} {}", short(min), short(max), spec.unit)
-    };
-    match flag {
-        Some(flag) => format!("invalid {flag}: {e} (allowed: finite, {range})"),
-        None => format!("invalid parameters: {e} (allowed: finite, {range})"),
-    }
-}
-
-/// A range bound, in exponent notation when large.
-fn short(v: f64) -> String {
-    if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v}") }
-}
-
-/// Why one file produced no result.
-#[derive(Debug, thiserror::Error)]
-enum FileError {
-    #[error(transparent)]
-    Image(#[from] ImageError),
-    #[error("frame rejected: {0}")]
-    Core(#[from] contactus_core::Error),
-    #[error("fan: {0}")]
-    Fan(#[from] FanError),
-    #[error("fan not detected: {0}")]
-    Detect(#[from] DetectError),
-    #[error("{0}")]
-    Plus(String),
-}
-
-/// How the files are to be read.
-#[derive(Debug, Clone)]
-enum Source {
-    /// PGM or PNG, by signature.
-    Image,
-    /// Raw frames.
-    Raw { spec: RawSpec, endian: Endian, layout: Layout },
-    /// PGM or PNG fan images, resampled to `lines x samples`; `plus`: the PLUS file's fan,
-    /// whose `OutputImageSizePixel` every image must have, and the file's name.
-    Fan { geometry: FanGeometry, lines: usize, samples: usize, plus: Option<(crate::plus::PlusFan, String)> },
-}
-
-/// One line of output (the JSON keys, in this order).
-#[derive(Debug, Serialize)]
-struct Report {
-    file: String,
-    format: &'static str,
-    rows: usize,
-    cols: usize,
-    peak: f64,
-    contact: bool,
-    a: Option<f64>,
-    b: Option<f64>,
-    theta_deg: Option<f64>,
-    residual: Option<f64>,
-    valid: Option<u16>,
-    /// `[width, height]` of the fan image the frame was resampled from.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    fan: Option<[usize; 2]>,
-}
-
-impl Report {
-    fn new(path: &Path, frame: &Frame<'_>, m: &Measurement) -> Self {
-        let loc = m.loc.filter(|_| m.contact);
-        Self {
-            fan: None,
-            file: path.display().to_string(),
-            format: frame.format.name(),
-            rows: frame.rows,
-            cols: frame.cols,
-            peak: m.peak,
-            contact: m.contact,
-            a: loc.map(|l| l.a),
-            b: loc.map(|l| l.b),
-            theta_deg: loc.map(|l| l.theta.to_degrees()),
-            residual: loc.map(|l| l.residual),
-            valid: loc.map(|l| l.valid),
-        }
-    }
-
-    fn human(&self) -> String {
-        let mut s = format!("{}: ", self.file);
-        match (self.contact, self.a, self.b, self.theta_deg) {
-            (false, ..) => s.push_str(&format!("no contact  peak {}", self.peak)),
-            (true, Some(a), Some(b), Some(theta)) => s.push_str(&format!(
-                "contact  peak {}  theta_C {theta:+.2} deg  b {b:.2}  a {a:.3}",
-                self.peak
-            )),
-            (true, ..) => s.push_str(&format!("contact  peak {}  (no localisation)", self.peak)),
-        }
-        if let (Some(residual), Some(valid)) = (self.residual, self.valid) {
-            s.push_str(&format!("  residual {residual:.3e}  valid {valid}"));
-        }
-        s.push_str(&format!("  [{}x{} {}]", self.rows, self.cols, self.format));
-        if let Some([w, h]) = self.fan {
-            s.push_str(&format!(" from a {w}x{h} fan"));
-        }
-        s
-    }
-}
-
-fn measure(frame: &Frame<'_>, params: &Params) -> Result<Measurement, contactus_core::Error> {
-    // Files are independent frames: a fresh processor each, at t = 0.
-    let mut processor = FrameProcessor::new(params);
-    let (rows, cols, layout) = (frame.rows, frame.cols, frame.layout);
-    match &frame.pixels {
-        Pixels::U8(d) => processor.process(&FrameView::new(d, rows, cols, layout)?, 0.0),
-        Pixels::U16(d) => processor.process(&FrameView::new(d, rows, cols, layout)?, 0.0),
-        Pixels::F32(d) => processor.process(&FrameView::new(d, rows, cols, layout)?, 0.0),
-    }
-}
-
-fn analyse(path: &Path, source: &Source, params: &Params) -> Result<Report, FileError> {
-    let (bytes, frame);
-    match source {
-        Source::Image => {
-            bytes = read_image_file(path)?;
-            frame = decode_image(&bytes)?;
-        }
-        &Source::Raw { spec, endian, layout } => {
-            bytes = read_raw_file(path, spec)?;
-            frame = decode_raw(&bytes, spec, endian, layout)?;
-        }
-        Source::Fan { geometry, lines, samples, plus } => {
-            bytes = read_image_file(path)?;
-            let fan = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
-            if let Some((p, file)) = plus {
-                p.check_size(fan.cols, fan.rows).map_err(|e| FileError::Plus(format!("{e} in {file}")))?;
-            }
-            let lines = resample(&fan, geometry, *lines, *samples)?;
-            let m = measure(&lines, params)?;
-            let mut report = Report::new(path, &lines, &m);
-            report.fan = Some([fan.cols, fan.rows]);
-            return Ok(report);
-        }
-    }
-    let m = measure(&frame, params)?;
-    Ok(Report::new(path, &frame, &m))
-}
-
-/// A fan image resampled to scan lines (scan-line-major, `lines` of `samples`).
-pub(crate) fn resample(
-    fan: &Frame<'_>,
-    geometry: &FanGeometry,
-    lines: usize,
-    samples: usize,
-) -> Result<Frame<'static>, FanError> {
-    let table = FanTable::new(geometry, fan.cols, fan.rows, lines, samples)?;
-    let pixels = match &fan.pixels {
-        Pixels::U8(p) => {
-            let mut out = vec![0u8; lines * samples];
-            table.convert(p, &mut out)?;
-            Pixels::U8(std::borrow::Cow::Owned(out))
-        }
-        Pixels::U16(p) => {
-            let mut out = vec![0u16; lines * samples];
-            table.convert(p, &mut out)?;
-            Pixels::U16(out)
-        }
-        Pixels::F32(p) => {
-            let mut out = vec![0f32; lines * samples];
-            table.convert(p, &mut out)?;
-            Pixels::F32(out)
-        }
-    };
-    Ok(Frame { pixels, rows: samples, cols: lines, layout: Layout::ScanLineMajor, format: fan.format })
-}
-
-/// `--detect-fan`: the union of the files' non-zero pixels, then the proposed `[image.fan]`
-/// section. A file that cannot be read, or whose size differs from the first readable one's,
-/// is reported (`failed`) and left out; the others still count.
-fn detect_files(
-    paths: &[PathBuf],
-    spacing: Option<[f64; 2]>,
-    failed: &mut Vec<(PathBuf, FileError)>,
-) -> Result<String, FileError> {
-    let mut union: Option<(usize, usize, Vec<bool>)> = None;
-    let mut used: Vec<String> = Vec::new();
-    for path in paths {
-        let one = |union: &mut Option<(usize, usize, Vec<bool>)>| -> Result<(), FileError> {
-            let bytes = read_image_file(path)?;
-            let frame = decode_image_limited(&bytes, MAX_ROWS, MAX_FAN_SIDE)?;
-            let (w, h) = (frame.cols, frame.rows);
-            let (uw, uh, mask) = union.get_or_insert_with(|| (w, h, vec![false; w * h]));
-            if (*uw, *uh) != (w, h) {
-                return Err(FanError::FrameSize { width: *uw, height: *uh, found_w: w, found_h: h }.into());
-            }
-            match &frame.pixels {
-                Pixels::U8(p) => accumulate_mask(mask, p)?,
-                Pixels::U16(p) => accumulate_mask(mask, p)?,
-                Pixels::F32(p) => accumulate_mask(mask, p)?,
-            }
-            Ok(())
-        };
-        match one(&mut union) {
-            Ok(()) => used.push(path.display().to_string()),
-            Err(e) => failed.push((path.clone(), e)),
-        }
-    }
-    let Some((w, h, mask)) = union else {
-        return Err(FileError::Plus("no readable image to detect a fan in".into()));
-    };
-    let found = detect(&mask, w, h, spacing)?;
-    let label = match used.as_slice() {
-        [one] => one.clone(),
-        many => format!(
-            "the union of {} images ({} ... {})",
-            many.len(),
-            many.first().map_or("", String::as_str),
-            many.last().map_or("", String::as_str)
-        ),
-    };
-    Ok(found.to_toml(&label, spacing.is_some()))
-}
-
-/// Makes a message fit on its line.
-fn one_line(s: &str) -> String {
-    s.replace(['\n', '\r'], " ")
 }
 
 /// Runs `contactus frame`.
 pub fn run(args: &FrameArgs) -> ExitCode {
     let mut stderr = io::stderr().lock();
     let plus = match &args.plus_config {
-        Some(path) => match crate::plus::read(path) {
+        Some(path) => match contactus_images::plus::read(path) {
             Ok(p) => Some((p, path.display().to_string())),
             Err(e) => {
                 let _ = writeln!(stderr, "error: --plus-config: {}", one_line(&e.to_string()));
@@ -476,7 +212,7 @@ pub fn run(args: &FrameArgs) -> ExitCode {
         let _ = writeln!(stderr, "error: --fan-lines and --fan-samples need --fan or --plus-config");
         return ExitCode::from(EXIT_USAGE);
     }
-    let params = match params_from(args, fan_geometry.as_ref()) {
+    let params = match params_from(&args.param_flags(), fan_geometry.as_ref()) {
         Ok(p) => p,
         Err(msg) => {
             let _ = writeln!(stderr, "error: {}", one_line(&msg));
@@ -554,6 +290,7 @@ pub fn run(args: &FrameArgs) -> ExitCode {
 mod tests {
     use super::*;
     use clap::Parser;
+    use contactus_core::Params;
 
     #[derive(Debug, Parser)]
     struct Wrap {
@@ -568,11 +305,11 @@ mod tests {
     #[test]
     fn flags_set_the_paper_parameters_they_name() {
         let args = parse(&["--mu-c", "500", "--psi-deg", "60", "--direction", "-1", "f.pgm"]).unwrap();
-        let p = params_from(&args, None).unwrap();
+        let p = params_from(&args.param_flags(), None).unwrap();
         assert_eq!((p.image.mu_c, p.image.mu_leave), (500.0, 500.0));
         assert!((p.probe.span - 60f64.to_radians()).abs() < 1e-15);
         assert_eq!(p.image.direction, -1.0);
-        let defaults = params_from(&parse(&["f.pgm"]).unwrap(), None).unwrap();
+        let defaults = params_from(&parse(&["f.pgm"]).unwrap().param_flags(), None).unwrap();
         assert_eq!(defaults, Params::paper());
     }
 
@@ -584,7 +321,7 @@ mod tests {
             (&["--psi-deg", "0", "f"][..], "--psi-deg 0"),
             (&["--psi-deg", "inf", "f"][..], "--psi-deg inf"),
         ] {
-            let err = params_from(&parse(argv).unwrap(), None).unwrap_err();
+            let err = params_from(&parse(argv).unwrap().param_flags(), None).unwrap_err();
             assert!(err.contains(needle), "{err}");
         }
     }
@@ -603,25 +340,5 @@ mod tests {
         assert!(parse(&["--endian", "big", "f.pgm"]).is_err());
         assert!(parse(&["--raw", "4x4:u16", "--endian", "big", "--layout", "scanline", "f"]).is_ok());
         assert!(parse(&[]).is_err());
-    }
-
-    #[test]
-    fn json_report_has_nulls_out_of_contact() {
-        let frame = Frame {
-            pixels: Pixels::U8(std::borrow::Cow::Borrowed(&[0u8; 4][..])),
-            rows: 2,
-            cols: 2,
-            layout: Layout::RowMajor,
-            format: crate::image_io::Format::Pgm8,
-        };
-        let m = measure(&frame, &Params::paper()).unwrap();
-        let r = Report::new(Path::new("x.pgm"), &frame, &m);
-        let v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
-        assert_eq!(v["contact"], false);
-        assert_eq!(v["peak"], 0.0);
-        for key in ["a", "b", "theta_deg", "residual", "valid"] {
-            assert!(v[key].is_null(), "{key}");
-        }
-        assert!(r.human().starts_with("x.pgm: no contact  peak 0"), "{}", r.human());
     }
 }

@@ -144,7 +144,7 @@ pub static HOST_PARAMS: &[Param<RunConfig>] = &[
     within!("image.fan.theta_start_deg", [fan] FanSection, theta_start_deg, FanSection::UNSET, fan_geometry_shown, "deg", &[-90.0], &[90.0], "angle of scan line 0, the fan's left edge (required unless plus)"),
     within!("image.fan.theta_stop_deg", [fan] FanSection, theta_stop_deg, FanSection::UNSET, fan_geometry_shown, "deg", &[-90.0], &[90.0], "angle of the last scan line; stop - start = probe.span (required unless plus)"),
     within!("image.fan.lines", [fan] FanSection, lines, FanSection::UNSET, always, "lines", &[2.0], &[MAX_COLUMNS as f64], "output scan lines N"),
-    within!("image.fan.samples", [fan] FanSection, samples, FanSection::UNSET, always, "samples", &[2.0], &[crate::fan::MAX_SAMPLES as f64], "output samples per line M"),
+    within!("image.fan.samples", [fan] FanSection, samples, FanSection::UNSET, always, "samples", &[2.0], &[contactus_images::fan::MAX_SAMPLES as f64], "output samples per line M"),
     within!("image.fan.width", [fan] FanSection, width, FanSection::UNSET, fan_geometry_shown, "px", &[1.0], &[65536.0], "the fan image's width, with height (unset: the first frame's)"),
     within!("image.fan.height", [fan] FanSection, height, FanSection::UNSET, fan_geometry_shown, "px", &[1.0], &[65536.0], "the fan image's height, with width"),
     Param {

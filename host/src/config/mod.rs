@@ -169,7 +169,7 @@ pub const MAX_CONFIG_FILE: u64 = 1 << 20;
 /// [`ConfigError`] naming the key, or the file when it cannot be read or parsed.
 pub fn load(path: Option<&Path>) -> Result<RunConfig, ConfigError> {
     let Some(path) = path else { return Ok(RunConfig::default()) };
-    let (bytes, _) = crate::image_io::read_bounded(path, MAX_CONFIG_FILE)
+    let (bytes, _) = contactus_images::image_io::read_bounded(path, MAX_CONFIG_FILE)
         .map_err(|e| err("", format!("cannot read {}: {e}", path.display())))?;
     if bytes.len() as u64 > MAX_CONFIG_FILE {
         return Err(err(
@@ -376,7 +376,7 @@ pub fn read_points(path: &Path) -> Result<Vec<[f64; 3]>, ConfigError> {
     // Bounded: 1024 points of three numbers fit in far less; a device such as /dev/zero
     // named by mistake must not hang or exhaust memory.
     const MAX_SURFACE_FILE: u64 = 4 << 20;
-    let (bytes, _) = crate::image_io::read_bounded(path, MAX_SURFACE_FILE)
+    let (bytes, _) = contactus_images::image_io::read_bounded(path, MAX_SURFACE_FILE)
         .map_err(|e| err(key, format!("cannot read {}: {e}", path.display())))?;
     if bytes.len() as u64 > MAX_SURFACE_FILE {
         return Err(err(key, format!("{} is larger than {MAX_SURFACE_FILE} bytes", path.display())));

@@ -193,7 +193,11 @@ pub struct StreamSection {
 
 impl Default for StreamSection {
     fn default() -> Self {
-        Self { timestamps: Timestamps::default(), max_rows: crate::image_io::MAX_ROWS, igtl_hello: true }
+        Self {
+            timestamps: Timestamps::default(),
+            max_rows: contactus_images::image_io::MAX_ROWS,
+            igtl_hello: true,
+        }
     }
 }
 
@@ -226,17 +230,17 @@ impl SpacingValue {
 }
 
 fn default_lines() -> usize {
-    crate::fan::DEFAULT_LINES
+    contactus_images::fan::DEFAULT_LINES
 }
 
 fn default_samples() -> usize {
-    crate::fan::DEFAULT_SAMPLES
+    contactus_images::fan::DEFAULT_SAMPLES
 }
 
 /// `[image.fan]`: the probe stream (OpenIGTLink or a replay directory) sends scan-converted
 /// fan images, resampled to `lines x samples` scan lines before the core sees them. Keys,
-/// units and frames as in [`crate::fan::FanGeometry`]; PLUS's keys map onto them as tabled
-/// in [`crate::fan`].
+/// units and frames as in [`contactus_images::fan::FanGeometry`]; PLUS's keys map onto them
+/// as tabled in [`contactus_images::fan`].
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FanSection {
@@ -278,8 +282,8 @@ impl FanSection {
         radius_stop_mm: f64::NAN,
         theta_start_deg: f64::NAN,
         theta_stop_deg: f64::NAN,
-        lines: crate::fan::DEFAULT_LINES,
-        samples: crate::fan::DEFAULT_SAMPLES,
+        lines: contactus_images::fan::DEFAULT_LINES,
+        samples: contactus_images::fan::DEFAULT_SAMPLES,
         width: None,
         height: None,
     };
@@ -287,14 +291,14 @@ impl FanSection {
     /// The geometry; its spacing is NaN (refused by every check) when `spacing_mm` is unset
     /// and the stream has not given one ([`FanSection::geometry_with_spacing`]).
     #[must_use]
-    pub fn geometry(&self) -> crate::fan::FanGeometry {
+    pub fn geometry(&self) -> contactus_images::fan::FanGeometry {
         self.geometry_with_spacing(self.spacing_mm.map_or([f64::NAN; 2], SpacingValue::xz))
     }
 
     /// The geometry with `spacing` (mm per pixel) in place of `spacing_mm`.
     #[must_use]
-    pub fn geometry_with_spacing(&self, spacing: [f64; 2]) -> crate::fan::FanGeometry {
-        crate::fan::FanGeometry {
+    pub fn geometry_with_spacing(&self, spacing: [f64; 2]) -> contactus_images::fan::FanGeometry {
+        contactus_images::fan::FanGeometry {
             apex: self.apex,
             spacing_mm: spacing,
             radius_start_mm: self.radius_start_mm,
@@ -305,8 +309,7 @@ impl FanSection {
     }
 }
 
-/// Largest difference between the fan's angular span and `probe.span`, rad (0.05 deg).
-pub const FAN_SPAN_TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
+pub use contactus_images::fan::FAN_SPAN_TOLERANCE;
 
 /// Reads the PLUS device-set configuration `image.fan.plus` names (relative to the run
 /// configuration's folder), checks it against `probe.span` and puts its geometry and image
@@ -314,7 +317,7 @@ pub const FAN_SPAN_TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
 fn read_plus_fan(plus: &Path, fan: &mut FanSection, params: &Params, base: &Path) -> Result<(), ConfigError> {
     let key = "image.fan.plus";
     let path = base.join(plus);
-    let read = crate::plus::read(&path).map_err(|e| err(key, e.to_string()))?;
+    let read = contactus_images::plus::read(&path).map_err(|e| err(key, e.to_string()))?;
     read.check_span(params.probe.span)
         .map_err(|e| err(key, format!("PLUS configuration {}: {e}", path.display())))?;
     let g = read.geometry;
@@ -329,7 +332,7 @@ fn read_plus_fan(plus: &Path, fan: &mut FanSection, params: &Params, base: &Path
         height: Some(read.height),
         ..*fan
     };
-    crate::fan::FanTable::new(&g, read.width, read.height, fan.lines, fan.samples)
+    contactus_images::fan::FanTable::new(&g, read.width, read.height, fan.lines, fan.samples)
         .map_err(|e| err(key, format!("PLUS configuration {}: {e}", path.display())))?;
     Ok(())
 }
@@ -371,7 +374,7 @@ pub(super) fn check_fan(c: &mut RunConfig, given: &[String], base: &Path) -> Res
     match (fan.width, fan.height) {
         (None, None) => {}
         (Some(w), Some(h)) if fan.spacing_mm.is_some() => {
-            crate::fan::FanTable::new(&g, w, h, fan.lines, fan.samples)
+            contactus_images::fan::FanTable::new(&g, w, h, fan.lines, fan.samples)
                 .map_err(|e| err(key, e.to_string()))?;
         }
         (Some(w), Some(h)) => g.validate_for(w, h).map_err(|e| err(key, e.to_string()))?,

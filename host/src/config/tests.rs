@@ -322,7 +322,7 @@ fn a_configuration_with_every_section_set_prints_a_file_that_loads_back_to_it() 
 #[test]
 fn a_fan_from_a_plus_file_prints_the_file_not_its_geometry_and_loads_back_to_it() {
     let dir = scratch();
-    let span = crate::plus::read(&dir.path().join("g1.xml")).unwrap().geometry.span();
+    let span = contactus_images::plus::read(&dir.path().join("g1.xml")).unwrap().geometry.span();
     let c =
         parse(&format!("[probe]\nspan = {span}\n[image.fan]\nplus = \"g1.xml\"\nlines = 96\n"), dir.path())
             .unwrap();

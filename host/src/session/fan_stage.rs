@@ -1,10 +1,10 @@
 //! The probe thread's fan stage (`[image.fan]`): scan-converted fan images in, scan-line
-//! frames out, through `crate::fan::FanTable` (see `FanStage`).
+//! frames out, through `contactus_images::fan::FanTable` (see `FanStage`).
 
 use super::probe::{FrameData, PixelsRef};
 use crate::config::FanSection;
-use crate::fan::FanTable;
 use contactus_core::Layout;
+use contactus_images::fan::FanTable;
 
 /// The probe thread's fan stage (`[image.fan]`): fan images in, scan-line frames out. The
 /// table and the output buffers are made once, for the configured size or else the first

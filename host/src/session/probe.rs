@@ -26,6 +26,7 @@ use std::time::{Duration, Instant};
 use contactus_core::shape::{FrameShape, ShapeCheck, ShapeGuard};
 use contactus_core::{FrameProcessor, FrameView, Layout, Measurement};
 use contactus_igtl::{ClientConfig, ClientEvent, IgtlClient, Pixels};
+use contactus_images::image_io;
 use contactus_log::records::{Event, FrameImage, Note, WallClock, wall_ns};
 use contactus_log::thread::{FRAMES_PENDING_MAX, WriterShared};
 
@@ -34,7 +35,6 @@ use super::fan_stage::FanStage;
 use super::status::{Status, load_f64};
 use crate::config::{FanSection, Timestamps};
 use crate::error::{Context as _, Error};
-use crate::image_io;
 
 /// Shortest interval between two frame refusal events of one kind, wall time.
 const REFUSAL_EVERY: Duration = Duration::from_secs(1);
@@ -104,7 +104,7 @@ pub(crate) fn load_replay(dir: &Path, max_rows: usize, fan: bool) -> Result<Repl
 
 /// Widest replayed file: a scan-line frame's `MAX_COLUMNS`, or a fan image's.
 pub(crate) fn replay_max_cols(fan: bool) -> usize {
-    if fan { crate::fan::MAX_FAN_SIDE } else { contactus_core::frame::MAX_COLUMNS }
+    if fan { contactus_images::fan::MAX_FAN_SIDE } else { contactus_core::frame::MAX_COLUMNS }
 }
 
 /// Where the probe thread's frames come from.

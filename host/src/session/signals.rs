@@ -97,7 +97,7 @@ impl Stop {
 /// The signals this process started with ignored, as a mask (bit N - 1 for signal N): the
 /// `SigIgn` line of `/proc/self/status`; 0 where that cannot be read.
 fn ignored_at_start() -> u64 {
-    crate::image_io::read_bounded(std::path::Path::new("/proc/self/status"), 64 << 10)
+    contactus_images::image_io::read_bounded(std::path::Path::new("/proc/self/status"), 64 << 10)
         .ok()
         .and_then(|(bytes, _)| String::from_utf8(bytes).ok())
         .and_then(|s| {

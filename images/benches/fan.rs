@@ -1,17 +1,17 @@
 //! One 640 x 480 u8 fan image -> the core's 128 x 512 scan-line frame through the prebuilt
-//! table (`contactus::fan::FanTable::convert`), the work the probe thread adds per frame when
+//! table (`contactus_images::fan::FanTable::convert`), the work the probe thread adds per frame when
 //! the stream sends scan-converted images. Inputs: four simulated B-mode frames (contact at
 //! different columns) scan-converted by `contactus_sim::fan`, cycled so that no call sees the
 //! previous one's pixels; table and images stay in L2 as they do on the probe thread. Run:
 //!
 //! ```text
-//! cargo bench -p contactus --bench fan -- --warm-up-time 1 --measurement-time 3
+//! cargo bench -p contactus-images --bench fan -- --warm-up-time 1 --measurement-time 3
 //! ```
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // bench code: a failure panics
 
 use std::hint::black_box;
 
-use contactus::fan::{FanGeometry, FanTable};
+use contactus_images::fan::{FanGeometry, FanTable};
 use contactus_sim::bmode::{BModeParams, BModeSynth, PIXELS, ROWS};
 use contactus_sim::fan::{FanSpec, scan_convert};
 use contactus_sim::phantom::LINES;

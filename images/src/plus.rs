@@ -211,13 +211,13 @@ pub fn parse(text: &str, file: &str) -> Result<PlusFan, PlusError> {
 
 impl PlusFan {
     /// Checks the fan's angular span `ThetaStopDeg - ThetaStartDeg` against `span` (rad,
-    /// `probe.span`), within [`crate::config::FAN_SPAN_TOLERANCE`].
+    /// `probe.span`), within [`crate::fan::FAN_SPAN_TOLERANCE`].
     ///
     /// # Errors
     /// A message naming `ThetaStartDeg`/`ThetaStopDeg`.
     pub fn check_span(&self, span: f64) -> Result<(), String> {
         let g = &self.geometry;
-        if (g.span() - span).abs() > crate::config::FAN_SPAN_TOLERANCE {
+        if (g.span() - span).abs() > crate::fan::FAN_SPAN_TOLERANCE {
             return Err(format!(
                 "ThetaStopDeg - ThetaStartDeg = {} deg but probe.span = {} deg: the scan lines are spread over probe.span, so they must agree; set probe.span = {:.6} (rad)",
                 g.theta_stop_deg - g.theta_start_deg,

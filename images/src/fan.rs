@@ -16,6 +16,11 @@ pub use contactus_core::fan::{
     check_output,
 };
 
+/// Largest difference between the fan's angular span and `probe.span`, rad (0.05 deg): the
+/// scan lines are spread over `probe.span`, so a fan of another span is refused (the run
+/// configuration's `[image.fan]`, a PLUS file, `contactus frame --fan` with `--psi-deg`).
+pub const FAN_SPAN_TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
+
 /// The core's resampling table ([`contactus_core::fan::FanTable`]) with its taps on the heap.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FanTable(contactus_core::fan::FanTable<Vec<Tap>>);
