@@ -72,7 +72,7 @@ step "one torque computation: outside core only the loop body (contactus_core::L
 # fixture generator (lab/src/cmd/fixtures.rs) records the core's own Controller::step outputs
 # as the oracle of the core-level replay test (tests/tests/fixtures_replay.rs).
 if grep -rnE 'step_draining\(|[^_a-z]impedance\(|ctrl\.step\(|ctl\.step\(|controller\.step\(' \
-    host/src sim/src fr3-bridge/src igtl/src lab/src --include='*.rs' \
+    host/src log/src images/src sim/src fr3-bridge/src igtl/src lab/src --include='*.rs' \
     | grep -vE '^lab/src/cmd/(bench|fixtures)\.rs:'; then
   echo "error: a torque is computed outside contactus_core::LoopBody (lines above)" >&2
   exit 1

@@ -14,7 +14,7 @@ compressed over 55 dB; see that folder's README). Output (`fixtures/fan/` by def
   curvature, pixel centres at integers; radii mm; angles deg, positive towards larger
   columns).
 
-Scan conversion (independent of host/src/fan.rs; this is PLUS's convention as its
+Scan conversion (independent of images/src/fan.rs; this is PLUS's convention as its
 configuration describes it): output pixel `(col, row)` lies at
 
     x = (col + 0.5 - cx) sx            z = RadiusStartMm + (row - cy) sy      (mm)

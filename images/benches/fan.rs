@@ -1,8 +1,8 @@
 //! One 640 x 480 u8 fan image -> the core's 128 x 512 scan-line frame through the prebuilt
-//! table (`contactus_images::fan::FanTable::convert`), the work the probe thread adds per frame when
-//! the stream sends scan-converted images. Inputs: four simulated B-mode frames (contact at
-//! different columns) scan-converted by `contactus_sim::fan`, cycled so that no call sees the
-//! previous one's pixels; table and images stay in L2 as they do on the probe thread. Run:
+//! table (`contactus_images::fan::FanTable::convert`), the work the probe thread adds per frame
+//! when the stream sends scan-converted images. Inputs: four simulated B-mode frames (contact
+//! at different columns) scan-converted by `contactus_sim::fan`, cycled so that no call sees
+//! the previous one's pixels; table and images stay in L2 as they do on the probe thread. Run:
 //!
 //! ```text
 //! cargo bench -p contactus-images --bench fan -- --warm-up-time 1 --measurement-time 3

@@ -16,11 +16,11 @@
 //! - `/contactus/input`: every cycle's [`InputRecord`] (the robot state the loop body got, bit
 //!   for bit, the stop request, the measurements it took and the command it returned), in a
 //!   fixed little-endian layout (`docs/records.md`): what `contactus replay` re-runs;
-//! - `/contactus/tf` and `/contactus/scene`: the 3D scene (`crate::scene`).
+//! - `/contactus/tf` and `/contactus/scene`: the 3D scene ([`crate::scene`]).
 //!
 //! A `contactus.replay` metadata record holds what the replay needs besides the records: the
 //! parameters, surface points, task, start state and surface-frame origin of the motion
-//! (`crate::replay::ReplaySetup`).
+//! ([`crate::replay::ReplaySetup`]).
 
 use std::collections::BTreeMap;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};

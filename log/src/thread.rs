@@ -4,9 +4,10 @@
 //! readable log.
 //!
 //! The real-time side only pushes `Copy` records, in their postcard bytes ([`CycleRecord`]),
-//! into a lock-free single-producer single-consumer queue (`CycleQueue`); a full queue drops
-//! the record and counts it ([`WriterShared`]). The writer decodes them and writes protobuf.
-//! Events are rate-limited ([`EventLimiter`]).
+//! into a lock-free single-producer single-consumer queue
+//! ([`CycleQueue`](crate::records::CycleQueue)); a full queue drops the record and counts it
+//! ([`WriterShared`]). The writer decodes them and writes protobuf. Events are rate-limited
+//! ([`EventLimiter`]).
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

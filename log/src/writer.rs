@@ -1,13 +1,13 @@
 //! The MCAP file of a run ([`LogWriter`]): its schemas and channels (protobuf with their
-//! descriptors: the Foxglove SDK's schemas and two of our own, `crate::schema`), one method
+//! descriptors: the Foxglove SDK's schemas and two of our own, [`crate::schema`]), one method
 //! per kind of message, and the summary and footer when the file is finished. The thread that
-//! drives it is `crate::thread`.
+//! drives it is [`crate::thread`].
 //!
 //! Time: `log_time` is the robot's clock (ns; `RobotInput::t` of the input and cycle records,
 //! the wall time + the latest robot − wall offset for the others), `publish_time` the wall clock
 //! (ns since the Unix epoch) when the message was made. The writer merges its queues through a
 //! bounded reorder buffer, so each file is in log-time order; the rule, and what happens to a
-//! message later than the buffer holds, is `crate::clock`'s. Messages held in the buffer
+//! message later than the buffer holds, is [`crate::clock`]'s. Messages held in the buffer
 //! (its last second) are written when the file is finished, not after a failed write.
 //! The file starts with a `contactus.run` metadata record (command line, configuration).
 

@@ -1,7 +1,7 @@
 //! Fan geometry read, not typed: the PLUS configuration reader and the fan detector against
 //! the scan-converted test set `fixtures/fan/` (made by `tools/fan_testset.py` from the SIMUS
 //! scan-line frames with its own PLUS-convention bilinear scan conversion, independent of
-//! `host/src/fan.rs`; see that folder's README).
+//! `images/src/fan.rs`; see that folder's README).
 //!
 //! - Detection over each image set (the union of its frames' non-zero pixels) finds the
 //!   generator's geometry: apex within 3 px, angles within 0.5 deg, radii within 1 mm.

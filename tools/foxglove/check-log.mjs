@@ -17,7 +17,7 @@ import { foxgloveMessageSchemas } from "@foxglove/schemas/internal.js";
 import protobufjs from "protobufjs";
 import descriptor from "protobufjs/ext/descriptor/index.js";
 
-// The length of an input record (`contactus::telemetry::INPUT_RECORD_BYTES`), given by the caller.
+// The length of an input record (`contactus_log::records::INPUT_RECORD_BYTES`), given by the caller.
 const INPUT_RECORD_BYTES = Number(process.env.INPUT_RECORD_BYTES ?? NaN);
 const [file, layoutFile] = process.argv.slice(2);
 if (!file) {

@@ -1,6 +1,7 @@
 //! The printed configuration loading back to itself: every preset, a configuration with every
 //! section set (each key it gives printed, `leaves`), a PLUS-file fan, the comments beside the
-//! keys; each declaration writing what it reads, on that configuration. The loader's other tests use only the public API: `tests/tests/config_load.rs` and
+//! keys; each declaration writing what it reads, on that configuration. The loader's other
+//! tests use only the public API: `tests/tests/config_load.rs` and
 //! `tests/tests/config_declarations.rs`.
 
 use super::*;

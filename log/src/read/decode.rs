@@ -2,9 +2,9 @@
 //! message ([`crate::schema`], which owns the encodings) as a JSON value, and
 //! `/contactus/input`, whose fixed little-endian layout is `docs/records.md`.
 //!
-//! The payloads come from [`LogWalker`](super::LogWalker), which has already checked their chunk's CRC;
-//! a payload that still does not decode is a writer fault or a foreign log, and is reported
-//! as [`Decoded::Undecodable`] rather than guessed at.
+//! The payloads come from [`LogWalker`](super::LogWalker), which has already checked their
+//! chunk's CRC; a payload that still does not decode is a writer fault or a foreign log, and
+//! is reported as [`Decoded::Undecodable`] rather than guessed at.
 
 use super::Message;
 use crate::records::{InputRecord, TOPIC_FRAME, TOPIC_INPUT};

@@ -1,10 +1,9 @@
 //! Reading a run log: the bounded, CRC-checking walk over its records ([`LogWalker`], in
 //! `read/walker.rs`; the byte level, record fields and chunk decompression, in
-//! `read/chunk.rs`), what the
-//! walk yields ([`Item`]: messages, metadata and [`Damage`]), and the readers over it: every
-//! message of a file at once ([`read_log`], [`LogContents`]) or the walk itself
-//! ([`walk_log`]) for the streaming readers (`log summary`, `log export`, `replay`,
-//! `calibrate --log`).
+//! `read/chunk.rs`), what the walk yields ([`Item`]: messages, metadata and [`Damage`]), each
+//! topic's payload decoded ([`decode`]), and the readers over it: every message of a file at
+//! once ([`read_log`], [`LogContents`]) or the walk itself ([`walk_log`]) for the streaming
+//! readers (`log summary`, `log export`, `replay`, `calibrate --log`).
 
 use std::collections::BTreeMap;
 use std::fs::File;
