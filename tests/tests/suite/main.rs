@@ -11,6 +11,8 @@
 
 mod bench_cli;
 mod calibrate_cli;
+mod config_declarations;
+mod config_load;
 mod e2e_franka_sim;
 mod experiment_cli;
 mod fan_core_table;
