@@ -121,8 +121,10 @@ trap 'rm -rf "$work"' EXIT
 examples=(--example perf_frame)
 if [ "$FAN" = 1 ]; then examples+=(--example perf_fan); fi
 if [ "$MODEL" = 1 ]; then examples+=(--example perf_model); fi
-echo "==> cargo build --profile $PROFILE -p contactus-lab ${examples[*]}"
-cargo build --profile "$PROFILE" -p contactus-lab "${examples[@]}"
+# --workspace: the feature set of `cargo test --workspace`, so the CI stage reuses what the
+# tests built (the lab alone unifies other features and rebuilds dependencies).
+echo "==> cargo build --profile $PROFILE --workspace ${examples[*]}"
+cargo build --profile "$PROFILE" --workspace "${examples[@]}"
 profile_dir=$([ "$PROFILE" = dev ] && echo debug || echo "$PROFILE")
 levels=(x86-64)
 declare -A ours=([x86-64]="$TARGET_DIR/$profile_dir/examples/perf_frame")
