@@ -1,4 +1,4 @@
-//! Fuzz target `config_toml`: the run configuration parser `contactus::config::parse` (what
+//! Fuzz target `config_toml`: the run configuration parser `contactus_config::parse` (what
 //! `config::load` runs on a file's text) on arbitrary UTF-8.
 //!
 //! Checks: it never panics; an accepted configuration has core parameters that pass
@@ -12,7 +12,7 @@
 //! skipped, so that the fuzzer never reads the machine's files (`/dev/zero` would never end).
 #![no_main]
 
-use contactus::config::{SURFACE_CAPACITY, parse};
+use contactus_config::{SURFACE_CAPACITY, parse};
 use contactus_core::Controller;
 use libfuzzer_sys::fuzz_target;
 use std::path::{Component, Path, PathBuf};

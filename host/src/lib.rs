@@ -4,7 +4,8 @@
 //! `contactus-core`. Two stacks the command line drives are crates of their own: the flight
 //! recorder and everything that reads its logs in `contactus-log` ([`contactus_log`]), frame
 //! files, fan images, PLUS configurations and the offline frame analysis in
-//! `contactus-images` ([`contactus_images`]); the lab side (experiments, demo, report, plots,
+//! `contactus-images` ([`contactus_images`]), and the run configuration (its TOML file: loaded,
+//! validated, printed back) in `contactus-config`, re-exported here as [`config`]; the lab side (experiments, demo, report, plots,
 //! fixtures, bench) is `contactus-lab`, behind the `lab` feature.
 //!
 //! Subcommands live in [`cmd`], one module each: the arguments, the long help, the output and
@@ -35,10 +36,10 @@
 
 pub mod atomic_file;
 pub mod cmd;
-pub mod config;
 pub mod error;
 pub mod session;
 
+pub use contactus_config as config;
 pub use error::Error;
 
 use std::process::ExitCode;
