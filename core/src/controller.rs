@@ -197,6 +197,23 @@ pub const SWEEP_SLICES: u32 = INDENTATION_EVERY - 1;
 /// that publishes it (the estimator holds it for `INDENTATION_EVERY - 1` cycles more).
 pub const SWEEP_LATENCY: u32 = INDENTATION_EVERY - 1;
 
+/// Insertions into the `k` kept after which a sweep's slice stops (the rest of its points come
+/// on the next cycle): bounds a slice's work whatever the order of the set. A hinted sweep
+/// inserts a few points per slice and never reaches it.
+pub const SWEEP_INSERTIONS: usize = 16;
+
+/// Most cycles from a sweep's first cycle to the cycle that publishes its answer, for a set of
+/// `CAP` points (every slice stopped by [`SWEEP_INSERTIONS`], one more cycle to solve S1–S2);
+/// [`SWEEP_LATENCY`] when no slice is stopped.
+#[must_use]
+pub const fn sweep_latency_max(cap: usize) -> usize {
+    let slice = cap.div_ceil(SWEEP_SLICES as usize);
+    let per = if slice < SWEEP_INSERTIONS { slice } else { SWEEP_INSERTIONS };
+    let per = if per == 0 { 1 } else { per };
+    let cycles = cap.div_ceil(per);
+    if cycles > SWEEP_LATENCY as usize { cycles } else { SWEEP_LATENCY as usize }
+}
+
 /// Torques and diagnostics of one cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutput {
@@ -532,7 +549,23 @@ impl<const S: usize> Controller<S> {
     /// kept and publishes `theta_geo` and the indentation. The answer is the full search's
     /// for the pose of the sweep's first cycle, [`SWEEP_LATENCY`] cycles before it is
     /// published; the first is published on cycle `INDENTATION_EVERY`.
+    ///
+    /// A slice stops early after [`SWEEP_INSERTIONS`] insertions into the `k` kept (an
+    /// unhinted sweep over points that come nearer and nearer): the sweep's remaining points
+    /// are then offered on the following cycles, the phase staying at [`SWEEP_SLICES`] until
+    /// every point has been offered, and the answer is published one cycle later, at most
+    /// [`sweep_latency_max`] cycles after the sweep began. The schedule after it shifts by
+    /// the same number of cycles.
     fn surface_sweep(&mut self, p: &Params, input: &RobotInput) {
+        let slice = self.surface.len().div_ceil(SWEEP_SLICES as usize);
+        if self.sweep_phase == SWEEP_SLICES
+            && self.sweep.is_active()
+            && !self.surface.sweep_complete(&self.sweep)
+        {
+            // Over its insertion budget: one more slice, and the publication waits.
+            self.surface.sweep_step_bounded(&mut self.sweep, slice, SWEEP_INSERTIONS);
+            return;
+        }
         // The phase counts cycles modulo INDENTATION_EVERY without wrapping mid-sweep.
         self.sweep_phase = (self.sweep_phase + 1) % INDENTATION_EVERY;
         let phase = self.sweep_phase;
@@ -555,8 +588,7 @@ impl<const S: usize> Controller<S> {
                 self.theta_geo = potential.map(|pc| pc.theta);
             }
         } else {
-            let slice = self.surface.len().div_ceil(SWEEP_SLICES as usize);
-            self.surface.sweep_step(&mut self.sweep, slice);
+            self.surface.sweep_step_bounded(&mut self.sweep, slice, SWEEP_INSERTIONS);
         }
     }
 

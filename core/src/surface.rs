@@ -201,6 +201,16 @@ impl<const CAP: usize> Surface<CAP> {
     /// point has been offered (then [`Surface::sweep_finish`] answers). Bounded: `count`
     /// offers, each one distance, one comparison and at most one insertion.
     pub fn sweep_step(&self, sweep: &mut Sweep, count: usize) -> bool {
+        self.sweep_step_bounded(sweep, count, usize::MAX)
+    }
+
+    /// [`Surface::sweep_step`] that also stops after `insertions` (at least 1) of the offered
+    /// points have been inserted into the `k` kept: the slice's work is then at most `count`
+    /// offers and `insertions` insertions whatever the order of the set, and it offers at
+    /// least `min(count, insertions)` points, so a sweep of `len` points completes within
+    /// `ceil(len / min(count, insertions))` calls. The points not offered come first in the
+    /// next call; the answer of the completed sweep is the same.
+    pub fn sweep_step_bounded(&self, sweep: &mut Sweep, count: usize, insertions: usize) -> bool {
         if !sweep.active {
             return false;
         }
@@ -208,16 +218,30 @@ impl<const CAP: usize> Surface<CAP> {
         let end = start.saturating_add(count).min(self.points.len());
         let c = sweep.o_c_p;
         let mut worst = sweep.sel.worst;
+        let mut left = insertions.max(1);
+        let mut next = end;
         for (i, p) in self.points.get(start..end).unwrap_or(&[]).iter().enumerate() {
             let d = sq_dist(p, &c);
             let i = start + i;
             if before((d, i), worst) {
                 sweep.sel.insert(d, i);
                 worst = sweep.sel.worst;
+                left -= 1;
+                if left == 0 {
+                    next = i + 1;
+                    break;
+                }
             }
         }
-        sweep.next = end;
-        end == self.points.len()
+        sweep.next = next;
+        next == self.points.len()
+    }
+
+    /// True when a begun sweep has offered every point (then [`Surface::sweep_finish`]
+    /// answers).
+    #[must_use]
+    pub fn sweep_complete(&self, sweep: &Sweep) -> bool {
+        sweep.active && sweep.next >= self.points.len()
     }
 
     /// Ends a sweep: once every point has been offered, the potential contact point of the

@@ -467,10 +467,11 @@ fn an_all_zero_jacobian_mid_run_latches_a_fault_instead_of_going_limp() {
 }
 
 #[test]
-fn the_published_potential_contact_point_is_the_full_search_for_the_pose_of_its_sweeps_first_cycle() {
+fn the_published_potential_contact_point_is_the_full_search_for_the_pose_of_its_sweeps_first_cycle_within_the_latency_bound()
+ {
     // GIVEN a curved surface of 400 points below the probe and a probe sliding and turning
     // every cycle
-    use contactus_core::controller::{INDENTATION_EVERY, SWEEP_LATENCY};
+    use contactus_core::controller::{INDENTATION_EVERY, SWEEP_LATENCY, sweep_latency_max};
     let p = P::paper();
     let mut ctrl: Controller<512> = Controller::new(&p).unwrap();
     let mut full: Surface<512> = Surface::new();
@@ -492,25 +493,37 @@ fn the_published_potential_contact_point_is_the_full_search_for_the_pose_of_its_
         inp.o_r_e = axis_angle(&Vec3::new(0.2 * s, 0.1 * s, 0.0)) * inp.o_r_e;
         inp
     };
-    // WHEN the controller steps 60 cycles (cycle n = k + 1)
-    let mut published = 0;
-    for k in 0..60u32 {
+    // WHEN the controller steps 80 cycles (cycle n = k + 1)
+    let mut began = 1; // the cycle the current sweep began on
+    let mut held = None;
+    let mut publishes = heapless::Vec::<(u32, u32), 16>::new();
+    for k in 0..80u32 {
         let out = ctrl.step(&pose(k), &reference);
         let n = k + 1;
-        // THEN nothing is published before the first sweep ends; from then on the indentation
-        // is, bit for bit, the full search's for the pose SWEEP_LATENCY cycles before the last
-        // publishing cycle, held in between
-        let last_publish = n - n % INDENTATION_EVERY;
-        if last_publish == 0 {
-            assert_eq!(out.diag.indentation, None, "cycle {n}");
+        let got = out.diag.indentation;
+        if got == held {
             continue;
         }
-        let at = pose(last_publish - 1 - SWEEP_LATENCY);
+        // THEN every change of the indentation is a publication: bit for bit the full search's
+        // for the pose of its sweep's first cycle (the cycle after the previous publication),
+        // at least SWEEP_LATENCY and at most sweep_latency_max cycles later
+        let at = pose(began - 1);
         let c = at.o_p_e + at.o_r_e * Vec3::from(p.probe.e_c_p);
         let expected = full.potential_contact(&c, &at.o_r_e, p.estimator.surface_k, p.probe.span).unwrap();
-        let got = out.diag.indentation.unwrap();
-        assert_eq!(got.to_bits(), (p.probe.radius - expected.distance).to_bits(), "cycle {n}");
-        published += usize::from(n == last_publish);
+        assert_eq!(got.unwrap().to_bits(), (p.probe.radius - expected.distance).to_bits(), "cycle {n}");
+        assert!(n - began >= SWEEP_LATENCY, "cycle {n}");
+        assert!(n - began <= sweep_latency_max(512) as u32, "cycle {n}");
+        publishes.push((began, n)).unwrap();
+        held = got;
+        began = n + 1;
     }
-    assert_eq!(published, 6);
+    // the first, unhinted sweep inserts more than SWEEP_INSERTIONS points in a slice and
+    // publishes late; every later one is hinted and publishes INDENTATION_EVERY cycles apart
+    let (first_began, first) = publishes[0];
+    assert_eq!(first_began, 1);
+    assert!(first > INDENTATION_EVERY, "the first sweep was not stopped: {first}");
+    for w in publishes.windows(2) {
+        assert_eq!(w[1].1 - w[0].1, INDENTATION_EVERY, "{publishes:?}");
+    }
+    assert!(publishes.len() >= 6, "{publishes:?}");
 }

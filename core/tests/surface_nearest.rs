@@ -187,6 +187,43 @@ fn a_sweep_in_slices_answers_the_brute_force_search_once_every_point_is_offered(
 }
 
 #[test]
+fn a_sweep_over_points_farthest_first_stops_each_slice_at_its_insertion_budget_and_still_answers_the_brute_force_search()
+ {
+    // GIVEN random clouds sorted farthest first from the query, so that every point offered to
+    // an unhinted sweep is inserted (the worst order), and random slice sizes and budgets
+    let mut r = ChaCha8Rng::seed_from_u64(31);
+    let down = nalgebra::Rotation3::from_euler_angles(3.0, 0.1, 0.2).into_inner();
+    for trial in 0..200 {
+        let n = r.random_range(3..600);
+        let c = Vec3::new(r.random_range(-0.05..0.05), r.random_range(-0.05..0.05), 0.05);
+        let mut points: Vec<[f64; 3]> = (0..n)
+            .map(|_| [r.random_range(-0.1..0.1), r.random_range(-0.1..0.1), r.random_range(-0.01..0.01)])
+            .collect();
+        let d = |p: &[f64; 3]| (Vec3::from(*p) - c).norm_squared();
+        points.sort_by(|a, b| d(b).total_cmp(&d(a)));
+        let k = r.random_range(3..=MAX_K);
+        let s = surface(&points);
+        let mut sweep = Sweep::default();
+        s.sweep_begin(&mut sweep, &c, &down, k, 0.8, &NearestHint::default());
+        let slice = r.random_range(1..=n);
+        let budget = r.random_range(1..=40);
+        // WHEN the sweep offers the set slice by slice, each slice stopped after `budget`
+        // insertions
+        let mut calls = 1;
+        while !s.sweep_step_bounded(&mut sweep, slice, budget) {
+            calls += 1;
+            assert!(calls <= n, "{trial}: the sweep did not end");
+        }
+        // THEN every slice but the last offered min(slice, budget) points exactly (each was
+        // inserted), and the answer is the oracle's k points', bit for bit
+        assert_eq!(calls, n.div_ceil(slice.min(budget)), "{trial}: slices");
+        let answer = s.sweep_finish(&mut sweep, &mut NearestHint::default());
+        let oracle = surface(&brute_force(&points, &c, k)).potential_contact(&c, &down, k, 0.8);
+        assert_eq!(key(answer), key(oracle), "{trial}: n = {n}, k = {k}, slice = {slice}, budget = {budget}");
+    }
+}
+
+#[test]
 fn an_unfinished_or_unbegun_sweep_answers_nothing() {
     let points: Vec<[f64; 3]> =
         (0..100).map(|i| [f64::from(i % 10) * 0.01, f64::from(i / 10) * 0.01, 0.0]).collect();
