@@ -1,22 +1,36 @@
 //! Contact-conditioned force/torque tare (method.md §6).
 //!
 //! While the image says "no contact" (`S_c = 0`) every 1 kHz wrench sample enters a ring
-//! buffer (`heapless::HistoryBuf`) of which the newest `window` samples count (a full window
+//! buffer of [`TARE_CAPACITY`] samples of which the newest `window` count (a full window
 //! drops its oldest sample). At the onset `S_c: 0 -> 1` the newest `discard` samples are
 //! dropped (they may already hold the contact onset, the image being late) and the offset
-//! becomes the mean of the rest, summed oldest first; with `discard` samples or fewer the
-//! previous offset stays. The buffer is then emptied. After contact is lost, collection
-//! resumes once `settle` seconds have passed.
+//! becomes the mean of the rest; with `discard` samples or fewer the previous offset stays.
+//! The buffer is then emptied. After contact is lost, collection resumes once `settle`
+//! seconds have passed.
 //!
-//! The onset costs one pass over at most `window` samples; every other cycle is O(1).
-
-use heapless::HistoryBuf;
+//! ```text
+//! offset = (1 / keep) sum_{i = s}^{s + keep - 1} f_i,  keep = len - discard,  s = N - len
+//! ```
+//!
+//! Work is bounded and small in every cycle: each sample pushed is also added to the sum of
+//! its block of [`TARE_BLOCK`] consecutive samples (counted since the buffer was emptied), and
+//! the onset's sum is, oldest first, the samples before the first whole block one by one, the
+//! sums of the whole blocks, then the samples after the last whole block one by one: at most
+//! `2 (TARE_BLOCK - 1) + TARE_CAPACITY / TARE_BLOCK` additions of a 6-vector instead of
+//! `keep`. (The sum is grouped, so it is not the one-by-one sum bit for bit; both are within
+//! `(keep - 1) eps/2 sum |f_i|` of the exact sum.)
 
 use crate::config::TareParams;
 use crate::types::Vec6;
 
 /// Largest supported window.
 pub const TARE_CAPACITY: usize = 1000;
+
+/// Samples per block of the onset's grouped sum.
+pub const TARE_BLOCK: usize = 25;
+
+/// Block sums kept: every whole block of the newest [`TARE_CAPACITY`] samples.
+const BLOCKS: usize = TARE_CAPACITY / TARE_BLOCK + 1;
 
 /// Where the tare is in its cycle.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -35,9 +49,16 @@ pub enum TarePhase {
 /// Ring-buffer tare.
 #[derive(Clone, Debug)]
 pub struct Tare {
-    /// The latest samples `[f; m]`, up to [`TARE_CAPACITY`]; a full buffer overwrites its
-    /// oldest.
-    buf: HistoryBuf<[f64; 6], TARE_CAPACITY>,
+    /// The latest samples `[f; m]`: sample `i` (counted from 0 since the buffer was
+    /// emptied) at `i mod TARE_CAPACITY`, so a full buffer overwrites its oldest.
+    buf: [[f64; 6]; TARE_CAPACITY],
+    /// Samples written since the buffer was emptied.
+    written: u64,
+    /// Sum of block `j` (samples `j TARE_BLOCK .. (j + 1) TARE_BLOCK`, one by one from zero)
+    /// at `j mod BLOCKS`, for every whole block written.
+    blocks: [[f64; 6]; BLOCKS],
+    /// Sum of the samples of the block being written, one by one from zero.
+    open: [f64; 6],
     /// How many of the newest samples in `buf` are in the window: grows by one per sample
     /// pushed, capped at that call's `window` (so a window shrunk between calls counts only
     /// the newest samples).
@@ -54,7 +75,10 @@ impl Tare {
     #[must_use]
     pub fn new(params: &TareParams) -> Self {
         Self {
-            buf: HistoryBuf::new(),
+            buf: [[0.0; 6]; TARE_CAPACITY],
+            written: 0,
+            blocks: [[0.0; 6]; BLOCKS],
+            open: [0.0; 6],
             len: 0,
             rejected: 0,
             offset: Vec6::from(params.initial),
@@ -123,8 +147,49 @@ impl Tare {
         for (s, v) in slot.iter_mut().zip(sample.iter()) {
             *s = *v;
         }
-        self.buf.write(slot);
+        let i = self.written;
+        if let Some(b) = self.buf.get_mut(ring(i, TARE_CAPACITY)) {
+            *b = slot;
+        }
+        add(&mut self.open, &slot);
+        self.written = i.wrapping_add(1);
+        if self.written % TARE_BLOCK as u64 == 0 {
+            if let Some(b) = self.blocks.get_mut(ring(i / TARE_BLOCK as u64, BLOCKS)) {
+                *b = self.open;
+            }
+            self.open = [0.0; 6];
+        }
         self.len = (self.len + 1).min(window);
+    }
+
+    /// The sum of samples `from..to` (counted since the buffer was emptied, within its newest
+    /// [`TARE_CAPACITY`]), oldest first: one by one up to the first block boundary, whole
+    /// blocks by their sums, one by one after the last boundary.
+    fn sum(&self, from: u64, to: u64) -> [f64; 6] {
+        let b = TARE_BLOCK as u64;
+        let first = from.div_ceil(b);
+        let last = to / b;
+        let mut sum = [0.0f64; 6];
+        if first >= last {
+            self.add_samples(&mut sum, from, to);
+            return sum;
+        }
+        self.add_samples(&mut sum, from, first * b);
+        for j in first..last {
+            if let Some(block) = self.blocks.get(ring(j, BLOCKS)) {
+                add(&mut sum, block);
+            }
+        }
+        self.add_samples(&mut sum, last * b, to);
+        sum
+    }
+
+    fn add_samples(&self, sum: &mut [f64; 6], from: u64, to: u64) {
+        for i in from..to {
+            if let Some(s) = self.buf.get(ring(i, TARE_CAPACITY)) {
+                add(sum, s);
+            }
+        }
     }
 
     fn onset(&mut self, params: &TareParams) {
@@ -133,21 +198,27 @@ impl Tare {
         let len = self.len.min(window);
         if len > params.discard {
             let keep = len - params.discard;
-            // The window is the newest `len` samples; sum its oldest `keep`, oldest first, one
-            // sample at a time from zero (the summation order of the mean is part of the
-            // result: it must not change).
-            let older = self.buf.len().saturating_sub(len);
-            let mut sum = [0.0f64; 6];
-            for s in self.buf.oldest_ordered().skip(older).take(keep) {
-                for (a, v) in sum.iter_mut().zip(s.iter()) {
-                    *a += *v;
-                }
-            }
+            // The window is the newest `len` samples (len <= written, len <= TARE_CAPACITY);
+            // the mean is of its oldest `keep`.
+            let from = self.written.saturating_sub(len as u64);
+            let sum = self.sum(from, from + keep as u64);
             self.offset = Vec6::from(sum) / keep as f64;
             self.tares = self.tares.wrapping_add(1);
         }
         self.len = 0;
-        self.buf.clear();
+        self.written = 0;
+        self.open = [0.0; 6];
         self.phase = TarePhase::InContact;
+    }
+}
+
+/// The slot of sample (or block) `i` in a ring of `n`.
+fn ring(i: u64, n: usize) -> usize {
+    (i % n as u64) as usize
+}
+
+fn add(sum: &mut [f64; 6], v: &[f64; 6]) {
+    for (a, x) in sum.iter_mut().zip(v.iter()) {
+        *a += *x;
     }
 }

@@ -1,7 +1,8 @@
 //! The tare against an independent reference: a plain ring buffer of exactly `window` slots
-//! (the tare's implementation before it used `heapless::HistoryBuf`). With the same
-//! parameters on every call, every cycle's offset must be bit-identical, so the onset mean
-//! keeps its summation order.
+//! whose onset mean sums its samples one by one, oldest first. With the same parameters on
+//! every call, every cycle's offset must agree within the two sums' rounding: the tare sums in
+//! blocks, and each of the two sums of `keep` terms is within `(keep - 1) eps/2 sum |f_i|` of
+//! the exact one, so the means differ by at most `(keep - 1) eps mean |f_i|`.
 
 use contactus_core::config::{Params, TareParams};
 use contactus_core::tare::{TARE_CAPACITY, Tare};
@@ -14,6 +15,8 @@ struct RingTare {
     head: usize,
     len: usize,
     offset: Vec6,
+    /// Per component, `(keep - 1) eps mean |f_i|` of the last onset mean (0 before).
+    tolerance: Vec6,
     collecting: bool,
     in_contact: bool,
     since: f64,
@@ -27,6 +30,7 @@ impl RingTare {
             head: 0,
             len: 0,
             offset: Vec6::from(p.initial),
+            tolerance: Vec6::zeros(),
             collecting: true,
             in_contact: false,
             since: 0.0,
@@ -49,12 +53,17 @@ impl RingTare {
             let keep = self.len - p.discard;
             let start = (self.head + window - self.len) % window;
             let mut sum = [0.0f64; 6];
+            let mut abs = [0.0f64; 6];
             for i in 0..keep {
-                for (a, v) in sum.iter_mut().zip(self.buf[(start + i) % window].iter()) {
+                for ((a, m), v) in
+                    sum.iter_mut().zip(abs.iter_mut()).zip(self.buf[(start + i) % window].iter())
+                {
                     *a += *v;
+                    *m += v.abs();
                 }
             }
             self.offset = Vec6::from(sum) / keep as f64;
+            self.tolerance = Vec6::from(abs) / keep as f64 * ((keep - 1) as f64 * f64::EPSILON);
         }
         self.len = 0;
         self.head = 0;
@@ -91,7 +100,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
-    fn every_offset_equals_the_plain_ring_buffer_bit_for_bit(
+    fn every_offset_equals_the_plain_ring_buffers_one_by_one_mean_within_its_rounding(
         window in 2usize..=TARE_CAPACITY,
         discard_frac in 0.0f64..1.0,
         // (contact, samples in that phase)
@@ -110,9 +119,9 @@ proptest! {
                 let s = samples[k % samples.len()] + Vec6::repeat(k as f64 * 1e-3);
                 let got = tare.update(&p, &s, contact, t);
                 let want = reference.update(&p, &s, contact, t);
-                let (got_bits, want_bits): (Vec<u64>, Vec<u64>) =
-                    (got.iter().map(|v| v.to_bits()).collect(), want.iter().map(|v| v.to_bits()).collect());
-                prop_assert_eq!(got_bits, want_bits, "cycle {}", k);
+                for ((g, w), tol) in got.iter().zip(want.iter()).zip(reference.tolerance.iter()) {
+                    prop_assert!((g - w).abs() <= *tol, "cycle {}: {} against {} (tolerance {})", k, g, w, tol);
+                }
                 prop_assert_eq!(tare.buffered(), reference.len, "cycle {}", k);
                 k += 1;
             }

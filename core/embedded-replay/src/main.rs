@@ -314,10 +314,11 @@ fn run() -> Result<bool, &'static str> {
 /// The step's heaviest stages on their own, each at its worst case (`stage ...` lines): the
 /// potential contact point's sweep slices over the fixture's surface (in the fixture's order
 /// with the hint, and unhinted with the points ordered farthest first, so that every point of
-/// a slice is inserted), its last cycle (S1–S2 from the `k` kept), and the tare's onset over a
-/// full window.
+/// a slice is inserted until the slice stops at the controller's insertion budget), its last
+/// cycle (S1–S2 from the `k` kept), and the tare's onset over a full window whose oldest
+/// sample is not on a block boundary.
 fn stages(timer: &mut count::Timer, params: &Params) -> Result<(), &'static str> {
-    use contactus_core::controller::SWEEP_SLICES;
+    use contactus_core::controller::{SWEEP_INSERTIONS, SWEEP_SLICES};
     use contactus_core::surface::{NearestHint, Surface, Sweep};
     use contactus_core::tare::{TARE_CAPACITY, Tare};
 
@@ -345,7 +346,7 @@ fn stages(timer: &mut count::Timer, params: &Params) -> Result<(), &'static str>
     let mut begin = Counts::<1>::new();
     begin.push(insns, stack);
     loop {
-        let (done, insns, stack) = timer.measure(|| sweep_step(&surface, &mut sweep, slice));
+        let (done, insns, stack) = timer.measure(|| sweep_step(&surface, &mut sweep, slice, SWEEP_INSERTIONS));
         slices.push(insns, stack);
         if done {
             break;
@@ -372,11 +373,11 @@ fn stages(timer: &mut count::Timer, params: &Params) -> Result<(), &'static str>
             .map_err(|_| "surface capacity exceeded")?;
     }
     let adverse = &surface;
-    let mut slices = Counts::<16>::new();
+    let mut slices = Counts::<128>::new();
     let none = NearestHint::default();
     adverse.sweep_begin(&mut sweep, &o_c_p, &o_r_e, k, span, &none);
     loop {
-        let (done, insns, stack) = timer.measure(|| sweep_step(&adverse, &mut sweep, slice));
+        let (done, insns, stack) = timer.measure(|| sweep_step(&adverse, &mut sweep, slice, SWEEP_INSERTIONS));
         slices.push(insns, stack);
         if done {
             break;
@@ -385,13 +386,15 @@ fn stages(timer: &mut count::Timer, params: &Params) -> Result<(), &'static str>
     let (pc, insns, stack) = timer.measure(|| sweep_finish(&adverse, &mut sweep, &mut hint));
     finish.push(insns, stack);
     pc.ok_or("the sweep found no potential contact point on the reordered surface")?;
-    slices.print("stage sweep slice (fixture surface farthest first, unhinted: every point inserted)");
+    slices.print("stage sweep slice (fixture surface farthest first, unhinted: every point inserted, SWEEP_INSERTIONS per slice)");
     finish.print("stage sweep finish (S1-S2 from the k kept)");
 
-    // The tare's onset over a full window (1000 samples, the newest 400 dropped).
+    // The tare's onset over a full window (1000 samples, the newest 400 dropped), its oldest
+    // sample 13 past a block boundary: 12 samples before the first whole block and 13 after
+    // the last are summed one by one.
     let mut tare = Tare::new(&params.tare);
     let mut t = 0.0;
-    for i in 0..TARE_CAPACITY {
+    for i in 0..TARE_CAPACITY + 13 {
         let v = i as f64 * 1e-3;
         let sample = Vec6::new(0.1 + v, -0.2, -1.0 - v, 0.01, 0.02 * v, -0.03);
         let _ = tare.update(&params.tare, &sample, false, t);
@@ -422,8 +425,9 @@ fn sweep_step(
     s: &contactus_core::surface::Surface<SURFACE_CAPACITY>,
     sweep: &mut contactus_core::surface::Sweep,
     n: usize,
+    insertions: usize,
 ) -> bool {
-    black_box(s.sweep_step(black_box(sweep), black_box(n)))
+    black_box(s.sweep_step_bounded(black_box(sweep), black_box(n), black_box(insertions)))
 }
 
 #[inline(never)]
