@@ -190,8 +190,9 @@ pub struct Diagnostics {
 pub const INDENTATION_EVERY: u32 = 10;
 
 /// Cycles of a sweep that offer points of the surface set (`ceil(len / SWEEP_SLICES)` each);
-/// the sweep's last cycle solves S1–S2 alone.
-pub const SWEEP_SLICES: u32 = INDENTATION_EVERY - 1;
+/// the sweep's first cycle fixes the query and offers the hint alone, its last solves S1–S2
+/// alone.
+pub const SWEEP_SLICES: u32 = INDENTATION_EVERY - 2;
 
 /// Cycles from the pose a published potential contact point is computed for to the cycle
 /// that publishes it (the estimator holds it for `INDENTATION_EVERY - 1` cycles more).
@@ -203,14 +204,15 @@ pub const SWEEP_LATENCY: u32 = INDENTATION_EVERY - 1;
 pub const SWEEP_INSERTIONS: usize = 16;
 
 /// Most cycles from a sweep's first cycle to the cycle that publishes its answer, for a set of
-/// `CAP` points (every slice stopped by [`SWEEP_INSERTIONS`], one more cycle to solve S1–S2);
-/// [`SWEEP_LATENCY`] when no slice is stopped.
+/// `CAP` points: the first cycle, `ceil(CAP / min(slice, SWEEP_INSERTIONS))` slices (every one
+/// stopped by [`SWEEP_INSERTIONS`]), then the cycle that solves S1–S2; [`SWEEP_LATENCY`] when
+/// no slice is stopped.
 #[must_use]
 pub const fn sweep_latency_max(cap: usize) -> usize {
     let slice = cap.div_ceil(SWEEP_SLICES as usize);
     let per = if slice < SWEEP_INSERTIONS { slice } else { SWEEP_INSERTIONS };
     let per = if per == 0 { 1 } else { per };
-    let cycles = cap.div_ceil(per);
+    let cycles = cap.div_ceil(per) + 1;
     if cycles > SWEEP_LATENCY as usize { cycles } else { SWEEP_LATENCY as usize }
 }
 
@@ -544,21 +546,21 @@ impl<const S: usize> Controller<S> {
     /// One cycle of the potential contact point's sweep (method.md §4, S1–S2). Cycle `n` of
     /// the controller (from 1, in the proposed mode with a surface) is phase
     /// `n mod INDENTATION_EVERY`: phase 1 begins a sweep for this
-    /// cycle's probe centre and orientation and every phase from 1 to [`SWEEP_SLICES`]
-    /// offers the next `ceil(len / SWEEP_SLICES)` points; phase 0 solves S1–S2 from the `k`
+    /// cycle's probe centre and orientation (and offers the hint), every phase from 2 to
+    /// `INDENTATION_EVERY - 1` offers the next `ceil(len / SWEEP_SLICES)` points; phase 0 solves S1–S2 from the `k`
     /// kept and publishes `theta_geo` and the indentation. The answer is the full search's
     /// for the pose of the sweep's first cycle, [`SWEEP_LATENCY`] cycles before it is
     /// published; the first is published on cycle `INDENTATION_EVERY`.
     ///
     /// A slice stops early after [`SWEEP_INSERTIONS`] insertions into the `k` kept (an
     /// unhinted sweep over points that come nearer and nearer): the sweep's remaining points
-    /// are then offered on the following cycles, the phase staying at [`SWEEP_SLICES`] until
+    /// are then offered on the following cycles, the phase staying at `INDENTATION_EVERY - 1` until
     /// every point has been offered, and the answer is published one cycle later, at most
     /// [`sweep_latency_max`] cycles after the sweep began. The schedule after it shifts by
     /// the same number of cycles.
     fn surface_sweep(&mut self, p: &Params, input: &RobotInput) {
         let slice = self.surface.len().div_ceil(SWEEP_SLICES as usize);
-        if self.sweep_phase == SWEEP_SLICES
+        if self.sweep_phase == INDENTATION_EVERY - 1
             && self.sweep.is_active()
             && !self.surface.sweep_complete(&self.sweep)
         {
@@ -579,8 +581,7 @@ impl<const S: usize> Controller<S> {
                 p.probe.span,
                 &self.nearest,
             );
-        }
-        if phase == 0 {
+        } else if phase == 0 {
             if self.sweep.is_active() {
                 let potential = self.surface.sweep_finish(&mut self.sweep, &mut self.nearest);
                 // A degenerate surface answer clears the indentation rather than leaving a stale one.

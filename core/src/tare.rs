@@ -54,6 +54,12 @@ pub struct Tare {
     buf: [[f64; 6]; TARE_CAPACITY],
     /// Samples written since the buffer was emptied.
     written: u64,
+    /// `written mod TARE_CAPACITY`: the slot of the next sample.
+    slot: usize,
+    /// `written mod TARE_BLOCK`: samples in the block being written.
+    in_block: usize,
+    /// `(written / TARE_BLOCK) mod BLOCKS`: the slot of the block being written.
+    block: usize,
     /// Sum of block `j` (samples `j TARE_BLOCK .. (j + 1) TARE_BLOCK`, one by one from zero)
     /// at `j mod BLOCKS`, for every whole block written.
     blocks: [[f64; 6]; BLOCKS],
@@ -77,6 +83,9 @@ impl Tare {
         Self {
             buf: [[0.0; 6]; TARE_CAPACITY],
             written: 0,
+            slot: 0,
+            in_block: 0,
+            block: 0,
             blocks: [[0.0; 6]; BLOCKS],
             open: [0.0; 6],
             len: 0,
@@ -147,17 +156,22 @@ impl Tare {
         for (s, v) in slot.iter_mut().zip(sample.iter()) {
             *s = *v;
         }
-        let i = self.written;
-        if let Some(b) = self.buf.get_mut(ring(i, TARE_CAPACITY)) {
+        // The slots advance by counting, not dividing (a 64-bit division is a library call on
+        // a 32-bit core).
+        if let Some(b) = self.buf.get_mut(self.slot) {
             *b = slot;
         }
+        self.slot = next(self.slot, TARE_CAPACITY);
+        self.written = self.written.saturating_add(1);
         add(&mut self.open, &slot);
-        self.written = i.wrapping_add(1);
-        if self.written % TARE_BLOCK as u64 == 0 {
-            if let Some(b) = self.blocks.get_mut(ring(i / TARE_BLOCK as u64, BLOCKS)) {
+        self.in_block += 1;
+        if self.in_block == TARE_BLOCK {
+            if let Some(b) = self.blocks.get_mut(self.block) {
                 *b = self.open;
             }
+            self.block = next(self.block, BLOCKS);
             self.open = [0.0; 6];
+            self.in_block = 0;
         }
         self.len = (self.len + 1).min(window);
     }
@@ -175,20 +189,24 @@ impl Tare {
             return sum;
         }
         self.add_samples(&mut sum, from, first * b);
-        for j in first..last {
-            if let Some(block) = self.blocks.get(ring(j, BLOCKS)) {
+        let mut j = ring(first, BLOCKS);
+        for _ in first..last {
+            if let Some(block) = self.blocks.get(j) {
                 add(&mut sum, block);
             }
+            j = next(j, BLOCKS);
         }
         self.add_samples(&mut sum, last * b, to);
         sum
     }
 
     fn add_samples(&self, sum: &mut [f64; 6], from: u64, to: u64) {
-        for i in from..to {
-            if let Some(s) = self.buf.get(ring(i, TARE_CAPACITY)) {
+        let mut i = ring(from, TARE_CAPACITY);
+        for _ in from..to {
+            if let Some(s) = self.buf.get(i) {
                 add(sum, s);
             }
+            i = next(i, TARE_CAPACITY);
         }
     }
 
@@ -207,9 +225,17 @@ impl Tare {
         }
         self.len = 0;
         self.written = 0;
+        self.slot = 0;
+        self.in_block = 0;
+        self.block = 0;
         self.open = [0.0; 6];
         self.phase = TarePhase::InContact;
     }
+}
+
+/// The slot after `i` in a ring of `n`.
+fn next(i: usize, n: usize) -> usize {
+    if i + 1 >= n { 0 } else { i + 1 }
 }
 
 /// The slot of sample (or block) `i` in a ring of `n`.

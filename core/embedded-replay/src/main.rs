@@ -389,6 +389,38 @@ fn stages(timer: &mut count::Timer, params: &Params) -> Result<(), &'static str>
     slices.print("stage sweep slice (fixture surface farthest first, unhinted: every point inserted, SWEEP_INSERTIONS per slice)");
     finish.print("stage sweep finish (S1-S2 from the k kept)");
 
+    // The slice's worst case under the budget: a full slice whose last SWEEP_INSERTIONS points
+    // are each inserted as the new nearest (every entry shifted). Ascending by distance: the
+    // slice before holds the k after the nearest SWEEP_INSERTIONS, then points farther than
+    // them; the measured slice is farther points, then the nearest SWEEP_INSERTIONS, farthest
+    // of them first.
+    let mut near_first = far_first;
+    near_first.reverse();
+    let kk = k.clamp(3, contactus_core::surface::MAX_K);
+    let (b, n) = (SWEEP_INSERTIONS, 2 * slice);
+    let order = near_first
+        .get(b..b + kk)
+        .into_iter()
+        .flatten()
+        .chain(near_first.get(b + kk..n).into_iter().flatten())
+        .chain(near_first.get(..b).into_iter().flatten().rev());
+    surface = Surface::new();
+    for i in order {
+        surface
+            .push(*SURFACE.get(usize::from(*i)).ok_or("index")?)
+            .map_err(|_| "surface capacity exceeded")?;
+    }
+    let worst = &surface;
+    worst.sweep_begin(&mut sweep, &o_c_p, &o_r_e, k, span, &none);
+    let _ = worst.sweep_step(&mut sweep, slice);
+    let (done, insns, stack) = timer.measure(|| sweep_step(&worst, &mut sweep, slice, SWEEP_INSERTIONS));
+    let mut full = Counts::<1>::new();
+    full.push(insns, stack);
+    if !done || worst.len() != n {
+        return Err("the budget's worst slice did not end the sweep");
+    }
+    full.print("stage sweep slice (a full slice, its last SWEEP_INSERTIONS points each the new nearest)");
+
     // The tare's onset over a full window (1000 samples, the newest 400 dropped), its oldest
     // sample 13 past a block boundary: 12 samples before the first whole block and 13 after
     // the last are summed one by one.
