@@ -27,6 +27,7 @@
 
 mod count;
 mod fixture;
+mod single;
 mod stack;
 
 use core::cell::RefCell;
@@ -298,6 +299,7 @@ fn run() -> Result<bool, &'static str> {
         return Err("no frame was delivered in the step window");
     }
     stages(&mut timer, &params)?;
+    single::single(&mut timer, &params)?;
 
     hprintln!(
         "compared: {} frames x 2 estimators, {} steps ({} measurements accepted), a fan frame ({} samples, {} differ); divergences: {}",

@@ -1,0 +1,188 @@
+//! What single precision would buy on the M4F (its FPU is single precision; the core's f64 is
+//! in software there): two of the step's hot loops written generic over the float type and
+//! run in f32 and f64 on the fixture's data (`single ...` lines), with the f32 answer's error
+//! against the f64 one. Not the core's code path: the core stays f64.
+
+use core::hint::black_box;
+use core::ops::{Add, Mul, Sub};
+
+use cortex_m_semihosting::hprintln;
+
+use crate::count::Timer;
+use crate::fixture::{STEPS, SURFACE};
+use crate::{Counts, Mat3, Params, Vec3};
+
+/// Points of a slice, as the controller cuts a full set of 1,024.
+const SLICE: usize = 128;
+/// Neighbours kept.
+const K: usize = 10;
+
+trait Float: Copy + PartialOrd + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {
+    const ZERO: Self;
+}
+impl Float for f32 {
+    const ZERO: Self = 0.0;
+}
+impl Float for f64 {
+    const ZERO: Self = 0.0;
+}
+
+/// The sweep's hot loop: one squared distance and one comparison per point; how many are
+/// before `bound`.
+#[inline(always)]
+fn offers<T: Float>(pts: &[[T; 3]], c: &[T; 3], bound: T) -> usize {
+    let mut n = 0;
+    for p in pts {
+        let [x, y, z] = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        if x * x + y * y + z * z < bound {
+            n += 1;
+        }
+    }
+    n
+}
+
+#[inline(never)]
+fn offers32(pts: &[[f32; 3]], c: &[f32; 3], bound: f32) -> usize {
+    offers(black_box(pts), black_box(c), black_box(bound))
+}
+
+#[inline(never)]
+fn offers64(pts: &[[f64; 3]], c: &[f64; 3], bound: f64) -> usize {
+    offers(black_box(pts), black_box(c), black_box(bound))
+}
+
+/// The tare's onset: a 6-vector sum over `n` rows (88 rows: the grouped sum's worst case).
+#[inline(always)]
+fn sum6<T: Float>(rows: &[[T; 6]]) -> [T; 6] {
+    let mut s = [T::ZERO; 6];
+    for r in rows {
+        for (a, v) in s.iter_mut().zip(r.iter()) {
+            *a = *a + *v;
+        }
+    }
+    s
+}
+
+#[inline(never)]
+fn sum32(rows: &[[f32; 6]]) -> [f32; 6] {
+    sum6(black_box(rows))
+}
+
+#[inline(never)]
+fn sum64(rows: &[[f64; 6]]) -> [f64; 6] {
+    sum6(black_box(rows))
+}
+
+/// The `K` nearest indices (by (distance, index)), brute force.
+fn nearest<T: Float>(pts: &[[T; 3]], c: &[T; 3]) -> [u16; K] {
+    let mut best: [(Option<T>, u16); K] = [(None, u16::MAX); K];
+    for (i, p) in (0u16..).zip(pts) {
+        let [x, y, z] = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        let d = x * x + y * y + z * z;
+        let mut j = K;
+        while j > 0 {
+            let before = match best.get(j - 1) {
+                Some((Some(b), _)) => d < *b,
+                Some((None, _)) => true,
+                None => false,
+            };
+            if !before {
+                break;
+            }
+            j -= 1;
+        }
+        if j < K {
+            let mut m = K - 1;
+            while m > j {
+                if let Some(prev) = best.get(m - 1).copied() {
+                    if let Some(slot) = best.get_mut(m) {
+                        *slot = prev;
+                    }
+                }
+                m -= 1;
+            }
+            if let Some(slot) = best.get_mut(j) {
+                *slot = (Some(d), i);
+            }
+        }
+    }
+    best.map(|(_, i)| i)
+}
+
+/// The probe centre `c_p^O = p_E + R_E c_p` of a step's input.
+fn query(o_p_e: &[f64; 3], o_r_e: &[f64; 9], e_c_p: &Vec3) -> [f64; 3] {
+    let c: Vec3 = Vec3::from(*o_p_e) + Mat3::from_column_slice(o_r_e) * e_c_p;
+    [c.x, c.y, c.z]
+}
+
+pub(crate) fn single(timer: &mut Timer, params: &Params) -> Result<(), &'static str> {
+    let mut p32 = [[0.0f32; 3]; SURFACE.len()];
+    for (d, s) in p32.iter_mut().zip(SURFACE.iter()) {
+        *d = s.map(|v| v as f32);
+    }
+    let e_c_p = Vec3::from(params.probe.e_c_p);
+    // Offers: the first slice of the fixture's set, against the first step's query.
+    let first = STEPS.first().ok_or("the step window is empty")?;
+    let c64 = query(&first.o_p_e, &first.o_r_e, &e_c_p);
+    let c32 = c64.map(|v| v as f32);
+    let s64 = SURFACE.get(..SLICE).ok_or("surface")?;
+    let s32 = p32.get(..SLICE).ok_or("surface")?;
+    let mut a = Counts::<1>::new();
+    let (n64, i, st) = timer.measure(|| offers64(s64, &c64, 1e-6));
+    a.push(i, st);
+    a.print("single sweep offers, 128 points, f64");
+    let mut b = Counts::<1>::new();
+    let (n32, i, st) = timer.measure(|| offers32(s32, &c32, 1e-6));
+    b.push(i, st);
+    b.print("single sweep offers, 128 points, f32");
+    if n32 != n64 {
+        hprintln!("single sweep offers: f32 {} before the bound, f64 {}", n32, n64);
+    }
+
+    // The k nearest over the window's 200 queries, f32 against f64.
+    let (mut differ, mut worst) = (0u32, 0.0f64);
+    for s in &STEPS {
+        let c = query(&s.o_p_e, &s.o_r_e, &e_c_p);
+        let (i64s, i32s) = (nearest(&SURFACE, &c), nearest(&p32, &c.map(|v| v as f32)));
+        if i64s != i32s {
+            differ += 1;
+        }
+        // The f32 squared distance's error at the nearest point.
+        if let (Some(p), Some(q)) = (SURFACE.get(usize::from(i64s[0])), p32.get(usize::from(i64s[0]))) {
+            let d64 = (Vec3::from(*p) - Vec3::from(c)).norm_squared();
+            let c32 = c.map(|v| v as f32);
+            let [x, y, z] = [q[0] - c32[0], q[1] - c32[1], q[2] - c32[2]];
+            let d32 = f64::from(x * x + y * y + z * z);
+            worst = worst.max(((d32 - d64) / d64).abs());
+        }
+    }
+    hprintln!(
+        "single k nearest (k = {}) over the window's {} queries: f32 choice differs from f64 in {}; nearest squared distance, max rel error {:e}",
+        K,
+        STEPS.len(),
+        differ,
+        worst
+    );
+
+    // The tare onset's grouped sum: 88 rows of the window's raw wrench (repeated).
+    let mut r64 = [[0.0f64; 6]; 88];
+    let mut r32 = [[0.0f32; 6]; 88];
+    for ((d, e), s) in r64.iter_mut().zip(r32.iter_mut()).zip(STEPS.iter().cycle()) {
+        *d = s.o_f_ext;
+        *e = s.o_f_ext.map(|v| v as f32);
+    }
+    let mut a = Counts::<1>::new();
+    let (m64, i, st) = timer.measure(|| sum64(&r64));
+    a.push(i, st);
+    a.print("single tare sum, 88 6-vectors, f64");
+    let mut b = Counts::<1>::new();
+    let (m32, i, st) = timer.measure(|| sum32(&r32));
+    b.push(i, st);
+    b.print("single tare sum, 88 6-vectors, f32");
+    let mut err = 0.0f64;
+    for (x, y) in m64.iter().zip(m32.iter()) {
+        err = err.max(((f64::from(*y) - x) / 88.0).abs());
+    }
+    hprintln!("single tare mean of 88 wrench samples: f32 max abs error {:e} (N, N m)", err);
+    Ok(())
+}
