@@ -11,6 +11,7 @@
 //! | file | [`writer`] | `LogWriter`: schemas, channels, one method per kind of message |
 //! | encodings | [`schema`] | each topic's message, encoded and decoded in one place |
 //! | clock | [`clock`] | `log_time` on the robot's clock, through a bounded reorder buffer |
+//! | live view | [`live`] | `LiveSink`: the Foxglove WebSocket server of `contactus run --live`, fed by the writer |
 //! | 3D scene | [`scene`] | `foxglove.FrameTransform` and `foxglove.SceneUpdate` from the cycle records |
 //! | reading | [`read`] | the bounded, CRC-checking walk (`LogWalker`, damage located), per-topic decoding, `read_log` |
 //! | `contactus log summary` | [`summary`] | a run in numbers, in one bounded pass |
@@ -24,6 +25,7 @@
 
 pub mod clock;
 pub mod export;
+pub mod live;
 pub mod read;
 pub mod records;
 pub mod replay;

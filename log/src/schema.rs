@@ -246,11 +246,14 @@ pub fn encode<T: foxglove::Encode>(msg: &T) -> Result<Vec<u8>, String> {
     Ok(buf)
 }
 
+/// A schema as an MCAP schema record needs it: (name, encoding, data).
+pub type SchemaParts = (String, String, Vec<u8>);
+
 /// The schema of `T` as an MCAP schema record needs it: (name, encoding, data).
 ///
 /// # Errors
 /// `T` has no schema (not the case for any type here).
-pub fn schema<T: foxglove::Encode>() -> Result<(String, String, Vec<u8>), String> {
+pub fn schema<T: foxglove::Encode>() -> Result<SchemaParts, String> {
     let s = T::get_schema().ok_or("a message type without a schema")?;
     Ok((s.name, s.encoding, s.data.into_owned()))
 }

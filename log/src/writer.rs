@@ -36,6 +36,10 @@ pub struct LogWriter {
     seq: u32,
     /// The robot's clock and the reorder buffer (`crate::clock`).
     clock: crate::clock::LogClock,
+    /// Each protobuf channel's id, topic and schema, for a live view attached later.
+    schemas: Vec<(u16, &'static str, crate::schema::SchemaParts)>,
+    /// The live view (`contactus run --live`), if any.
+    live: Option<crate::live::LiveSink>,
 }
 
 impl LogWriter {
@@ -55,11 +59,15 @@ impl LogWriter {
             .profile("")
             .chunk_size(Some(256 * 1024));
         let mut w = opts.create(BufWriter::new(f)).map_err(|e| error_chain(&e))?;
-        let mut chan =
-            |(name, encoding, data): (String, String, Vec<u8>), topic: &str| -> Result<u16, String> {
-                let s = w.add_schema(&name, &encoding, &data).map_err(|e| error_chain(&e))?;
-                w.add_channel(s, topic, "protobuf", &BTreeMap::new()).map_err(|e| error_chain(&e))
-            };
+        let mut schemas = Vec::new();
+        let mut chan = |(name, encoding, data): (String, String, Vec<u8>),
+                        topic: &'static str|
+         -> Result<u16, String> {
+            let s = w.add_schema(&name, &encoding, &data).map_err(|e| error_chain(&e))?;
+            let id = w.add_channel(s, topic, "protobuf", &BTreeMap::new()).map_err(|e| error_chain(&e))?;
+            schemas.push((id, topic, (name, encoding, data)));
+            Ok(id)
+        };
         use crate::schema::schema;
         use foxglove::messages as fg;
         let cycle = chan(schema::<crate::schema::Cycle>()?, TOPIC_CYCLE)?;
@@ -86,7 +94,22 @@ impl LogWriter {
             scene,
             seq: 0,
             clock: crate::clock::LogClock::new(),
+            schemas,
+            live: None,
         })
+    }
+
+    /// Publishes every protobuf topic of the log on `live` from now on: the same messages as
+    /// the file (the cycle records decimated, [`crate::live`]).
+    ///
+    /// # Errors
+    /// The SDK refuses a channel, as text.
+    pub fn attach_live(&mut self, mut live: crate::live::LiveSink) -> Result<(), String> {
+        for (id, topic, schema) in &self.schemas {
+            live.add_channel(*id, topic, schema.clone(), *id == self.cycle)?;
+        }
+        self.live = Some(live);
+        Ok(())
     }
 
     /// Messages written later than their own log time (`crate::clock`, rule 3).
@@ -98,6 +121,9 @@ impl LogWriter {
     /// Hands `data` on `channel`, made at `wall` ns (robot time `robot_s` s when known), to the
     /// reorder buffer, and writes what is due (`crate::clock`).
     fn write(&mut self, channel: u16, wall: u64, robot_s: Option<f64>, data: Vec<u8>) -> Result<(), String> {
+        if let Some(live) = &mut self.live {
+            live.publish(channel, wall, robot_s, &data);
+        }
         self.clock.push(channel, wall, robot_s, data);
         while let Some(m) = self.clock.pop_ready() {
             self.write_now(&m)?;
@@ -218,7 +244,10 @@ impl LogWriter {
     }
 
     /// Gives the file up as it is, without the summary and footer (after a failed write).
-    pub fn abandon(self) {
+    pub fn abandon(mut self) {
+        if let Some(live) = self.live.take() {
+            live.stop();
+        }
         // A deliberate leak of the writer's state (its chunk buffer, the open file), once per
         // run at most: the process ends soon after, and the OS closes the file.
         std::mem::forget(self);
@@ -229,6 +258,9 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn finish(mut self) -> Result<(), String> {
+        if let Some(live) = self.live.take() {
+            live.stop();
+        }
         while let Some(m) = self.clock.pop_any() {
             self.write_now(&m)?;
         }
