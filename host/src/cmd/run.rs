@@ -32,7 +32,8 @@ prints every key with its unit and range). Ctrl-C (or SIGTERM, SIGHUP, SIGQUIT, 
 SIGUSR2, SIGXFSZ) ramps the torques to zero, ends the motion and exits 128 + the signal's \
 number. An OpenIGTLink probe must resolve and connect before the motion starts; \
 `--probe none` runs without images (the geometric contact point throughout). Every run writes an MCAP log (`--log`, default \
-contactus-run-<unix time>.mcap) that `contactus log export` turns into CSV.\n\n\
+contactus-run-<unix time>.mcap) that `contactus log export` turns into CSV; `--live` also serves the run to the Foxglove app as it \
+happens (Open connection, Foxglove WebSocket, ws://127.0.0.1:8765).\n\n\
 A real robot needs a PREEMPT_RT kernel (`--realtime enforce`, the default); `--realtime ignore` \
 is for franka-sim and tests.\n\n\
 Example: contactus run --robot 172.16.0.2 --probe igtl://192.168.0.10:18944 --config lab.toml \
@@ -139,6 +140,16 @@ pub struct RunArgs {
     /// Frame rate of `--probe replay:DIR`, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 9.0)]
     pub replay_hz: f64,
+    /// Watch the run live in the Foxglove app: a Foxglove WebSocket server on ADDR (default
+    /// 127.0.0.1:8765; port 0 picks a free one, printed on stderr) with the log's topics.
+    /// A non-local address (0.0.0.0) exposes the robot's data to the network. A client that
+    /// is slow or absent misses messages; the log keeps everything.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = contactus_log::live::DEFAULT_ADDR)]
+    pub live: Option<std::net::SocketAddr>,
+    /// With `--live`: cycle messages per second on the live view, at most (the log keeps
+    /// every record), Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    pub live_hz: f64,
 }
 
 /// Which robot.

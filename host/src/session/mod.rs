@@ -10,14 +10,16 @@
 //!                              --(MeasurementQueue, lock-free spsc)--> torque loop
 //! status thread   status.rs    the status atomics -> a status line on stderr, events
 //! log writer      contactus_log::thread (log/src/thread.rs): the MCAP file; finishes it
-//!                              on every exit path
+//!                              on every exit path; with --live also hands each message
+//!                              to the live view (contactus_log::live), never waiting for it
+//! live server     the Foxglove SDK's WebSocket server on its own tokio threads (--live)
 //! ```
 //!
 //! `health.rs` is `--check` (on the session thread, in place of the motion), `plan.rs` the
 //! task's plan and its replay metadata, `signals.rs` the signals that stop a run.
 //!
 //! Order: everything that can be checked without the robot first (arguments, configuration,
-//! replay files, the probe host resolves), then the log writer, the probe and status threads
+//! replay files, the probe host resolves), the live server binds (`--live`), then the log writer, the probe and status threads
 //! (before `Fr3::connect`, so they do not inherit the realtime priority franka-rs gives the
 //! connecting thread), the robot, the start checks, the probe connection (an OpenIGTLink
 //! sender must be connected before the motion), the plan check, the motion. Ending: the
@@ -52,6 +54,7 @@ use contactus_core::plan::{PLAN_CHECK_HORIZON, Plan};
 use contactus_core::types::Vec3;
 use contactus_core::{Controller, LoopBody, Measurement};
 use contactus_fr3::{ArmState, Command, Fr3, Fr3Config, Realtime, RunSummary, TorqueArm};
+use contactus_log::live::LiveSink;
 use contactus_log::records::{CycleQueue, CycleRecord, Event, InputQueue, InputRecord, Note, WallClock};
 use contactus_log::replay::ReplaySetup;
 use contactus_log::thread::{WriterShared, run_writer};
@@ -164,7 +167,24 @@ pub fn run(args: &RunArgs) -> Result<String, Error> {
     if let Some(ProbeSpec::Igtl { host, port }) = probe {
         resolve_probe(host, *port)?;
     }
+    if !(args.live_hz.is_finite() && args.live_hz > 0.0 && args.live_hz <= 1000.0) {
+        return Err(Error::usage("--live-hz must be in (0, 1000]"));
+    }
     let stop = Stop::from_signals().failed_in("signals")?;
+    // Bound before the log is created and the robot moves: an address in use ends the run here.
+    let live = match args.live {
+        Some(addr) => {
+            let l = LiveSink::start(addr, args.live_hz).map_err(|e| Error::failed(format!("--live: {e}")))?;
+            let _ = writeln!(
+                std::io::stderr(),
+                "live: Foxglove WebSocket server on ws://{} (cycle messages at most {} Hz)",
+                l.addr(),
+                args.live_hz
+            );
+            Some(l)
+        }
+        None => None,
+    };
 
     let log_path = args.log.clone().unwrap_or_else(|| {
         let secs = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_secs());
@@ -179,7 +199,10 @@ pub fn run(args: &RunArgs) -> Result<String, Error> {
     if let Some(fan) = &cfg.fan {
         md.insert("fan".to_string(), serde_json::to_string(fan).unwrap_or_default());
     }
-    let log = LogWriter::create(&log_path, md).map_err(Error::failed)?;
+    let mut log = LogWriter::create(&log_path, md).map_err(Error::failed)?;
+    if let Some(l) = live {
+        log.attach_live(l).map_err(|e| Error::failed(format!("--live: {e}")))?;
+    }
 
     let mut cycle_q: Box<CycleQueue> = Box::new(heapless::spsc::Queue::new());
     let (cycle_tx, cycle_rx) = cycle_q.split();
