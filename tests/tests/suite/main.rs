@@ -24,6 +24,7 @@ mod fixtures_replay;
 mod frame_cli;
 mod fuzz_corpus;
 mod input_records;
+mod live_view;
 mod log_damage;
 mod log_frames;
 mod log_stream;
