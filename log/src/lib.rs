@@ -25,6 +25,7 @@
 
 pub mod clock;
 pub mod export;
+#[cfg(feature = "live")]
 pub mod live;
 pub mod read;
 pub mod records;

@@ -37,8 +37,10 @@ pub struct LogWriter {
     /// The robot's clock and the reorder buffer (`crate::clock`).
     clock: crate::clock::LogClock,
     /// Each protobuf channel's id, topic and schema, for a live view attached later.
+    #[cfg_attr(not(feature = "live"), allow(dead_code))]
     schemas: Vec<(u16, &'static str, crate::schema::SchemaParts)>,
     /// The live view (`contactus run --live`), if any.
+    #[cfg(feature = "live")]
     live: Option<crate::live::LiveSink>,
 }
 
@@ -95,6 +97,7 @@ impl LogWriter {
             seq: 0,
             clock: crate::clock::LogClock::new(),
             schemas,
+            #[cfg(feature = "live")]
             live: None,
         })
     }
@@ -104,6 +107,7 @@ impl LogWriter {
     ///
     /// # Errors
     /// The SDK refuses a channel, as text.
+    #[cfg(feature = "live")]
     pub fn attach_live(&mut self, mut live: crate::live::LiveSink) -> Result<(), String> {
         for (id, topic, schema) in &self.schemas {
             live.add_channel(*id, topic, schema.clone(), *id == self.cycle)?;
@@ -121,6 +125,7 @@ impl LogWriter {
     /// Hands `data` on `channel`, made at `wall` ns (robot time `robot_s` s when known), to the
     /// reorder buffer, and writes what is due (`crate::clock`).
     fn write(&mut self, channel: u16, wall: u64, robot_s: Option<f64>, data: Vec<u8>) -> Result<(), String> {
+        #[cfg(feature = "live")]
         if let Some(live) = &mut self.live {
             live.publish(channel, wall, robot_s, &data);
         }
@@ -244,7 +249,9 @@ impl LogWriter {
     }
 
     /// Gives the file up as it is, without the summary and footer (after a failed write).
+    #[cfg_attr(not(feature = "live"), allow(unused_mut))]
     pub fn abandon(mut self) {
+        #[cfg(feature = "live")]
         if let Some(live) = self.live.take() {
             live.stop();
         }
@@ -258,6 +265,7 @@ impl LogWriter {
     /// # Errors
     /// I/O or MCAP errors, as text.
     pub fn finish(mut self) -> Result<(), String> {
+        #[cfg(feature = "live")]
         if let Some(live) = self.live.take() {
             live.stop();
         }
